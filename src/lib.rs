@@ -1,1 +1,2 @@
-//! backstep
+//! backstep: an observer-backstepping inner-loop autopilot.
+pub mod params;

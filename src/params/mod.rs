@@ -1,0 +1,216 @@
+//! Parameters: the declarative table ([`table`]), a validated value set
+//! ([`ParamSet`]) and the ArduPilot/MAVProxy `.parm` file format ([`parm`]).
+//!
+//! Every parameter is a MAVLink REAL32; its MAVLink index is its position in
+//! [`specs`], fixed for the life of the program.
+
+pub mod parm;
+pub mod table;
+
+use std::sync::OnceLock;
+
+pub use parm::{ParmError, ParmErrorKind};
+pub use table::{ParamSpec, CONTROL_PARAMS};
+
+/// Every parameter the vehicle exposes, in MAVLink index order: the
+/// autopilot's own table followed by the plant's SIM_* options.
+pub fn specs() -> &'static [ParamSpec] {
+    static ALL: OnceLock<Vec<ParamSpec>> = OnceLock::new();
+    ALL.get_or_init(|| {
+        let mut all: Vec<ParamSpec> = CONTROL_PARAMS.to_vec();
+        all.extend(sim_specs());
+        all
+    })
+}
+
+/// The plant's tunable options as parameters.
+fn sim_specs() -> Vec<ParamSpec> {
+    Vec::new()
+}
+
+/// MAVLink index of a parameter name (exact, case-sensitive as MAVLink is).
+pub fn index_of(name: &str) -> Option<usize> {
+    specs().iter().position(|s| s.name == name)
+}
+
+/// Why a value was refused. `Display` is one line, fit for a STATUSTEXT.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("unknown parameter {0}")]
+    Unknown(String),
+    #[error("{name}: value {value} is not finite")]
+    NotFinite { name: &'static str, value: f32 },
+    #[error("{name}: {value} outside {min}..{max} {units}")]
+    OutOfRange {
+        name: &'static str,
+        value: f32,
+        min: f32,
+        max: f32,
+        units: &'static str,
+    },
+    #[error("{name}: {value} is not an integer")]
+    NotInteger { name: &'static str, value: f32 },
+}
+
+/// One value per entry of [`specs`], always valid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamSet {
+    values: Vec<f32>,
+}
+
+impl Default for ParamSet {
+    fn default() -> Self {
+        Self::defaults()
+    }
+}
+
+impl ParamSet {
+    /// Every parameter at its table default.
+    pub fn defaults() -> ParamSet {
+        ParamSet {
+            values: specs().iter().map(|s| s.default).collect(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    /// Value at a MAVLink index.
+    ///
+    /// # Panics
+    /// If `index >= self.len()`; indices from outside go through [`Self::get_index`].
+    pub fn value(&self, index: usize) -> f32 {
+        self.values[index]
+    }
+
+    /// Value at a MAVLink index, `None` when out of range.
+    pub fn get_index(&self, index: usize) -> Option<f32> {
+        self.values.get(index).copied()
+    }
+
+    pub fn get(&self, name: &str) -> Option<f32> {
+        index_of(name).map(|i| self.values[i])
+    }
+
+    /// A parameter the code itself names: a missing name is a programming
+    /// error caught by the table tests, so this falls back to nothing.
+    ///
+    /// # Panics
+    /// If `name` is not in the table.
+    pub fn req(&self, name: &str) -> f32 {
+        match self.get(name) {
+            Some(v) => v,
+            None => panic!("parameter {name} is not in the table"),
+        }
+    }
+
+    /// Validate without applying: known name, finite, in range, integral
+    /// where required. Returns the MAVLink index.
+    ///
+    /// # Errors
+    /// The reason the value would be refused.
+    pub fn check(name: &str, value: f32) -> Result<usize, ParamError> {
+        let index = index_of(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        let spec = &specs()[index];
+        if !value.is_finite() {
+            return Err(ParamError::NotFinite {
+                name: spec.name,
+                value,
+            });
+        }
+        if value < spec.min || value > spec.max {
+            return Err(ParamError::OutOfRange {
+                name: spec.name,
+                value,
+                min: spec.min,
+                max: spec.max,
+                units: spec.units,
+            });
+        }
+        if spec.integer && value.fract() != 0.0 {
+            return Err(ParamError::NotInteger {
+                name: spec.name,
+                value,
+            });
+        }
+        Ok(index)
+    }
+
+    /// Set one value; on error the set is unchanged.
+    ///
+    /// # Errors
+    /// See [`Self::check`].
+    pub fn set(&mut self, name: &str, value: f32) -> Result<usize, ParamError> {
+        let index = Self::check(name, value)?;
+        self.values[index] = value;
+        Ok(index)
+    }
+
+    /// (index, spec, value) for every parameter in index order.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, &'static ParamSpec, f32)> + '_ {
+        specs()
+            .iter()
+            .zip(self.values.iter())
+            .enumerate()
+            .map(|(i, (s, v))| (i, s, *v))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_unique_and_fit_mavlink() {
+        let mut seen = std::collections::HashSet::new();
+        for s in specs() {
+            assert!(s.name.len() <= 16, "{} is longer than 16 chars", s.name);
+            assert!(s.name.is_ascii(), "{} is not ASCII", s.name);
+            assert!(seen.insert(s.name), "{} appears twice", s.name);
+        }
+    }
+
+    #[test]
+    fn defaults_are_valid_values() {
+        for s in specs() {
+            assert!(
+                ParamSet::check(s.name, s.default).is_ok(),
+                "default of {} is refused by its own range",
+                s.name
+            );
+            assert!(s.min <= s.max, "{}: min > max", s.name);
+            assert!(!s.description.is_empty() && !s.units.is_empty());
+        }
+    }
+
+    #[test]
+    fn refused_values_leave_the_set_unchanged() {
+        let mut p = ParamSet::defaults();
+        let before = p.clone();
+        assert!(matches!(
+            p.set("BS_C_ALPHA", f32::NAN),
+            Err(ParamError::NotFinite { .. })
+        ));
+        assert!(matches!(
+            p.set("BS_C_ALPHA", f32::INFINITY),
+            Err(ParamError::NotFinite { .. })
+        ));
+        assert!(matches!(
+            p.set("BS_C_ALPHA", -1.0),
+            Err(ParamError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            p.set("LOOP_HZ", 400.5),
+            Err(ParamError::NotInteger { .. })
+        ));
+        assert!(matches!(p.set("NO_SUCH", 1.0), Err(ParamError::Unknown(_))));
+        assert_eq!(p, before);
+        assert!(p.set("BS_C_ALPHA", 7.5).is_ok());
+        assert_eq!(p.get("BS_C_ALPHA"), Some(7.5));
+    }
+}

@@ -1,0 +1,298 @@
+//! The declarative parameter table: the single source of truth for every
+//! control, observer, limit, failsafe, telemetry and model parameter.
+//!
+//! The order of [`CONTROL_PARAMS`] is the MAVLink parameter index. Never
+//! reorder or reuse an entry: append new ones at the end of their block and
+//! retire old ones in place (ground stations cache indices).
+
+/// One parameter: name (≤ 16 chars, the MAVLink `param_id`), range, units and
+/// a one-line description. Every value is carried as MAVLink REAL32.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    pub name: &'static str,
+    pub default: f32,
+    pub min: f32,
+    pub max: f32,
+    pub units: &'static str,
+    pub description: &'static str,
+    /// The value must be integral (still sent as REAL32).
+    pub integer: bool,
+}
+
+const fn real(
+    name: &'static str,
+    default: f32,
+    min: f32,
+    max: f32,
+    units: &'static str,
+    description: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        default,
+        min,
+        max,
+        units,
+        description,
+        integer: false,
+    }
+}
+
+const fn int(
+    name: &'static str,
+    default: f32,
+    min: f32,
+    max: f32,
+    units: &'static str,
+    description: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        name,
+        default,
+        min,
+        max,
+        units,
+        description,
+        integer: true,
+    }
+}
+
+/// The autopilot's own parameters, in MAVLink index order. The plant's SIM_*
+/// options follow them (see [`super::specs`]).
+///
+/// Defaults are the gains tuned for the realistic `gam` plant at 400 Hz
+/// (README, "Tuning"); `params/paper.parm` holds the seed's gains.
+pub const CONTROL_PARAMS: &[ParamSpec] = &[
+    // --- observer backstepping law (DESIGN.md §2)
+    real(
+        "BS_C_ALPHA",
+        6.0,
+        0.1,
+        500.0,
+        "1/s",
+        "alpha backstepping gain c_alpha",
+    ),
+    real(
+        "BS_C_BETA",
+        5.0,
+        0.1,
+        500.0,
+        "1/s",
+        "beta backstepping gain c_beta",
+    ),
+    real(
+        "BS_C_PS",
+        4.0,
+        0.1,
+        500.0,
+        "1/s",
+        "stability-axis roll-rate gain c_ps",
+    ),
+    real(
+        "BS_KAPPA",
+        0.01,
+        0.0,
+        10.0,
+        "-",
+        "nonlinear-damping weight kappa (seed: 1)",
+    ),
+    // --- high-gain observer
+    real(
+        "OBS_EPS",
+        0.03,
+        1.0e-4,
+        1.0,
+        "s",
+        "observer epsilon: poles at -sqrt(gamma)/eps",
+    ),
+    real(
+        "OBS_GAMMA",
+        1.0,
+        0.01,
+        100.0,
+        "-",
+        "observer gamma: K02 = gamma/eps^2",
+    ),
+    real(
+        "OBS_A1",
+        2.0,
+        0.1,
+        20.0,
+        "-",
+        "observer a1: K01 = a1/eps (2 = critically damped)",
+    ),
+    // --- anti-peaking limits on u = d(omega_stab)/dt
+    real(
+        "U_MAX_P",
+        10.0,
+        0.01,
+        1.0e5,
+        "rad/s^2",
+        "limit on |u1| (roll acceleration)",
+    ),
+    real(
+        "U_MAX_Q",
+        5.0,
+        0.01,
+        1.0e5,
+        "rad/s^2",
+        "limit on |u2| (pitch acceleration)",
+    ),
+    real(
+        "U_MAX_R",
+        2.0,
+        0.01,
+        1.0e5,
+        "rad/s^2",
+        "limit on |u3| (yaw acceleration)",
+    ),
+    // --- reference prefilter
+    real(
+        "REF_WN",
+        6.0,
+        0.1,
+        500.0,
+        "rad/s",
+        "reference prefilter natural frequency",
+    ),
+    real(
+        "REF_ZETA",
+        0.9,
+        0.1,
+        5.0,
+        "-",
+        "reference prefilter damping ratio",
+    ),
+    // --- envelope limits on setpoints (clamped and reported)
+    real(
+        "ALPHA_MAX",
+        25.0,
+        -10.0,
+        30.0,
+        "deg",
+        "largest alpha setpoint accepted",
+    ),
+    real(
+        "ALPHA_MIN",
+        -5.0,
+        -10.0,
+        30.0,
+        "deg",
+        "smallest alpha setpoint accepted",
+    ),
+    real(
+        "BETA_MAX",
+        10.0,
+        0.0,
+        30.0,
+        "deg",
+        "largest |beta| setpoint accepted",
+    ),
+    real(
+        "PS_MAX",
+        180.0,
+        0.0,
+        720.0,
+        "deg/s",
+        "largest |p_s| setpoint accepted",
+    ),
+    // --- loop and failsafes
+    int("LOOP_HZ", 400.0, 50.0, 20000.0, "Hz", "control loop rate"),
+    real(
+        "FS_SP_TIMEOUT",
+        0.5,
+        0.05,
+        60.0,
+        "s",
+        "setpoint-stream loss before FAILSAFE",
+    ),
+    real(
+        "FS_SENS_TIMEOUT",
+        0.1,
+        0.005,
+        10.0,
+        "s",
+        "stale sensor data before FAILSAFE",
+    ),
+    // --- the controller's model of the airframe (mismatch studies)
+    real(
+        "MDL_MASS_SCL",
+        1.0,
+        0.2,
+        5.0,
+        "-",
+        "scale on the model's mass",
+    ),
+    real(
+        "MDL_CL_SCL",
+        1.0,
+        0.2,
+        5.0,
+        "-",
+        "scale on the model's lift curve C_L(alpha)",
+    ),
+    real(
+        "MDL_CY_SCL",
+        1.0,
+        0.2,
+        5.0,
+        "-",
+        "scale on the model's side force C_Y(beta)",
+    ),
+    real(
+        "MDL_INER_SCL",
+        1.0,
+        0.2,
+        5.0,
+        "-",
+        "scale on the model's inertia tensor",
+    ),
+    real(
+        "MDL_CTRL_SCL",
+        1.0,
+        0.2,
+        5.0,
+        "-",
+        "scale on the model's control effectiveness",
+    ),
+    // --- autothrottle (airspeed hold)
+    real(
+        "THR_KP",
+        0.05,
+        0.0,
+        10.0,
+        "1/(m/s)",
+        "autothrottle proportional gain",
+    ),
+    real(
+        "THR_KI",
+        0.01,
+        0.0,
+        10.0,
+        "1/(m s)",
+        "autothrottle integral gain",
+    ),
+    // --- telemetry rates (0 = off)
+    real("SR_SYS_STATUS", 1.0, 0.0, 50.0, "Hz", "SYS_STATUS rate"),
+    real("SR_ATTITUDE", 20.0, 0.0, 200.0, "Hz", "ATTITUDE rate"),
+    real("SR_AOA_SSA", 20.0, 0.0, 200.0, "Hz", "AOA_SSA rate"),
+    real("SR_VFR_HUD", 4.0, 0.0, 50.0, "Hz", "VFR_HUD rate"),
+    real("SR_GPI", 4.0, 0.0, 50.0, "Hz", "GLOBAL_POSITION_INT rate"),
+    real(
+        "SR_ATT_TARGET",
+        10.0,
+        0.0,
+        200.0,
+        "Hz",
+        "ATTITUDE_TARGET rate",
+    ),
+    real("SR_SERVO", 10.0, 0.0, 200.0, "Hz", "SERVO_OUTPUT_RAW rate"),
+    real(
+        "SR_CTRL_STATE",
+        20.0,
+        0.0,
+        400.0,
+        "Hz",
+        "controller-state message rate",
+    ),
+];
