@@ -1,2 +1,3 @@
 //! backstep: an observer-backstepping inner-loop autopilot.
+pub mod control;
 pub mod params;

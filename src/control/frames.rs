@@ -1,0 +1,65 @@
+//! Stability ↔ body axes (rotation by α about body y; DESIGN.md §2):
+//! p_s = p cos α + r sin α, q_s = q, r_s = −p sin α + r cos α.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// R_bs: stability-axis vector → body-axis vector.
+#[inline]
+pub fn stab_to_body(alpha_rad: f64) -> Matrix3<f64> {
+    let (s, c) = alpha_rad.sin_cos();
+    Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
+}
+
+#[inline]
+pub fn body_to_stab_rates(alpha_rad: f64, omega_body: &Vector3<f64>) -> Vector3<f64> {
+    stab_to_body(alpha_rad).transpose() * omega_body
+}
+
+#[inline]
+pub fn stab_to_body_rates(alpha_rad: f64, omega_stab: &Vector3<f64>) -> Vector3<f64> {
+    stab_to_body(alpha_rad) * omega_stab
+}
+
+/// ω̇_body = R_bs ω̇_s + Ṙ_bs ω_s, with Ṙ_bs = α̇ ∂R_bs/∂α.
+#[inline]
+pub fn body_accel_from_stab(
+    alpha_rad: f64,
+    alpha_dot_radps: f64,
+    omega_stab: &Vector3<f64>,
+    omega_dot_stab: &Vector3<f64>,
+) -> Vector3<f64> {
+    let (s, c) = alpha_rad.sin_cos();
+    let dr = Matrix3::new(-s, 0.0, -c, 0.0, 0.0, 0.0, c, 0.0, -s) * alpha_dot_radps;
+    stab_to_body(alpha_rad) * omega_dot_stab + dr * omega_stab
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_round_trip_and_match_the_scalar_formulas() {
+        for k in 0..20 {
+            let a = -0.3 + 0.05 * k as f64;
+            let w = Vector3::new(0.3, -0.2, 0.7);
+            let s = body_to_stab_rates(a, &w);
+            assert!((s.x - (w.x * a.cos() + w.z * a.sin())).abs() < 1e-15);
+            assert!((s.z - (-w.x * a.sin() + w.z * a.cos())).abs() < 1e-15);
+            assert!((stab_to_body_rates(a, &s) - w).norm() < 1e-15);
+        }
+    }
+
+    /// d/dt(R_bs(α(t)) ω_s(t)) by central difference equals the formula.
+    #[test]
+    fn body_acceleration_is_the_time_derivative_of_the_rotated_rates() {
+        let alpha = |t: f64| 0.1 + 0.5 * t;
+        let ws = |t: f64| Vector3::new(0.2 + t, -0.1 * t, 0.3 - 2.0 * t);
+        let t = 0.3;
+        let h = 1e-6;
+        let fd = (stab_to_body_rates(alpha(t + h), &ws(t + h))
+            - stab_to_body_rates(alpha(t - h), &ws(t - h)))
+            / (2.0 * h);
+        let exact = body_accel_from_stab(alpha(t), 0.5, &ws(t), &Vector3::new(1.0, -0.1, -2.0));
+        assert!((fd - exact).norm() < 1e-8, "{fd} vs {exact}");
+    }
+}

@@ -1,0 +1,462 @@
+//! The pure control core: no I/O, no clock, no tokio or MAVLink types.
+//! Time enters only as the loop rate in [`ControlGains`]; every input is an
+//! argument of [`Controller::step`].
+//!
+//! Data flow of one step (DESIGN.md §2):
+//!
+//! ```text
+//! setpoints ─► prefilters ─► r, ṙ, r̈ ─┐
+//! α, β ──────► observers ──► α̂, q̂_s, β̂, r̂_s ─► α / β laws ─► u2, u3 ─┐
+//! gyros ─────► p_s ────────────────────────────► p_s law ───► u1 ──┤ (saturate)
+//!                           u = ω̇_s ─► ω̇_body ─► moment ─► allocation ─► δe, δa, δr
+//! ```
+
+pub mod allocation;
+pub mod backstepping;
+pub mod frames;
+pub mod model;
+pub mod observer;
+pub mod reference;
+pub mod table;
+pub mod zoh;
+
+use nalgebra::Vector3;
+
+pub use allocation::{Allocator, DirectInverse};
+pub use backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput, ChannelLawOutput};
+pub use model::{ControllerModel, FlightCondition, ModelScales, MomentModel, SurfaceLimits};
+pub use observer::{Observer, ObserverGains};
+pub use reference::{Prefilter, PrefilterGains, Reference};
+
+/// Every tunable of the control law (from the parameter table).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlGains {
+    pub c_alpha: f64,
+    pub c_beta: f64,
+    pub c_ps: f64,
+    pub kappa: f64,
+    pub observer: ObserverGains,
+    /// |u| limits [p, q, r] (rad/s²)
+    pub u_max_radps2: [f64; 3],
+    pub prefilter: PrefilterGains,
+    pub loop_hz: f64,
+    pub model_scales: ModelScales,
+}
+
+impl ControlGains {
+    /// The seed's gains (c_α 75, c_β 50, c_ps 25, γ 1, ε 0.001, κ 1) at
+    /// 10 kHz, with generous u limits.
+    pub fn seed() -> Self {
+        Self {
+            c_alpha: 75.0,
+            c_beta: 50.0,
+            c_ps: 25.0,
+            kappa: 1.0,
+            observer: ObserverGains {
+                eps_s: 0.001,
+                gamma: 1.0,
+                a1: 2.0,
+            },
+            u_max_radps2: [100.0, 100.0, 100.0],
+            prefilter: PrefilterGains {
+                wn_radps: 6.0,
+                zeta: 0.9,
+            },
+            loop_hz: 10_000.0,
+            model_scales: ModelScales::default(),
+        }
+    }
+
+    pub fn dt_s(&self) -> f64 {
+        1.0 / self.loop_hz
+    }
+}
+
+/// What the sensors say at one sample (SI units, body axes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurements {
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    /// gyros [p, q, r]
+    pub omega_body_radps: [f64; 3],
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    /// true airspeed
+    pub airspeed_mps: f64,
+    pub altitude_m: f64,
+    /// the autopilot's estimate of the thrust
+    pub thrust_n: f64,
+}
+
+impl Measurements {
+    fn first_invalid(&self) -> Option<&'static str> {
+        let fields = [
+            ("alpha", self.alpha_rad),
+            ("beta", self.beta_rad),
+            ("p", self.omega_body_radps[0]),
+            ("q", self.omega_body_radps[1]),
+            ("r", self.omega_body_radps[2]),
+            ("roll", self.roll_rad),
+            ("pitch", self.pitch_rad),
+            ("airspeed", self.airspeed_mps),
+            ("altitude", self.altitude_m),
+            ("thrust", self.thrust_n),
+        ];
+        if let Some((name, _)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+            return Some(name);
+        }
+        if self.airspeed_mps < MIN_AIRSPEED_MPS {
+            return Some("airspeed below the model's range");
+        }
+        if self.beta_rad.abs() > MAX_BETA_RAD {
+            return Some("beta beyond the model's range");
+        }
+        None
+    }
+}
+
+/// Below this the 1/V_T in f_α, f_β is meaningless for a fighter in flight.
+pub const MIN_AIRSPEED_MPS: f64 = 20.0;
+/// f_α has 1/cos β: keep well away from ±90°.
+pub const MAX_BETA_RAD: f64 = 1.2;
+
+/// The commanded α, β and p_s.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Setpoint {
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub ps_radps: f64,
+}
+
+/// Whether this step's output is fresh or the last good command held.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControlStatus {
+    Ok,
+    /// Non-finite or out-of-model input (or output): the last good command
+    /// is held and the controller's state is not advanced.
+    HeldLastGood(String),
+}
+
+/// One channel's signals, as the controller evaluated them (SI units; the
+/// β channel uses η2 = −r_s and u = −u3).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ChannelTelemetry {
+    pub r: f64,
+    pub r_dot: f64,
+    pub r_ddot: f64,
+    /// measurement fed to the observer
+    pub y: f64,
+    pub y_hat: f64,
+    /// η̂2: q̂_s for α, −r̂_s for β
+    pub rate_hat: f64,
+    pub f: f64,
+    pub f_prime: f64,
+    pub z1: f64,
+    pub z2: f64,
+    /// the channel's command after saturation
+    pub u: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlTelemetry {
+    pub alpha: ChannelTelemetry,
+    pub beta: ChannelTelemetry,
+    pub ps_ref_radps: f64,
+    pub ps_radps: f64,
+    pub u_ps: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControlOutput {
+    /// u = ω̇_s = [u1, u2, u3] after saturation (rad/s²)
+    pub u_stab_radps2: [f64; 3],
+    /// elevator, aileron, rudder (rad, within limits)
+    pub surfaces_rad: [f64; 3],
+    /// the same, normalised to −1..1
+    pub surfaces_norm: [f64; 3],
+    /// which of u1..u3 hit its limit
+    pub u_saturated: [bool; 3],
+    pub surfaces_clamped: bool,
+    pub status: ControlStatus,
+    pub telemetry: ControlTelemetry,
+}
+
+impl ControlOutput {
+    fn neutral() -> Self {
+        Self {
+            u_stab_radps2: [0.0; 3],
+            surfaces_rad: [0.0; 3],
+            surfaces_norm: [0.0; 3],
+            u_saturated: [false; 3],
+            surfaces_clamped: false,
+            status: ControlStatus::Ok,
+            telemetry: ControlTelemetry::default(),
+        }
+    }
+
+    fn all_finite(&self) -> bool {
+        let t = &self.telemetry;
+        self.u_stab_radps2
+            .iter()
+            .chain(self.surfaces_rad.iter())
+            .chain(self.surfaces_norm.iter())
+            .chain(
+                [
+                    t.alpha.u,
+                    t.alpha.rate_hat,
+                    t.beta.u,
+                    t.beta.rate_hat,
+                    t.u_ps,
+                ]
+                .iter(),
+            )
+            .all(|v| v.is_finite())
+    }
+}
+
+/// The observer-backstepping controller: two observers, two prefilters,
+/// the α, β and p_s laws, and the allocator.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    base_model: ControllerModel,
+    model: ControllerModel,
+    gains: ControlGains,
+    obs_alpha: Observer,
+    obs_beta: Observer,
+    ref_alpha: Prefilter,
+    ref_beta: Prefilter,
+    last_good: ControlOutput,
+}
+
+impl Controller {
+    pub fn new(model: ControllerModel, gains: &ControlGains) -> Self {
+        let dt = gains.dt_s();
+        Self {
+            model: model.scaled(&gains.model_scales),
+            base_model: model,
+            gains: *gains,
+            obs_alpha: Observer::new(gains.observer, dt),
+            obs_beta: Observer::new(gains.observer, dt),
+            ref_alpha: Prefilter::new(gains.prefilter, dt),
+            ref_beta: Prefilter::new(gains.prefilter, dt),
+            last_good: ControlOutput::neutral(),
+        }
+    }
+
+    pub fn gains(&self) -> &ControlGains {
+        &self.gains
+    }
+
+    pub fn model(&self) -> &ControllerModel {
+        &self.model
+    }
+
+    /// New gains between two steps; the discretisations are recomputed only
+    /// when the observer, prefilter or loop rate changed. States are kept.
+    pub fn set_gains(&mut self, gains: &ControlGains) {
+        let dt = gains.dt_s();
+        self.obs_alpha.retune(gains.observer, dt);
+        self.obs_beta.retune(gains.observer, dt);
+        self.ref_alpha.retune(gains.prefilter, dt);
+        self.ref_beta.retune(gains.prefilter, dt);
+        if gains.model_scales != self.gains.model_scales {
+            self.model = self.base_model.scaled(&gains.model_scales);
+        }
+        self.gains = *gains;
+    }
+
+    /// Start observers at the measured α, β (rates from the gyros) and the
+    /// prefilters at rest on the measured α, β, so that engaging causes no
+    /// jump.
+    pub fn reset(&mut self, m: &Measurements) {
+        let ws = frames::body_to_stab_rates(m.alpha_rad, &Vector3::from(m.omega_body_radps));
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        self.obs_alpha.reset(finite(m.alpha_rad), finite(ws.y));
+        self.obs_beta.reset(finite(m.beta_rad), finite(-ws.z));
+        self.ref_alpha.reset(finite(m.alpha_rad));
+        self.ref_beta.reset(finite(m.beta_rad));
+    }
+
+    /// Observer estimates [α̂, q̂_s, β̂, r̂_s].
+    pub fn estimates(&self) -> [f64; 4] {
+        [
+            self.obs_alpha.eta1_hat(),
+            self.obs_alpha.eta2_hat(),
+            self.obs_beta.eta1_hat(),
+            -self.obs_beta.eta2_hat(),
+        ]
+    }
+
+    /// One control step. Never returns a non-finite command: a bad input (or
+    /// a bad result) holds the last good command and leaves the state as it
+    /// was.
+    pub fn step(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
+        let reason = m.first_invalid().map(str::to_string).or_else(|| {
+            (![sp.alpha_rad, sp.beta_rad, sp.ps_radps]
+                .iter()
+                .all(|v| v.is_finite()))
+            .then(|| "setpoint not finite".to_string())
+        });
+        if let Some(reason) = reason {
+            return self.hold(reason);
+        }
+        let saved = (
+            self.obs_alpha.clone(),
+            self.obs_beta.clone(),
+            self.ref_alpha.clone(),
+            self.ref_beta.clone(),
+        );
+        let out = self.compute(m, sp);
+        if out.all_finite() {
+            self.last_good = out.clone();
+            out
+        } else {
+            (self.obs_alpha, self.obs_beta, self.ref_alpha, self.ref_beta) = saved;
+            self.hold("non-finite result".to_string())
+        }
+    }
+
+    fn hold(&self, reason: String) -> ControlOutput {
+        let mut out = self.last_good.clone();
+        out.status = ControlStatus::HeldLastGood(reason);
+        out
+    }
+
+    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
+        let g = self.gains;
+        let omega_body = Vector3::from(m.omega_body_radps);
+        let omega_stab = frames::body_to_stab_rates(m.alpha_rad, &omega_body);
+        let ps = omega_stab.x;
+        let rho = air_density_kgm3(m.altitude_m);
+        let fc = FlightCondition {
+            alpha_rad: m.alpha_rad,
+            beta_rad: m.beta_rad,
+            ps_radps: ps,
+            airspeed_mps: m.airspeed_mps,
+            roll_rad: m.roll_rad,
+            pitch_rad: m.pitch_rad,
+            thrust_n: m.thrust_n,
+            qbar_pa: 0.5 * rho * m.airspeed_mps * m.airspeed_mps,
+        };
+        let k02 = g.observer.k02();
+        let sat = |v: f64, lim: f64| v.clamp(-lim, lim);
+
+        // α channel: η = [α, q_s], u = u2
+        let (fa, fa_p) = self.model.f_alpha(&fc, m.alpha_rad);
+        let ra = self.ref_alpha.current(sp.alpha_rad);
+        let la = channel_law(
+            &ChannelGains {
+                c: g.c_alpha,
+                kappa: g.kappa,
+            },
+            &ChannelInput {
+                y: m.alpha_rad,
+                eta1_hat: self.obs_alpha.eta1_hat(),
+                eta2_hat: self.obs_alpha.eta2_hat(),
+                f: fa,
+                f_prime: fa_p,
+                k02,
+                reference: ra,
+            },
+        );
+        let u2 = sat(la.u, g.u_max_radps2[1]);
+
+        // β channel: η = [β, −r_s], u = −u3
+        let (fb, fb_p) = self.model.f_beta(&fc, m.beta_rad);
+        let rb = self.ref_beta.current(sp.beta_rad);
+        let lb = channel_law(
+            &ChannelGains {
+                c: g.c_beta,
+                kappa: g.kappa,
+            },
+            &ChannelInput {
+                y: m.beta_rad,
+                eta1_hat: self.obs_beta.eta1_hat(),
+                eta2_hat: self.obs_beta.eta2_hat(),
+                f: fb,
+                f_prime: fb_p,
+                k02,
+                reference: rb,
+            },
+        );
+        let v_beta = sat(lb.u, g.u_max_radps2[2]);
+        let u3 = -v_beta;
+
+        let u1_raw = roll_rate_law(g.c_ps, sp.ps_radps, ps);
+        let u1 = sat(u1_raw, g.u_max_radps2[0]);
+        let u = Vector3::new(u1, u2, u3);
+
+        // allocation: α̇ from the estimated q_s and the model's f_α
+        let alpha_dot = self.obs_alpha.eta2_hat() + fa;
+        let omega_dot_body = frames::body_accel_from_stab(m.alpha_rad, alpha_dot, &omega_stab, &u);
+        let required =
+            allocation::required_moment(&self.model.inertia_kgm2, &omega_body, &omega_dot_body);
+        let aero = Vector3::from(
+            self.model
+                .moment_at_zero_deflection(&fc, &m.omega_body_radps),
+        );
+        let (surfaces_rad, clamped) = DirectInverse.allocate(
+            &(required - aero),
+            &self.model.effectiveness(&fc),
+            &self.model.surfaces,
+        );
+        let surfaces_norm = [0, 1, 2]
+            .map(|i| (surfaces_rad[i] / self.model.surfaces[i].norm_scale_rad).clamp(-1.0, 1.0));
+
+        let telemetry = ControlTelemetry {
+            alpha: ChannelTelemetry {
+                r: ra.r,
+                r_dot: ra.r_dot,
+                r_ddot: ra.r_ddot,
+                y: m.alpha_rad,
+                y_hat: self.obs_alpha.eta1_hat(),
+                rate_hat: self.obs_alpha.eta2_hat(),
+                f: fa,
+                f_prime: fa_p,
+                z1: la.z1,
+                z2: la.z2,
+                u: u2,
+            },
+            beta: ChannelTelemetry {
+                r: rb.r,
+                r_dot: rb.r_dot,
+                r_ddot: rb.r_ddot,
+                y: m.beta_rad,
+                y_hat: self.obs_beta.eta1_hat(),
+                rate_hat: self.obs_beta.eta2_hat(),
+                f: fb,
+                f_prime: fb_p,
+                z1: lb.z1,
+                z2: lb.z2,
+                u: v_beta,
+            },
+            ps_ref_radps: sp.ps_radps,
+            ps_radps: ps,
+            u_ps: u1,
+        };
+
+        // advance the observers with the applied (saturated) inputs, and the
+        // prefilters with the held commands
+        self.obs_alpha.update(m.alpha_rad, fa, u2);
+        self.obs_beta.update(m.beta_rad, fb, v_beta);
+        self.ref_alpha.advance(sp.alpha_rad);
+        self.ref_beta.advance(sp.beta_rad);
+
+        ControlOutput {
+            u_stab_radps2: [u1, u2, u3],
+            surfaces_rad,
+            surfaces_norm,
+            u_saturated: [u1 != u1_raw, u2 != la.u, v_beta != lb.u],
+            surfaces_clamped: clamped,
+            status: ControlStatus::Ok,
+            telemetry,
+        }
+    }
+}
+
+/// ISA troposphere density (the air-data computer's model).
+fn air_density_kgm3(altitude_m: f64) -> f64 {
+    let t = 288.15 - 0.0065 * altitude_m;
+    let p = 101_325.0 * (t / 288.15).powf(9.81 / (287.0 * 0.0065));
+    p / (287.0 * t)
+}

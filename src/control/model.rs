@@ -1,0 +1,178 @@
+//! The controller's own model of the airframe (DESIGN.md §2): f_α and f_β
+//! with their slopes for the backstepping law, and the aerodynamic moment
+//! model the allocator inverts.
+//!
+//! It is built from an airframe file but is a separate object, so a study of
+//! model mismatch scales it ([`ModelScales`], the MDL_* parameters) without
+//! touching the plant.
+
+use nalgebra::Matrix3;
+
+use super::table::{Spline, Table};
+
+/// Multipliers on the model for mismatch studies (1 = the airframe file).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModelScales {
+    pub mass: f64,
+    pub lift: f64,
+    pub side_force: f64,
+    pub inertia: f64,
+    pub control: f64,
+}
+
+impl Default for ModelScales {
+    fn default() -> Self {
+        Self {
+            mass: 1.0,
+            lift: 1.0,
+            side_force: 1.0,
+            inertia: 1.0,
+            control: 1.0,
+        }
+    }
+}
+
+/// Position limits of one effector and the deflection that normalised ±1
+/// stands for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceLimits {
+    pub min_rad: f64,
+    pub max_rad: f64,
+    /// deflection = normalised × `norm_scale_rad`
+    pub norm_scale_rad: f64,
+}
+
+/// Body-axis moment coefficients versus α (radians) at zero deflection, and
+/// the 3×3 effectiveness (rows: roll, pitch, yaw coefficient; columns:
+/// elevator, aileron, rudder; per radian).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MomentModel {
+    pub cm: Table,
+    pub cm_q: Table,
+    pub cl_beta: Table,
+    pub cl_p: Table,
+    pub cl_r: Table,
+    pub cn_beta: Table,
+    pub cn_p: Table,
+    pub cn_r: Table,
+    pub effectiveness: [[Table; 3]; 3],
+}
+
+/// Everything f_α, f_β need besides the channel's own state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightCondition {
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub ps_radps: f64,
+    pub airspeed_mps: f64,
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub thrust_n: f64,
+    pub qbar_pa: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerModel {
+    pub mass_kg: f64,
+    pub s_ref_m2: f64,
+    pub b_ref_m: f64,
+    pub c_ref_m: f64,
+    /// [[Ixx, 0, −Ixz], [0, Iyy, 0], [−Ixz, 0, Izz]]
+    pub inertia_kgm2: Matrix3<f64>,
+    /// Thrust-line offset below the c.g. (body z, m): pitching moment z·T.
+    pub z_thrust_m: f64,
+    pub g_mps2: f64,
+    /// C_L(α), α in radians; smooth so that f'(α) is continuous.
+    pub cl: Spline,
+    /// ∂C_Y/∂β versus α (per radian); C_Y(β) = C_Yβ(α) β.
+    pub cy_beta: Table,
+    pub moments: MomentModel,
+    /// elevator, aileron, rudder
+    pub surfaces: [SurfaceLimits; 3],
+}
+
+impl ControllerModel {
+    /// The model with mismatch scales applied.
+    pub fn scaled(&self, k: &ModelScales) -> Self {
+        let mut m = self.clone();
+        m.mass_kg *= k.mass;
+        m.inertia_kgm2 *= k.inertia;
+        m.cl = self.cl.scaled(k.lift);
+        m.cy_beta = self.cy_beta.scaled(k.side_force);
+        for row in m.moments.effectiveness.iter_mut() {
+            for t in row.iter_mut() {
+                *t = t.scaled(k.control);
+            }
+        }
+        m
+    }
+
+    /// f_α = −p_s tan β + (−L(α) − F_T sin α + m g1)/(m V_T cos β) and
+    /// ∂f_α/∂α (seed eq. 6 with g1, not the printed g2).
+    #[inline]
+    pub fn f_alpha(&self, fc: &FlightCondition, alpha_rad: f64) -> (f64, f64) {
+        let (cl, dcl) = self.cl.eval(alpha_rad);
+        let (sa, ca) = alpha_rad.sin_cos();
+        let (st, ct) = fc.pitch_rad.sin_cos();
+        let cp = fc.roll_rad.cos();
+        let g1 = self.g_mps2 * (ca * ct * cp + sa * st);
+        let dg1 = self.g_mps2 * (-sa * ct * cp + ca * st);
+        let qs = fc.qbar_pa * self.s_ref_m2;
+        let den = self.mass_kg * fc.airspeed_mps * fc.beta_rad.cos();
+        let f = -fc.ps_radps * fc.beta_rad.tan()
+            + (-qs * cl - fc.thrust_n * sa + self.mass_kg * g1) / den;
+        let df = (-qs * dcl - fc.thrust_n * ca + self.mass_kg * dg1) / den;
+        (f, df)
+    }
+
+    /// f_β = (Y(β) − F_T cos α sin β + m g2)/(m V_T) and ∂f_β/∂β (seed eq. 8
+    /// with g2, not the printed g3).
+    #[inline]
+    pub fn f_beta(&self, fc: &FlightCondition, beta_rad: f64) -> (f64, f64) {
+        let cyb = self.cy_beta.eval(fc.alpha_rad);
+        let (sb, cb) = beta_rad.sin_cos();
+        let (sa, ca) = fc.alpha_rad.sin_cos();
+        let (st, ct) = fc.pitch_rad.sin_cos();
+        let (sp, cp) = fc.roll_rad.sin_cos();
+        let g2 = self.g_mps2 * (cb * ct * sp + sb * ca * st - sa * sb * ct * cp);
+        let dg2 = self.g_mps2 * (-sb * ct * sp + cb * ca * st - sa * cb * ct * cp);
+        let qs = fc.qbar_pa * self.s_ref_m2;
+        let den = self.mass_kg * fc.airspeed_mps;
+        let f = (qs * cyb * beta_rad - fc.thrust_n * ca * sb + self.mass_kg * g2) / den;
+        let df = (qs * cyb - fc.thrust_n * ca * cb + self.mass_kg * dg2) / den;
+        (f, df)
+    }
+
+    /// Body-axis aerodynamic + thrust moment (N·m) at zero deflection, with
+    /// body rates `omega_body_radps` = [p, q, r].
+    pub fn moment_at_zero_deflection(
+        &self,
+        fc: &FlightCondition,
+        omega_body_radps: &[f64; 3],
+    ) -> [f64; 3] {
+        let a = fc.alpha_rad;
+        let mm = &self.moments;
+        let v2 = 2.0 * fc.airspeed_mps;
+        let p_hat = omega_body_radps[0] * self.b_ref_m / v2;
+        let q_hat = omega_body_radps[1] * self.c_ref_m / v2;
+        let r_hat = omega_body_radps[2] * self.b_ref_m / v2;
+        let cl =
+            mm.cl_beta.eval(a) * fc.beta_rad + mm.cl_p.eval(a) * p_hat + mm.cl_r.eval(a) * r_hat;
+        let cm = mm.cm.eval(a) + mm.cm_q.eval(a) * q_hat;
+        let cn =
+            mm.cn_beta.eval(a) * fc.beta_rad + mm.cn_p.eval(a) * p_hat + mm.cn_r.eval(a) * r_hat;
+        let qs = fc.qbar_pa * self.s_ref_m2;
+        [
+            qs * self.b_ref_m * cl,
+            qs * self.c_ref_m * cm + self.z_thrust_m * fc.thrust_n,
+            qs * self.b_ref_m * cn,
+        ]
+    }
+
+    /// ∂M/∂δ (N·m per rad), columns elevator, aileron, rudder.
+    pub fn effectiveness(&self, fc: &FlightCondition) -> Matrix3<f64> {
+        let qs = fc.qbar_pa * self.s_ref_m2;
+        let arm = [self.b_ref_m, self.c_ref_m, self.b_ref_m];
+        Matrix3::from_fn(|i, j| qs * arm[i] * self.moments.effectiveness[i][j].eval(fc.alpha_rad))
+    }
+}
