@@ -214,3 +214,52 @@ mod tests {
         assert_eq!(p.get("BS_C_ALPHA"), Some(7.5));
     }
 }
+
+/// The control law's gains from a parameter set.
+pub fn gains(p: &ParamSet) -> crate::control::ControlGains {
+    use crate::control::{ControlGains, ModelScales, ObserverGains, PrefilterGains};
+    let v = |name: &str| f64::from(p.req(name));
+    ControlGains {
+        c_alpha: v("BS_C_ALPHA"),
+        c_beta: v("BS_C_BETA"),
+        c_ps: v("BS_C_PS"),
+        kappa: v("BS_KAPPA"),
+        observer: ObserverGains {
+            eps_s: v("OBS_EPS"),
+            gamma: v("OBS_GAMMA"),
+            a1: v("OBS_A1"),
+        },
+        u_max_radps2: [v("U_MAX_P"), v("U_MAX_Q"), v("U_MAX_R")],
+        prefilter: PrefilterGains {
+            wn_radps: v("REF_WN"),
+            zeta: v("REF_ZETA"),
+        },
+        loop_hz: v("LOOP_HZ"),
+        model_scales: ModelScales {
+            mass: v("MDL_MASS_SCL"),
+            lift: v("MDL_CL_SCL"),
+            side_force: v("MDL_CY_SCL"),
+            inertia: v("MDL_INER_SCL"),
+            control: v("MDL_CTRL_SCL"),
+        },
+    }
+}
+
+/// The parameter table as Markdown (the README's copy is checked against it).
+pub fn markdown_table() -> String {
+    let mut out = String::from(
+        "| index | name | default | min | max | units | description |\n|---:|---|---:|---:|---:|---|---|\n",
+    );
+    for (i, s) in specs().iter().enumerate() {
+        out.push_str(&format!(
+            "| {i} | `{}` | {} | {} | {} | {} | {} |\n",
+            s.name,
+            s.default,
+            s.min,
+            s.max,
+            s.units,
+            s.description.replace('|', "\\|")
+        ));
+    }
+    out
+}

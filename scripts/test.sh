@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Every test of the project: formatting, lints, the Rust suites (release
+# build: the lockstep simulations run far faster), then the pymavlink
+# ground-station suite in its own virtual environment (created here from the
+# pinned tests/gcs/requirements.txt, so a fresh machine needs nothing else).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n== %s\n' "$*"; }
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "cargo test (release)"
+cargo test --workspace --release
+
+step "python venv (tests/gcs/requirements.txt)"
+VENV=${BACKSTEP_VENV:-.venv}
+if [ ! -x "$VENV/bin/python" ]; then
+  python3 -m venv "$VENV"
+fi
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r tests/gcs/requirements.txt
+
+step "pytest tests/gcs"
+cargo build --release --bin backstep
+# pytest exits 5 when it collects nothing: that is a failure here, not a pass.
+BACKSTEP_BIN="$PWD/target/release/backstep" "$VENV/bin/python" -m pytest tests/gcs -q
