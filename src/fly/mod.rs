@@ -1,0 +1,18 @@
+//! `backstep fly`: scripted maneuvers flown in-process in lockstep, judged by
+//! their own pass criteria, leaving a CSV, a summary, a telemetry log and
+//! plots (DESIGN.md §6).
+//!
+//! ```text
+//! script.toml ─► script::parse ─► Script ─► runner::fly ─► Flight (records, trace)
+//!                                   │          │ plant.sensors → driver → plant.step × N
+//!                                   │          ▼
+//!                                   └─► criteria::evaluate ─► report (table, summary.json)
+//!                                                  output: run.csv, plots, .tlog
+//! ```
+//!
+//! Pure parts: [`script`], [`timeline`], [`criteria`]. The runner owns the
+//! lockstep loop; [`cli`] owns files, progress and the exit code.
+
+pub mod criteria;
+pub mod script;
+pub mod timeline;
