@@ -1,0 +1,744 @@
+//! The plant: one airframe (6-DOF or ideal), its effectors, engine and sensors, advanced
+//! in fixed physics steps. Pure: no clock, no I/O; time is the count of steps taken.
+
+use crate::actuators::{ActuatorCommands, DelayLine, Engine, SurfaceActuator};
+use crate::aero::body_force_coefficients;
+use crate::airframe::{Airframe, AirframeKind};
+use crate::atmosphere::isa;
+use crate::ideal::{IdealCondition, IdealModel, IdealState};
+use crate::options::{FaultSpec, PlantOptions};
+use crate::rigid_body::{BodyDerivative, BodyState, ForceInputs, PhysicsSwitches, RigidBody};
+use crate::sensors::{
+    add_bias_and_noise, apply_fault, channel_values, SensorDynamics, SensorSignals,
+};
+use crate::state::{AircraftState, EffectorPositions};
+use crate::table::interp;
+use crate::trim::{trim, trim_body_state, TrimCondition, TrimError, TrimPoint};
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// Physics rates accepted (Hz): slow enough to be meaningful, fast enough for the paper's 10 kHz.
+pub const PHYSICS_HZ_RANGE: (f64, f64) = (100.0, 100_000.0);
+/// Longest computer delay accepted (s).
+pub const MAX_COMPUTER_DELAY_S: f64 = 1.0;
+
+/// What the autopilot sees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorReadings {
+    pub time_s: f64,
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    /// True airspeed.
+    pub airspeed_mps: f64,
+    pub altitude_m: f64,
+    pub omega_body_radps: [f64; 3],
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub yaw_rad: f64,
+    /// w, x, y, z, body → NED, built from the reported roll, pitch, yaw.
+    pub quaternion: [f64; 4],
+    /// Truth (no navigation sensor model).
+    pub position_ned_m: [f64; 3],
+    /// Truth.
+    pub velocity_ned_mps: [f64; 3],
+    /// Specific force (accelerometer at the c.g.), truth.
+    pub accel_body_mps2: [f64; 3],
+    /// Reported airspeed over the speed of sound at the true altitude.
+    pub mach: f64,
+    /// false while a Dropout fault holds the frame.
+    pub fresh: bool,
+}
+
+/// Why a plant could not be built or reconfigured.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlantError {
+    #[error(transparent)]
+    Trim(#[from] TrimError),
+    #[error("plant option {field}: {reason}")]
+    InvalidOption { field: &'static str, reason: String },
+    #[error("not supported by the {kind:?} model: {what}")]
+    Unsupported {
+        kind: AirframeKind,
+        what: &'static str,
+    },
+}
+
+/// Time derivative of every state at the current instant (for fixed-point checks).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateDerivative {
+    /// (name, value) in SI units per second.
+    pub components: Vec<(&'static str, f64)>,
+}
+
+impl StateDerivative {
+    /// The component with the largest magnitude.
+    pub fn largest(&self) -> Option<(&'static str, f64)> {
+        self.components
+            .iter()
+            .copied()
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct SixDofPlant {
+    body: RigidBody,
+    state: BodyState,
+    elevator: SurfaceActuator,
+    aileron: SurfaceActuator,
+    rudder: SurfaceActuator,
+    engine: Engine,
+    delay: DelayLine,
+}
+
+impl SixDofPlant {
+    fn effectors(&self) -> EffectorPositions {
+        EffectorPositions {
+            elevator_rad: self.elevator.position_rad,
+            aileron_rad: self.aileron.position_rad,
+            rudder_rad: self.rudder.position_rad,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct IdealPlant {
+    model: IdealModel,
+    state: IdealState,
+    attitude: UnitQuaternion<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Model {
+    SixDof(Box<SixDofPlant>),
+    Ideal(IdealPlant),
+}
+
+/// The flight-dynamics plant. See the crate docs for what it models.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plant {
+    af: Airframe,
+    opts: PlantOptions,
+    trim: TrimPoint,
+    model: Model,
+    truth: AircraftState,
+    sensors: SensorDynamics,
+    dt_s: f64,
+    /// Time at the last physics-rate change, and steps since (exact time without drift).
+    time_base_s: f64,
+    steps_since_base: u64,
+    /// Steps since start: the noise stream index.
+    step_index: u64,
+    /// Channel values captured when the active fault began.
+    fault_held: Option<[f64; 3]>,
+}
+
+fn validate_options(o: &PlantOptions) -> Result<(), PlantError> {
+    let bad =
+        |field: &'static str, reason: String| Err(PlantError::InvalidOption { field, reason });
+    let (lo, hi) = PHYSICS_HZ_RANGE;
+    if !(o.physics_hz.is_finite() && (lo..=hi).contains(&o.physics_hz)) {
+        return bad(
+            "physics_hz",
+            format!("{} outside [{lo}, {hi}]", o.physics_hz),
+        );
+    }
+    if !(o.computer_delay_s.is_finite()
+        && (0.0..=MAX_COMPUTER_DELAY_S).contains(&o.computer_delay_s))
+    {
+        return bad(
+            "computer_delay_s",
+            format!("{} outside [0, {MAX_COMPUTER_DELAY_S}]", o.computer_delay_s),
+        );
+    }
+    let n = &o.noise;
+    for (field, v) in [
+        ("noise.alpha_deg", n.alpha_deg),
+        ("noise.beta_deg", n.beta_deg),
+        ("noise.airspeed_mps", n.airspeed_mps),
+        ("noise.altitude_m", n.altitude_m),
+        ("noise.gyro_dps", n.gyro_dps),
+        ("noise.attitude_deg", n.attitude_deg),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return bad(
+                field,
+                format!("standard deviation must be finite and >= 0, got {v}"),
+            );
+        }
+    }
+    let finite = [
+        ("noise.alpha_bias_deg", n.alpha_bias_deg),
+        ("noise.beta_bias_deg", n.beta_bias_deg),
+        ("noise.airspeed_bias_mps", n.airspeed_bias_mps),
+        ("noise.altitude_bias_m", n.altitude_bias_m),
+        (
+            "noise.gyro_bias_dps",
+            n.gyro_bias_dps[0] + n.gyro_bias_dps[1] + n.gyro_bias_dps[2],
+        ),
+        ("noise.attitude_bias_deg", n.attitude_bias_deg),
+        (
+            "wind_ned_mps",
+            o.wind_ned_mps[0] + o.wind_ned_mps[1] + o.wind_ned_mps[2],
+        ),
+    ];
+    for (field, v) in finite {
+        if !v.is_finite() {
+            return bad(field, "must be finite".to_string());
+        }
+    }
+    if let Some(f) = &o.fault {
+        if !(f.start_s.is_finite()
+            && f.duration_s.is_finite()
+            && f.duration_s >= 0.0
+            && f.magnitude.is_finite())
+        {
+            return bad(
+                "fault",
+                format!("start, duration (>= 0) and magnitude must be finite, got {f:?}"),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn delay_steps(opts: &PlantOptions) -> usize {
+    (opts.computer_delay_s * opts.physics_hz).round() as usize
+}
+
+impl Plant {
+    /// A plant at trim at `cond`: state, actuators, engine, delay line and sensor filters
+    /// all at rest on the trim point.
+    ///
+    /// # Errors
+    /// [`PlantError::InvalidOption`] for an out-of-range option, [`PlantError::Trim`] when
+    /// the airframe cannot trim at `cond`.
+    pub fn new(
+        af: Airframe,
+        opts: PlantOptions,
+        cond: &TrimCondition,
+    ) -> Result<Plant, PlantError> {
+        validate_options(&opts)?;
+        let trim = trim(&af, cond)?;
+        let dt_s = 1.0 / opts.physics_hz;
+        let wind = Vector3::from(opts.wind_ned_mps);
+        let (model, truth) = match af.kind {
+            AirframeKind::SixDof => {
+                let a = &af.actuators;
+                let c = &trim.commands;
+                let mut state = trim_body_state(&trim);
+                let attitude = UnitQuaternion::new_unchecked(state.attitude);
+                // Trim is air-relative; the aircraft moves with the air mass on top.
+                state.velocity_body_mps += attitude.inverse_transform_vector(&wind);
+                let plant = SixDofPlant {
+                    body: RigidBody::new(&af),
+                    state,
+                    elevator: SurfaceActuator::new(
+                        a.elevator,
+                        a.elevator.norm_to_rad(c.elevator_norm),
+                        dt_s,
+                    ),
+                    aileron: SurfaceActuator::new(
+                        a.aileron,
+                        a.aileron.norm_to_rad(c.aileron_norm),
+                        dt_s,
+                    ),
+                    rudder: SurfaceActuator::new(
+                        a.rudder,
+                        a.rudder.norm_to_rad(c.rudder_norm),
+                        dt_s,
+                    ),
+                    engine: Engine::new(af.engine, c.throttle * af.engine.max_thrust_n, dt_s),
+                    delay: DelayLine::new(delay_steps(&opts), *c),
+                };
+                let truth = six_dof_truth(&plant, wind);
+                (Model::SixDof(Box::new(plant)), truth)
+            }
+            AirframeKind::Ideal => {
+                let condition = IdealCondition {
+                    airspeed_mps: trim.airspeed_mps,
+                    theta_rad: trim.theta_rad,
+                    phi_rad: 0.0,
+                    altitude_m: trim.altitude_m,
+                    density_kgm3: isa(trim.altitude_m).density_kgm3,
+                    thrust_n: trim.thrust_n,
+                };
+                let plant = IdealPlant {
+                    model: IdealModel::new(&af, condition),
+                    state: IdealState {
+                        alpha_rad: trim.alpha_rad,
+                        ..Default::default()
+                    },
+                    attitude: UnitQuaternion::from_euler_angles(
+                        condition.phi_rad,
+                        condition.theta_rad,
+                        0.0,
+                    ),
+                };
+                let truth = ideal_truth(&plant, wind, 0.0);
+                (Model::Ideal(plant), truth)
+            }
+        };
+        let signals = true_signals_of(&model, &truth);
+        let sensors = SensorDynamics::new(&af.sensors, dt_s, &signals);
+        Ok(Plant {
+            af,
+            opts,
+            trim,
+            model,
+            truth,
+            sensors,
+            dt_s,
+            time_base_s: 0.0,
+            steps_since_base: 0,
+            step_index: 0,
+            fault_held: None,
+        })
+    }
+
+    /// One physics step of 1/physics_hz with `cmd` arriving at its start.
+    pub fn step(&mut self, cmd: &ActuatorCommands) {
+        let dt = self.dt_s;
+        match &mut self.model {
+            Model::SixDof(p) => {
+                let applied = p.delay.push(*cmd);
+                let wind = self.truth.wind_ned_mps;
+                let start = ForceInputs {
+                    effectors: p.effectors(),
+                    thrust_n: p.engine.thrust_n,
+                    wind_ned_mps: wind,
+                };
+                let a = &self.af.actuators;
+                let (el_mid, el_end) = p
+                    .elevator
+                    .step(a.elevator.norm_to_rad(applied.elevator_norm));
+                let (ai_mid, ai_end) = p.aileron.step(a.aileron.norm_to_rad(applied.aileron_norm));
+                let (ru_mid, ru_end) = p.rudder.step(a.rudder.norm_to_rad(applied.rudder_norm));
+                let (t_mid, t_end) = p.engine.step(applied.throttle);
+                let at = |e, r, ru, t| ForceInputs {
+                    effectors: EffectorPositions {
+                        elevator_rad: e,
+                        aileron_rad: r,
+                        rudder_rad: ru,
+                    },
+                    thrust_n: t,
+                    wind_ned_mps: wind,
+                };
+                let inputs = [
+                    start,
+                    at(el_mid, ai_mid, ru_mid, t_mid),
+                    at(el_end, ai_end, ru_end, t_end),
+                ];
+                p.state = p.body.rk4_step(&self.af, &p.state, &inputs, dt);
+                self.truth = six_dof_truth(p, wind);
+            }
+            Model::Ideal(p) => {
+                // A NaN input must not poison the state: treat it as no acceleration.
+                let u = cmd
+                    .omega_dot_stab_radps2
+                    .map(|v| if v.is_finite() { v } else { 0.0 });
+                p.state = p.model.rk4_step(&self.af, &p.state, &u, dt);
+            }
+        }
+        self.steps_since_base += 1;
+        self.step_index += 1;
+        if let Model::Ideal(p) = &self.model {
+            self.truth = ideal_truth(p, self.truth.wind_ned_mps, self.time_s());
+        }
+        if self.opts.sensor_dynamics && matches!(self.model, Model::SixDof(_)) {
+            let signals = true_signals_of(&self.model, &self.truth);
+            self.sensors.step(&signals);
+        }
+        self.update_fault_hold();
+    }
+
+    /// Steps for `duration_s` rounded to a whole number of physics steps.
+    pub fn advance(&mut self, cmd: &ActuatorCommands, duration_s: f64) {
+        let n = (duration_s * self.opts.physics_hz).round().max(0.0) as u64;
+        for _ in 0..n {
+            self.step(cmd);
+        }
+    }
+
+    fn active_fault(&self) -> Option<&FaultSpec> {
+        self.opts
+            .fault
+            .as_ref()
+            .filter(|f| f.active_at(self.time_s(), self.dt_s))
+    }
+
+    fn update_fault_hold(&mut self) {
+        match self.active_fault().copied() {
+            Some(f) if self.fault_held.is_none() => {
+                let s = self.signals_before_fault();
+                self.fault_held = Some(channel_values(&s, f.sensor));
+            }
+            Some(_) => {}
+            None => self.fault_held = None,
+        }
+    }
+
+    fn signals_before_fault(&self) -> SensorSignals {
+        let mut s = if self.opts.sensor_dynamics && matches!(self.model, Model::SixDof(_)) {
+            self.sensors.output()
+        } else {
+            true_signals_of(&self.model, &self.truth)
+        };
+        add_bias_and_noise(&mut s, &self.opts.noise, self.opts.seed, self.step_index);
+        s
+    }
+
+    /// What the autopilot sees now (dynamics, bias, noise, faults).
+    pub fn sensors(&self) -> SensorReadings {
+        let mut s = self.signals_before_fault();
+        let mut fresh = true;
+        if let Some(f) = self.active_fault() {
+            let held = self
+                .fault_held
+                .unwrap_or_else(|| channel_values(&s, f.sensor));
+            fresh = apply_fault(&mut s, f, held);
+        }
+        let q = UnitQuaternion::from_euler_angles(s.roll_rad, s.pitch_rad, s.yaw_rad);
+        let v_ned = self.truth.velocity_ned_mps();
+        SensorReadings {
+            time_s: self.time_s(),
+            alpha_rad: s.alpha_rad,
+            beta_rad: s.beta_rad,
+            airspeed_mps: s.airspeed_mps,
+            altitude_m: s.altitude_m,
+            omega_body_radps: s.omega_body_radps,
+            roll_rad: s.roll_rad,
+            pitch_rad: s.pitch_rad,
+            yaw_rad: s.yaw_rad,
+            quaternion: [q.w, q.i, q.j, q.k],
+            position_ned_m: self.truth.position_ned_m.into(),
+            velocity_ned_mps: v_ned.into(),
+            accel_body_mps2: self.specific_force_body_mps2().into(),
+            mach: s.airspeed_mps / isa(self.truth.altitude_m()).speed_of_sound_mps,
+            fresh,
+        }
+    }
+
+    fn body_derivative(&self) -> Option<BodyDerivative> {
+        match &self.model {
+            Model::SixDof(p) => Some(p.body.derivative(
+                &self.af,
+                &p.state,
+                &ForceInputs {
+                    effectors: p.effectors(),
+                    thrust_n: p.engine.thrust_n,
+                    wind_ned_mps: self.truth.wind_ned_mps,
+                },
+            )),
+            Model::Ideal(_) => None,
+        }
+    }
+
+    fn specific_force_body_mps2(&self) -> Vector3<f64> {
+        match &self.model {
+            Model::SixDof(_) => self
+                .body_derivative()
+                .map_or_else(Vector3::zeros, |d| d.specific_force_body_mps2),
+            Model::Ideal(p) => {
+                // The reduced model has lift, side force and thrust (no drag).
+                let c = &p.model.condition;
+                let qbar_s =
+                    0.5 * c.density_kgm3 * c.airspeed_mps.powi(2) * self.af.geometry.s_ref_m2;
+                let lon = &self.af.aero.longitudinal;
+                let cl = interp(&lon.cl, lon.grid.locate(p.state.alpha_rad));
+                let (cx, cz) = body_force_coefficients(cl, 0.0, p.state.alpha_rad);
+                let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
+                Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s)
+                    / self.af.mass.mass_kg
+            }
+        }
+    }
+
+    /// Every state derivative now, named (to check that trim is a fixed point).
+    pub fn state_derivative(&self) -> StateDerivative {
+        let mut c: Vec<(&'static str, f64)> = Vec::new();
+        match &self.model {
+            Model::SixDof(p) => {
+                if let Some(d) = self.body_derivative() {
+                    let v = self.truth.velocity_ned_mps();
+                    // Position moves at flight speed; only its vertical rate should vanish at level trim.
+                    c.push(("altitude_rate_mps", -d.position_ned_mps.z));
+                    c.push(("east_rate_mps", d.position_ned_mps.y - v.y));
+                    for (n, x) in ["u_dot", "v_dot", "w_dot"]
+                        .into_iter()
+                        .zip(d.velocity_body_mps2.iter())
+                    {
+                        c.push((n, *x));
+                    }
+                    for (n, x) in ["p_dot", "q_dot", "r_dot"]
+                        .into_iter()
+                        .zip(d.omega_body_radps2.iter())
+                    {
+                        c.push((n, *x));
+                    }
+                    let q = d.attitude_per_s;
+                    for (n, x) in ["qw_dot", "qx_dot", "qy_dot", "qz_dot"]
+                        .into_iter()
+                        .zip([q.w, q.i, q.j, q.k])
+                    {
+                        c.push((n, x));
+                    }
+                }
+                let next = p.delay.pending().next().copied().unwrap_or_default();
+                let a = &self.af.actuators;
+                for (name_lag, name_rl, act, target) in [
+                    (
+                        "elevator_rate",
+                        "elevator_rate_limiter",
+                        &p.elevator,
+                        a.elevator.norm_to_rad(next.elevator_norm),
+                    ),
+                    (
+                        "aileron_rate",
+                        "aileron_rate_limiter",
+                        &p.aileron,
+                        a.aileron.norm_to_rad(next.aileron_norm),
+                    ),
+                    (
+                        "rudder_rate",
+                        "rudder_rate_limiter",
+                        &p.rudder,
+                        a.rudder.norm_to_rad(next.rudder_norm),
+                    ),
+                ] {
+                    c.push((name_lag, act.rate_radps()));
+                    c.push((name_rl, (target - act.rate_limited_rad) / self.dt_s));
+                }
+                c.push((
+                    "thrust_rate",
+                    (p.engine.commanded_thrust_n(next.throttle) - p.engine.thrust_n)
+                        / self.af.engine.tau_s,
+                ));
+            }
+            Model::Ideal(p) => {
+                let d = p.model.derivative(&self.af, &p.state, &[0.0; 3]);
+                c.push(("p_s_dot", d.p_s_radps));
+                c.push(("alpha_dot", d.alpha_rad));
+                c.push(("q_s_dot", d.q_s_radps));
+                c.push(("beta_dot", d.beta_rad));
+                c.push(("r_s_dot", d.r_s_radps));
+            }
+        }
+        StateDerivative { components: c }
+    }
+
+    pub fn truth(&self) -> &AircraftState {
+        &self.truth
+    }
+
+    /// The reduced model's state (None for a 6-DOF airframe).
+    pub fn ideal_state(&self) -> Option<&IdealState> {
+        match &self.model {
+            Model::Ideal(p) => Some(&p.state),
+            Model::SixDof(_) => None,
+        }
+    }
+
+    /// Elevator, aileron, rudder actual positions (rad).
+    pub fn effector_positions_rad(&self) -> [f64; 3] {
+        self.truth.effectors.as_array()
+    }
+
+    pub fn trim_point(&self) -> &TrimPoint {
+        &self.trim
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.time_base_s + self.steps_since_base as f64 * self.dt_s
+    }
+
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    pub fn airframe(&self) -> &Airframe {
+        &self.af
+    }
+
+    pub fn options(&self) -> &PlantOptions {
+        &self.opts
+    }
+
+    /// Applies new options live (SIM_* changes) without resetting the state. A new
+    /// physics rate re-discretises every subsystem; a new delay keeps the commands in
+    /// flight (padding with the oldest or dropping the oldest); a new wind acts as a step gust.
+    ///
+    /// # Errors
+    /// [`PlantError::InvalidOption`]; the plant is unchanged on error.
+    pub fn set_options(&mut self, opts: PlantOptions) -> Result<(), PlantError> {
+        validate_options(&opts)?;
+        if opts.physics_hz != self.opts.physics_hz {
+            self.time_base_s = self.time_s();
+            self.steps_since_base = 0;
+            self.dt_s = 1.0 / opts.physics_hz;
+            self.sensors.set_dt(self.dt_s);
+            if let Model::SixDof(p) = &mut self.model {
+                for a in [&mut p.elevator, &mut p.aileron, &mut p.rudder] {
+                    a.set_dt(self.dt_s);
+                }
+                p.engine.set_dt(self.dt_s);
+            }
+        }
+        if let Model::SixDof(p) = &mut self.model {
+            let n = delay_steps(&opts);
+            if n != p.delay.steps() {
+                let pending: Vec<ActuatorCommands> = p.delay.pending().copied().collect();
+                let oldest = pending.first().copied().unwrap_or(self.trim.commands);
+                let mut line = DelayLine::new(0, oldest);
+                let kept: Vec<ActuatorCommands> = if n >= pending.len() {
+                    std::iter::repeat_n(oldest, n - pending.len())
+                        .chain(pending)
+                        .collect()
+                } else {
+                    pending[pending.len() - n..].to_vec()
+                };
+                if n > 0 {
+                    line = DelayLine::new(n, oldest);
+                    for c in kept {
+                        line.push(c);
+                    }
+                }
+                p.delay = line;
+            }
+        }
+        self.truth.wind_ned_mps = Vector3::from(opts.wind_ned_mps);
+        if opts.sensor_dynamics && !self.opts.sensor_dynamics {
+            // Switching the dynamics on starts the filters at rest on the current truth.
+            self.sensors
+                .reset_to(&true_signals_of(&self.model, &self.truth));
+        }
+        self.opts = opts;
+        self.fault_held = None;
+        self.update_fault_hold();
+        Ok(())
+    }
+
+    /// True when α is outside the airframe's real data (e.g. above 30° for gam).
+    pub fn out_of_model(&self) -> bool {
+        let (lo, hi) = self.af.aero.alpha_valid_range_rad();
+        let alpha = match &self.model {
+            Model::Ideal(p) => p.state.alpha_rad,
+            Model::SixDof(_) => self.truth.alpha_rad(),
+        };
+        !(lo..=hi).contains(&alpha)
+    }
+
+    /// Which forces act (6-DOF only) — for verification tests such as conservation laws.
+    ///
+    /// # Errors
+    /// [`PlantError::Unsupported`] for the ideal model.
+    pub fn set_physics_switches(&mut self, switches: PhysicsSwitches) -> Result<(), PlantError> {
+        match &mut self.model {
+            Model::SixDof(p) => {
+                p.body.switches = switches;
+                Ok(())
+            }
+            Model::Ideal(_) => Err(PlantError::Unsupported {
+                kind: AirframeKind::Ideal,
+                what: "physics switches",
+            }),
+        }
+    }
+
+    /// Places the 6-DOF rigid body at `state` (position, velocity, attitude, rates; the
+    /// effectors, engine and wind keep their own states). Sensor filters restart at rest.
+    ///
+    /// # Errors
+    /// [`PlantError::Unsupported`] for the ideal model.
+    pub fn set_body_state(&mut self, state: &AircraftState) -> Result<(), PlantError> {
+        match &mut self.model {
+            Model::SixDof(p) => {
+                p.state = BodyState {
+                    position_ned_m: state.position_ned_m,
+                    velocity_body_mps: state.velocity_body_mps,
+                    attitude: *state.attitude.quaternion(),
+                    omega_body_radps: state.omega_body_radps,
+                };
+                self.truth = six_dof_truth(p, self.truth.wind_ned_mps);
+                self.sensors
+                    .reset_to(&true_signals_of(&self.model, &self.truth));
+                Ok(())
+            }
+            Model::Ideal(_) => Err(PlantError::Unsupported {
+                kind: AirframeKind::Ideal,
+                what: "set_body_state (use the trim condition)",
+            }),
+        }
+    }
+
+    /// Places the reduced model at `state`.
+    ///
+    /// # Errors
+    /// [`PlantError::Unsupported`] for a 6-DOF airframe.
+    pub fn set_ideal_state(&mut self, state: &IdealState) -> Result<(), PlantError> {
+        match &mut self.model {
+            Model::Ideal(p) => {
+                p.state = *state;
+                self.truth = ideal_truth(
+                    p,
+                    self.truth.wind_ned_mps,
+                    self.time_base_s + self.steps_since_base as f64 * self.dt_s,
+                );
+                Ok(())
+            }
+            Model::SixDof(_) => Err(PlantError::Unsupported {
+                kind: AirframeKind::SixDof,
+                what: "set_ideal_state",
+            }),
+        }
+    }
+}
+
+fn six_dof_truth(p: &SixDofPlant, wind_ned_mps: Vector3<f64>) -> AircraftState {
+    AircraftState {
+        position_ned_m: p.state.position_ned_m,
+        velocity_body_mps: p.state.velocity_body_mps,
+        attitude: UnitQuaternion::new_unchecked(p.state.attitude),
+        omega_body_radps: p.state.omega_body_radps,
+        effectors: p.effectors(),
+        thrust_n: p.engine.thrust_n,
+        wind_ned_mps,
+    }
+}
+
+/// The reduced model seen as an aircraft: velocity from (V_T, α, β) with the air mass,
+/// rates from stability axes, the frozen attitude, a straight track at V_T.
+fn ideal_truth(p: &IdealPlant, wind_ned_mps: Vector3<f64>, time_s: f64) -> AircraftState {
+    let c = &p.model.condition;
+    let s = &p.state;
+    let (sa, ca) = s.alpha_rad.sin_cos();
+    let (sb, cb) = s.beta_rad.sin_cos();
+    let v_air = Vector3::new(ca * cb, sb, sa * cb) * c.airspeed_mps;
+    AircraftState {
+        position_ned_m: Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m)
+            + wind_ned_mps * time_s,
+        velocity_body_mps: v_air + p.attitude.inverse_transform_vector(&wind_ned_mps),
+        attitude: p.attitude,
+        omega_body_radps: Vector3::from(s.omega_body_radps()),
+        effectors: EffectorPositions::default(),
+        thrust_n: c.thrust_n,
+        wind_ned_mps,
+    }
+}
+
+fn true_signals_of(model: &Model, t: &AircraftState) -> SensorSignals {
+    let (roll, pitch, yaw) = t.euler_rad();
+    let (alpha, beta) = match model {
+        Model::Ideal(p) => (p.state.alpha_rad, p.state.beta_rad),
+        Model::SixDof(_) => (t.alpha_rad(), t.beta_rad()),
+    };
+    SensorSignals {
+        airspeed_mps: t.airspeed_mps(),
+        alpha_rad: alpha,
+        beta_rad: beta,
+        altitude_m: t.altitude_m(),
+        omega_body_radps: t.omega_body_radps.into(),
+        roll_rad: roll,
+        pitch_rad: pitch,
+        yaw_rad: yaw,
+    }
+}
