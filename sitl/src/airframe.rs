@@ -3,7 +3,7 @@
 //! error names the offending field (`aero.longitudinal.alpha_deg: not strictly
 //! increasing at index 4`), so a bad file is fixed from the message alone.
 
-use crate::table::{interp, Grid};
+use crate::table::{hermite, interp, Grid, GridPoint};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -221,10 +221,9 @@ macro_rules! aero_block {
                 Ok($Tables { grid, real_data, $($field,)* })
             }
 
-            /// All tables at `alpha_rad` (linear interpolation, held constant outside the grid).
+            /// All tables at a located α, linearly interpolated.
             #[inline]
-            pub fn at(&self, alpha_rad: f64) -> $At {
-                let g = self.grid.locate(alpha_rad);
+            fn at_linear(&self, g: GridPoint) -> $At {
                 $At { $($field: interp(&self.$field, g),)* }
             }
         }
@@ -238,6 +237,10 @@ aero_block!("aero.longitudinal", RawLongitudinal, LongitudinalTables, Longitudin
     cd <- cd * 1.0;
     /// Pitching moment coefficient about the ARP.
     cm <- cm * 1.0;
+    /// Node slope dC_L/dα per rad (drives the Hermite interpolation of `cl`).
+    cl_alpha_per_rad <- cl_alpha_per_deg * DEG_PER_RAD;
+    /// Node slope dC_m/dα per rad (drives the Hermite interpolation of `cm`).
+    cm_alpha_per_rad <- cm_alpha_per_deg * DEG_PER_RAD;
     /// Per unit q c/(2V).
     cl_q <- cl_q * 1.0;
     /// Per unit q c/(2V).
@@ -297,6 +300,41 @@ aero_block!("aero.lateral", RawLateral, LateralTables, LateralAt, {
     cd_dr_2deg <- cd_dr_2deg * 1.0;
 });
 
+impl LongitudinalTables {
+    /// All tables at `alpha_rad`, held constant outside the grid. `cl` and `cm` are cubic
+    /// Hermite through the node values and node slopes (the 2.5° grid is coarser than
+    /// GAM's own breakpoints, see gam.toml), `cl_alpha_per_rad`/`cm_alpha_per_rad` are
+    /// the slopes of those curves; every other table is linear.
+    #[inline]
+    pub fn at(&self, alpha_rad: f64) -> LongitudinalAt {
+        let g = self.grid.locate(alpha_rad);
+        let mut at = self.at_linear(g);
+        let h = self.grid.spacing_rad(g.index);
+        (at.cl, at.cl_alpha_per_rad) = hermite(&self.cl, &self.cl_alpha_per_rad, g, h);
+        (at.cm, at.cm_alpha_per_rad) = hermite(&self.cm, &self.cm_alpha_per_rad, g, h);
+        if !self.grid.contains(alpha_rad) {
+            // Held constant outside the data: no slope there.
+            at.cl_alpha_per_rad = 0.0;
+            at.cm_alpha_per_rad = 0.0;
+        }
+        at
+    }
+
+    /// (C_L, dC_L/dα per rad) at `alpha_rad`, the curve the plant flies.
+    pub fn cl_and_slope(&self, alpha_rad: f64) -> (f64, f64) {
+        let at = self.at(alpha_rad);
+        (at.cl, at.cl_alpha_per_rad)
+    }
+}
+
+impl LateralTables {
+    /// All tables at `alpha_rad` (linear interpolation, held constant outside the grid).
+    #[inline]
+    pub fn at(&self, alpha_rad: f64) -> LateralAt {
+        self.at_linear(self.grid.locate(alpha_rad))
+    }
+}
+
 /// All aerodynamic tables of an airframe.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AeroTables {
@@ -324,10 +362,24 @@ impl AeroTables {
             &self.lateral.cy_beta_per_rad,
         )
     }
-    /// C_L(α), interpolated.
+    /// C_L(α) as the plant uses it (Hermite, see [`LongitudinalTables::at`]).
+    #[inline]
     pub fn cl(&self, alpha_rad: f64) -> f64 {
+        let lon = &self.longitudinal;
+        let g = lon.grid.locate(alpha_rad);
+        hermite(
+            &lon.cl,
+            &lon.cl_alpha_per_rad,
+            g,
+            lon.grid.spacing_rad(g.index),
+        )
+        .0
+    }
+    /// C_D(α) (linear).
+    #[inline]
+    pub fn cd(&self, alpha_rad: f64) -> f64 {
         interp(
-            &self.longitudinal.cl,
+            &self.longitudinal.cd,
             self.longitudinal.grid.locate(alpha_rad),
         )
     }
@@ -645,4 +697,21 @@ fn check_table(
         return Err(invalid(origin, field, format!("not finite at index {i}")));
     }
     Ok(values)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_files_parse_and_validate() {
+        for name in Airframe::BUILTIN_NAMES {
+            let text = Airframe::builtin_text(name).expect("listed");
+            if let Err(e) = Airframe::from_toml_str(text, name) {
+                panic!("{e}");
+            }
+            assert!(Airframe::builtin(name).is_some());
+        }
+        assert!(Airframe::builtin("nope").is_none());
+    }
 }

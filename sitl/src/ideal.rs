@@ -11,7 +11,6 @@
 //! so a derivative costs one table lookup and a few trig calls (10 kHz paper runs).
 
 use crate::airframe::Airframe;
-use crate::table::interp;
 
 /// The five states of the reduced model.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -103,8 +102,7 @@ impl IdealModel {
         beta_rad: f64,
         p_s_radps: f64,
     ) -> (f64, f64) {
-        let lon = &af.aero.longitudinal;
-        let cl = interp(&lon.cl, lon.grid.locate(alpha_rad));
+        let cl = af.aero.cl(alpha_rad);
         let (sa, ca) = alpha_rad.sin_cos();
         let (sb, cb) = beta_rad.sin_cos();
         let g1_over_g = ca * self.cos_theta * self.cos_phi + sa * self.sin_theta;

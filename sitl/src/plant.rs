@@ -12,7 +12,6 @@ use crate::sensors::{
     add_bias_and_noise, apply_fault, channel_values, SensorDynamics, SensorSignals,
 };
 use crate::state::{AircraftState, EffectorPositions};
-use crate::table::interp;
 use crate::trim::{trim, trim_body_state, TrimCondition, TrimError, TrimPoint};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -443,8 +442,7 @@ impl Plant {
                 let c = &p.model.condition;
                 let qbar_s =
                     0.5 * c.density_kgm3 * c.airspeed_mps.powi(2) * self.af.geometry.s_ref_m2;
-                let lon = &self.af.aero.longitudinal;
-                let cl = interp(&lon.cl, lon.grid.locate(p.state.alpha_rad));
+                let cl = self.af.aero.cl(p.state.alpha_rad);
                 let (cx, cz) = body_force_coefficients(cl, 0.0, p.state.alpha_rad);
                 let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
                 Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s)

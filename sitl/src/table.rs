@@ -37,6 +37,18 @@ impl Grid {
         &self.points_rad
     }
 
+    /// Width of interval `index` (to `index + 1`).
+    #[inline]
+    pub fn spacing_rad(&self, index: usize) -> f64 {
+        self.points_rad[index + 1] - self.points_rad[index]
+    }
+
+    /// Whether `x_rad` lies within the grid ends.
+    #[inline]
+    pub fn contains(&self, x_rad: f64) -> bool {
+        x_rad >= self.first_rad() && x_rad <= self.last_rad()
+    }
+
     pub fn first_rad(&self) -> f64 {
         self.points_rad[0]
     }
@@ -71,6 +83,27 @@ impl Grid {
     }
 }
 
+/// Cubic Hermite interpolation through node values and node slopes (per unit of the grid),
+/// `h` the spacing of the located interval. Returns (value, slope).
+#[inline]
+pub fn hermite(values: &[f64], slopes: &[f64], at: GridPoint, h: f64) -> (f64, f64) {
+    let (i, f) = (at.index, at.fraction);
+    let (y0, y1) = (values[i], values[i + 1]);
+    let (m0, m1) = (slopes[i] * h, slopes[i + 1] * h);
+    let f2 = f * f;
+    let f3 = f2 * f;
+    let value = (2.0 * f3 - 3.0 * f2 + 1.0) * y0
+        + (f3 - 2.0 * f2 + f) * m0
+        + (-2.0 * f3 + 3.0 * f2) * y1
+        + (f3 - f2) * m1;
+    let slope = ((6.0 * f2 - 6.0 * f) * y0
+        + (3.0 * f2 - 4.0 * f + 1.0) * m0
+        + (-6.0 * f2 + 6.0 * f) * y1
+        + (3.0 * f2 - 2.0 * f) * m1)
+        / h;
+    (value, slope)
+}
+
 /// Linear interpolation of `values` (one per grid node) at a located point.
 #[inline]
 pub fn interp(values: &[f64], at: GridPoint) -> f64 {
@@ -100,5 +133,21 @@ mod tests {
             assert_eq!(interp(&v, g.locate(3.0)), 30.0);
             assert_eq!(interp(&v, g.locate(f64::NAN)), 0.0);
         }
+    }
+
+    #[test]
+    fn hermite_passes_through_nodes_with_their_slopes() {
+        let g = Grid::new(vec![0.0, 2.0, 4.0]);
+        let v = [0.0, 1.0, 0.0];
+        let m = [1.0, -0.5, 0.25];
+        let (y, s) = hermite(&v, &m, g.locate(2.0), g.spacing_rad(1));
+        assert!((y - 1.0).abs() < INTERP_TOL && (s + 0.5).abs() < INTERP_TOL);
+        let (y, s) = hermite(&v, &m, g.locate(0.0), g.spacing_rad(0));
+        assert!(y.abs() < INTERP_TOL && (s - 1.0).abs() < INTERP_TOL);
+        // The slope is the derivative of the value.
+        let eps = 1e-6;
+        let at = |x: f64| hermite(&v, &m, g.locate(x), g.spacing_rad(g.locate(x).index));
+        let fd = (at(1.3 + eps).0 - at(1.3 - eps).0) / (2.0 * eps);
+        assert!((fd - at(1.3).1).abs() < 1e-8);
     }
 }

@@ -10,7 +10,6 @@ use crate::airframe::{Airframe, AirframeKind};
 use crate::atmosphere::isa;
 use crate::rigid_body::{BodyState, ForceInputs, RigidBody};
 use crate::state::EffectorPositions;
-use crate::table::interp;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 /// The requested flight condition (ISA, no wind).
@@ -187,8 +186,7 @@ fn trim_six_dof(
     alpha0: f64,
 ) -> Result<TrimPoint, TrimError> {
     let body = RigidBody::new(af);
-    let lon = &af.aero.longitudinal;
-    let cd0 = interp(&lon.cd, lon.grid.locate(alpha0));
+    let cd0 = af.aero.cd(alpha0);
     let mut x = Vector3::new(alpha0, 0.0, qbar_s * cd0);
     // Finite-difference steps: small against each unknown's scale, large against round-off.
     let steps = Vector3::new(1e-7, 1e-7, 1e-4 * (1.0 + x[2].abs()));
@@ -262,13 +260,9 @@ fn trim_ideal(
     qbar_s: f64,
     alpha0: f64,
 ) -> Result<TrimPoint, TrimError> {
-    let lon = &af.aero.longitudinal;
     let weight_n = af.mass.mass_kg * af.mass.g_mps2;
     // h(α) = L + F_T sin α − W with F_T = q̄ S C_D(α); bracket around the lift-only guess.
-    let h = |a: f64| {
-        let at = lon.grid.locate(a);
-        qbar_s * (interp(&lon.cl, at) + interp(&lon.cd, at) * a.sin()) - weight_n
-    };
+    let h = |a: f64| qbar_s * (af.aero.cl(a) + af.aero.cd(a) * a.sin()) - weight_n;
     let (mut lo, mut hi) = (alpha0 - 0.1, alpha0 + 0.01);
     if !(h(lo) < 0.0 && h(hi) > 0.0) {
         return Err(TrimError::NotConverged {
@@ -285,7 +279,7 @@ fn trim_ideal(
         }
     }
     let alpha = 0.5 * (lo + hi);
-    let thrust = qbar_s * interp(&lon.cd, lon.grid.locate(alpha));
+    let thrust = qbar_s * af.aero.cd(alpha);
     let max_thrust = af.engine.max_thrust_n;
     let throttle = thrust / max_thrust;
     Ok(TrimPoint {
