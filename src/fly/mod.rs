@@ -16,3 +16,9 @@
 pub mod criteria;
 pub mod script;
 pub mod timeline;
+pub mod record;
+pub mod runner;
+pub mod cli;
+pub mod report;
+
+pub use script::{Expect, Script};
