@@ -1,1 +1,2 @@
 //! backstep
+pub mod link;

@@ -1,0 +1,5 @@
+//! MAVLink: the project dialect, the GCS link (UDP + TCP), the parameter
+//! server, telemetry encoding, command handling and the plant link (HIL
+//! messages). See DESIGN.md §4.
+
+pub mod dialect;
