@@ -1,0 +1,1 @@
+//! The autopilot loop: sensors -> controller -> actuators; modes, failsafes.
