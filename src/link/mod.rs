@@ -3,3 +3,5 @@
 //! messages). See DESIGN.md §4.
 
 pub mod dialect;
+pub mod hil;
+pub mod plant_link;

@@ -1,0 +1,299 @@
+//! The plant seam's messages (DESIGN.md §4, "Plant link"): what the plant
+//! says (HIL_STATE_QUATERNION + AOA_SSA) and what the autopilot answers
+//! (HIL_ACTUATOR_CONTROLS).
+//!
+//! Both the in-process link and the TCP 4560 link carry exactly these message
+//! values, so both quantise the plant's state identically (f32 fields,
+//! integer cm/s, mm, degE7) and a run gives the same trajectory either way.
+
+use super::dialect::apm;
+
+/// Home of the flat-earth NED frame: Linköping/Malmen (58.4023 N, 15.5257 E),
+/// ground at sea level. North/east metres become latitude/longitude by the
+/// local radius of a spherical earth.
+pub const HOME_LAT_DEG: f64 = 58.4023;
+/// See [`HOME_LAT_DEG`].
+pub const HOME_LON_DEG: f64 = 15.5257;
+const EARTH_RADIUS_M: f64 = 6_371_000.0;
+const G0_MPS2: f64 = 9.80665;
+
+/// HIL_ACTUATOR_CONTROLS.controls channel assignment.
+pub mod channel {
+    /// aileron, normalised −1..1
+    pub const AILERON: usize = 0;
+    /// elevator, normalised −1..1
+    pub const ELEVATOR: usize = 1;
+    /// rudder, normalised −1..1
+    pub const RUDDER: usize = 2;
+    /// throttle 0..1
+    pub const THROTTLE: usize = 3;
+    /// u1 = ṗ_s command (rad/s², used by the ideal airframe)
+    pub const U1: usize = 4;
+    /// u2 = q̇_s command (rad/s²)
+    pub const U2: usize = 5;
+    /// u3 = ṙ_s command (rad/s²)
+    pub const U3: usize = 6;
+}
+
+/// What the plant's sensors read at one instant, in SI units (the plant
+/// crate's `SensorReadings`, reduced to what crosses the seam).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantSample {
+    /// simulated time
+    pub time_s: f64,
+    /// time of the vanes' last fresh reading (≤ `time_s`; lags on dropout)
+    pub vane_time_s: f64,
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub airspeed_mps: f64,
+    /// body rates [p, q, r]
+    pub omega_body_radps: [f64; 3],
+    /// attitude quaternion [w, x, y, z], body to NED
+    pub quaternion: [f64; 4],
+    pub position_ned_m: [f64; 3],
+    pub velocity_ned_mps: [f64; 3],
+    /// specific force in body axes
+    pub accel_body_mps2: [f64; 3],
+}
+
+/// One sensor frame as it crosses the seam.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorFrame {
+    pub state: apm::HIL_STATE_QUATERNION_DATA,
+    pub vanes: apm::AOA_SSA_DATA,
+}
+
+/// The effector commands as they cross the seam.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EffectorCommands {
+    pub elevator_norm: f64,
+    pub aileron_norm: f64,
+    pub rudder_norm: f64,
+    pub throttle: f64,
+    /// u = ω̇_s [u1, u2, u3] (rad/s²)
+    pub omega_dot_stab_radps2: [f64; 3],
+}
+
+fn usec(time_s: f64) -> u64 {
+    if time_s.is_finite() && time_s > 0.0 {
+        (time_s * 1e6).round() as u64
+    } else {
+        0
+    }
+}
+
+/// Saturating float-to-integer casts (Rust `as` saturates and maps NaN to 0).
+fn sat_i16(v: f64) -> i16 {
+    v.round() as i16
+}
+
+fn sat_u16(v: f64) -> u16 {
+    v.round() as u16
+}
+
+fn sat_i32(v: f64) -> i32 {
+    v.round() as i32
+}
+
+/// Flat-earth NED position to (lat, lon) in degrees.
+pub fn ned_to_lat_lon_deg(north_m: f64, east_m: f64) -> (f64, f64) {
+    let lat = HOME_LAT_DEG + (north_m / EARTH_RADIUS_M).to_degrees();
+    let lon =
+        HOME_LON_DEG + (east_m / (EARTH_RADIUS_M * HOME_LAT_DEG.to_radians().cos())).to_degrees();
+    (lat, lon)
+}
+
+/// Plant side: encode one sample.
+pub fn encode_sensors(s: &PlantSample) -> SensorFrame {
+    let (lat, lon) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
+    let altitude_m = -s.position_ned_m[2];
+    let tas_cms = sat_u16(s.airspeed_mps * 100.0);
+    let mg = |a: f64| sat_i16(a / G0_MPS2 * 1000.0);
+    let state = apm::HIL_STATE_QUATERNION_DATA {
+        time_usec: usec(s.time_s),
+        attitude_quaternion: s.quaternion.map(|v| v as f32),
+        rollspeed: s.omega_body_radps[0] as f32,
+        pitchspeed: s.omega_body_radps[1] as f32,
+        yawspeed: s.omega_body_radps[2] as f32,
+        lat: sat_i32(lat * 1e7),
+        lon: sat_i32(lon * 1e7),
+        alt: sat_i32(altitude_m * 1000.0),
+        vx: sat_i16(s.velocity_ned_mps[0] * 100.0),
+        vy: sat_i16(s.velocity_ned_mps[1] * 100.0),
+        vz: sat_i16(s.velocity_ned_mps[2] * 100.0),
+        ind_airspeed: tas_cms,
+        true_airspeed: tas_cms,
+        xacc: mg(s.accel_body_mps2[0]),
+        yacc: mg(s.accel_body_mps2[1]),
+        zacc: mg(s.accel_body_mps2[2]),
+    };
+    let vanes = apm::AOA_SSA_DATA {
+        time_usec: usec(s.vane_time_s),
+        AOA: s.alpha_rad.to_degrees() as f32,
+        SSA: s.beta_rad.to_degrees() as f32,
+    };
+    SensorFrame { state, vanes }
+}
+
+/// What the autopilot reads out of a frame (SI units, f64).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecodedSensors {
+    pub time_s: f64,
+    pub vane_time_s: f64,
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub omega_body_radps: [f64; 3],
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub yaw_rad: f64,
+    pub airspeed_mps: f64,
+    pub altitude_m: f64,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub velocity_ned_mps: [f64; 3],
+}
+
+/// Autopilot side: decode one frame.
+pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
+    let q = f.state.attitude_quaternion.map(f64::from);
+    let (roll_rad, pitch_rad, yaw_rad) = quaternion_to_euler(q);
+    DecodedSensors {
+        time_s: f.state.time_usec as f64 * 1e-6,
+        vane_time_s: f.vanes.time_usec as f64 * 1e-6,
+        alpha_rad: f64::from(f.vanes.AOA).to_radians(),
+        beta_rad: f64::from(f.vanes.SSA).to_radians(),
+        omega_body_radps: [
+            f64::from(f.state.rollspeed),
+            f64::from(f.state.pitchspeed),
+            f64::from(f.state.yawspeed),
+        ],
+        roll_rad,
+        pitch_rad,
+        yaw_rad,
+        airspeed_mps: f64::from(f.state.true_airspeed) / 100.0,
+        altitude_m: f64::from(f.state.alt) / 1000.0,
+        lat_deg: f64::from(f.state.lat) * 1e-7,
+        lon_deg: f64::from(f.state.lon) * 1e-7,
+        velocity_ned_mps: [
+            f64::from(f.state.vx) / 100.0,
+            f64::from(f.state.vy) / 100.0,
+            f64::from(f.state.vz) / 100.0,
+        ],
+    }
+}
+
+/// ZYX Euler angles (roll, pitch, yaw) of a body-to-NED quaternion [w, x, y, z].
+pub fn quaternion_to_euler(q: [f64; 4]) -> (f64, f64, f64) {
+    let [w, x, y, z] = q;
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    (roll, pitch, yaw)
+}
+
+/// Autopilot side: encode the answer to the frame stamped `time_usec`.
+pub fn encode_actuators(
+    c: &EffectorCommands,
+    time_usec: u64,
+    mode: apm::MavModeFlag,
+) -> apm::HIL_ACTUATOR_CONTROLS_DATA {
+    let mut controls = [0.0f32; 16];
+    controls[channel::AILERON] = c.aileron_norm as f32;
+    controls[channel::ELEVATOR] = c.elevator_norm as f32;
+    controls[channel::RUDDER] = c.rudder_norm as f32;
+    controls[channel::THROTTLE] = c.throttle as f32;
+    controls[channel::U1] = c.omega_dot_stab_radps2[0] as f32;
+    controls[channel::U2] = c.omega_dot_stab_radps2[1] as f32;
+    controls[channel::U3] = c.omega_dot_stab_radps2[2] as f32;
+    apm::HIL_ACTUATOR_CONTROLS_DATA {
+        time_usec,
+        flags: apm::HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+        controls,
+        mode,
+    }
+}
+
+/// Plant side: decode the answer. Non-finite values (from a foreign
+/// autopilot) become neutral and are flagged: the plant never integrates NaN.
+pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (EffectorCommands, bool) {
+    let mut bad = false;
+    let mut get = |i: usize, lo: f64, hi: f64| {
+        let v = f64::from(m.controls[i]);
+        if v.is_finite() {
+            v.clamp(lo, hi)
+        } else {
+            bad = true;
+            0.0
+        }
+    };
+    let c = EffectorCommands {
+        aileron_norm: get(channel::AILERON, -1.0, 1.0),
+        elevator_norm: get(channel::ELEVATOR, -1.0, 1.0),
+        rudder_norm: get(channel::RUDDER, -1.0, 1.0),
+        throttle: get(channel::THROTTLE, 0.0, 1.0),
+        omega_dot_stab_radps2: [
+            get(channel::U1, -1e6, 1e6),
+            get(channel::U2, -1e6, 1e6),
+            get(channel::U3, -1e6, 1e6),
+        ],
+    };
+    (c, bad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> PlantSample {
+        let half = 0.3f64 / 2.0;
+        PlantSample {
+            time_s: 1.25,
+            vane_time_s: 1.25,
+            alpha_rad: 0.0443,
+            beta_rad: -0.01,
+            airspeed_mps: 168.2,
+            omega_body_radps: [0.1, -0.02, 0.003],
+            quaternion: [half.cos(), half.sin(), 0.0, 0.0],
+            position_ned_m: [1000.0, -500.0, -1000.0],
+            velocity_ned_mps: [168.0, 1.0, -0.5],
+            accel_body_mps2: [0.0, 0.0, -9.81],
+        }
+    }
+
+    #[test]
+    fn sensor_frame_round_trip_keeps_f32_precision() {
+        let s = sample();
+        let d = decode_sensors(&encode_sensors(&s));
+        assert!((d.alpha_rad - s.alpha_rad).abs() < 1e-8);
+        assert!((d.beta_rad - s.beta_rad).abs() < 1e-8);
+        assert!((d.roll_rad - 0.3).abs() < 1e-6);
+        assert!(d.pitch_rad.abs() < 1e-6);
+        assert!((d.altitude_m - 1000.0).abs() < 1e-3);
+        assert!((d.airspeed_mps - 168.2).abs() < 0.006);
+        assert!((d.time_s - 1.25).abs() < 1e-9);
+        let (lat, lon) = ned_to_lat_lon_deg(1000.0, -500.0);
+        assert!((d.lat_deg - lat).abs() < 1e-6 && (d.lon_deg - lon).abs() < 1e-6);
+        // 1 km north is 1/111.2 of a degree
+        assert!(((lat - HOME_LAT_DEG) * 111_195.0 - 1000.0).abs() < 1.0);
+    }
+
+    #[test]
+    fn actuator_answer_round_trip_and_nan_is_neutralised() {
+        let c = EffectorCommands {
+            elevator_norm: -0.25,
+            aileron_norm: 0.5,
+            rudder_norm: 0.0,
+            throttle: 0.625,
+            omega_dot_stab_radps2: [1.0, -2.0, 3.0],
+        };
+        let m = encode_actuators(&c, 5, apm::MavModeFlag::empty());
+        let (d, bad) = decode_actuators(&m);
+        assert!(!bad);
+        assert_eq!(d, c);
+        let mut m2 = m.clone();
+        m2.controls[channel::ELEVATOR] = f32::NAN;
+        let (d2, bad2) = decode_actuators(&m2);
+        assert!(bad2);
+        assert_eq!(d2.elevator_norm, 0.0);
+    }
+}

@@ -1,0 +1,523 @@
+//! The plant seam (DESIGN.md §4 "Plant link"): the autopilot gets one
+//! [`SensorFrame`] and answers with one HIL_ACTUATOR_CONTROLS, in lockstep.
+//!
+//! - [`InProcessLink`]: the plant in the same thread, called directly with the
+//!   same message values;
+//! - [`TcpPlantClient`]: the autopilot's end of MAVLink over TCP (the plant
+//!   listens on 4560, as PX4's simulators do), served by [`serve_plant`].
+//!
+//! A missing answer or frame is a [`LinkError::Timeout`], never a hang.
+
+use std::io::Write;
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::time::{Duration, Instant};
+
+use mavlink::MavlinkReader;
+
+use super::dialect::{self, apm, Msg};
+use super::hil::{self, EffectorCommands, PlantSample, SensorFrame};
+use crate::params::ParamSet;
+
+/// The default plant port (PX4's simulator convention).
+pub const DEFAULT_PLANT_PORT: u16 = 4560;
+/// Component id the plant uses on the HIL link.
+pub const PLANT_COMPONENT_ID: u8 = 200;
+
+/// Why the seam failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error("{0}")]
+    Timeout(String),
+    #[error("the other end closed the plant link")]
+    Closed,
+    #[error("plant link I/O error: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// The autopilot's view of a plant.
+pub trait PlantLink: Send {
+    /// The sensor frame to act on (waits for it on a remote link).
+    ///
+    /// # Errors
+    /// Timeout or a closed/broken link.
+    fn recv_sensors(&mut self) -> Result<SensorFrame, LinkError>;
+
+    /// The answer to the last frame.
+    ///
+    /// # Errors
+    /// A closed/broken link.
+    fn send_actuators(&mut self, answer: &apm::HIL_ACTUATOR_CONTROLS_DATA)
+        -> Result<(), LinkError>;
+
+    /// New parameters between two steps (an in-process plant applies its
+    /// SIM_* options and follows LOOP_HZ; a remote plant has its own).
+    fn apply_params(&mut self, _params: &ParamSet) {}
+
+    /// Whether the other end paces the simulation (the runner then answers
+    /// as fast as it can instead of sleeping).
+    fn remote_paced(&self) -> bool {
+        false
+    }
+}
+
+/// A plant that can be driven frame by frame (the SITL plant crate behind a
+/// thin adapter, or a test double).
+pub trait PlantModel: Send {
+    /// What the sensors read now.
+    fn sample(&self) -> PlantSample;
+    /// Apply `cmd` and integrate until simulated time `until_s`.
+    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64);
+    /// SIM_* options from the parameter set.
+    fn apply_params(&mut self, _params: &ParamSet) {}
+}
+
+/// Frame `k` is at `k / frame_hz`: integer frame counts keep the schedule
+/// free of accumulated rounding.
+#[derive(Debug, Clone, Copy)]
+struct FrameClock {
+    base_s: f64,
+    base_frame: u64,
+    frame_hz: f64,
+    frame: u64,
+}
+
+impl FrameClock {
+    fn new(frame_hz: f64) -> Self {
+        Self {
+            base_s: 0.0,
+            base_frame: 0,
+            frame_hz,
+            frame: 0,
+        }
+    }
+
+    fn time_of(&self, frame: u64) -> f64 {
+        self.base_s + (frame - self.base_frame) as f64 / self.frame_hz
+    }
+
+    fn next_time(&self) -> f64 {
+        self.time_of(self.frame + 1)
+    }
+
+    fn set_rate(&mut self, frame_hz: f64) {
+        if frame_hz != self.frame_hz && frame_hz.is_finite() && frame_hz > 0.0 {
+            self.base_s = self.time_of(self.frame);
+            self.base_frame = self.frame;
+            self.frame_hz = frame_hz;
+        }
+    }
+}
+
+/// The plant in the autopilot's own thread.
+pub struct InProcessLink<P: PlantModel> {
+    plant: P,
+    clock: FrameClock,
+}
+
+impl<P: PlantModel> InProcessLink<P> {
+    pub fn new(plant: P, frame_hz: f64) -> Self {
+        Self {
+            plant,
+            clock: FrameClock::new(frame_hz),
+        }
+    }
+
+    pub fn plant(&self) -> &P {
+        &self.plant
+    }
+}
+
+impl<P: PlantModel> PlantLink for InProcessLink<P> {
+    fn recv_sensors(&mut self) -> Result<SensorFrame, LinkError> {
+        Ok(hil::encode_sensors(&self.plant.sample()))
+    }
+
+    fn send_actuators(
+        &mut self,
+        answer: &apm::HIL_ACTUATOR_CONTROLS_DATA,
+    ) -> Result<(), LinkError> {
+        let (cmd, _) = hil::decode_actuators(answer);
+        let until = self.clock.next_time();
+        self.plant.advance(&cmd, until);
+        self.clock.frame += 1;
+        Ok(())
+    }
+
+    fn apply_params(&mut self, params: &ParamSet) {
+        if let Some(hz) = params.get("LOOP_HZ") {
+            self.clock.set_rate(f64::from(hz));
+        }
+        self.plant.apply_params(params);
+    }
+}
+
+fn write_msg(stream: &mut TcpStream, msg: Msg, seq: &mut u8, component: u8) -> std::io::Result<()> {
+    let bytes = dialect::encode_v2_from(&msg, *seq, dialect::SYSTEM_ID, component);
+    *seq = seq.wrapping_add(1);
+    stream.write_all(&bytes)
+}
+
+/// Reads frames until `want` accepts one or `timeout` passes.
+fn read_until<T>(
+    reader: &mut MavlinkReader<TcpStream>,
+    timeout: Duration,
+    what: &str,
+    mut want: impl FnMut(Msg) -> Option<T>,
+) -> Result<T, LinkError> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Err(LinkError::Timeout(format!(
+                "no {what} within {:.1} s on the plant link",
+                timeout.as_secs_f64()
+            )));
+        }
+        reader.get_ref().set_read_timeout(Some(left))?;
+        match dialect::read_one(reader) {
+            Ok(Some(r)) => {
+                if let Some(v) = want(r.msg) {
+                    return Ok(v);
+                }
+            }
+            Ok(None) => {}
+            Err(e) => match e.kind() {
+                std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => {}
+                std::io::ErrorKind::UnexpectedEof => return Err(LinkError::Closed),
+                _ => return Err(LinkError::Io(e)),
+            },
+        }
+    }
+}
+
+/// The autopilot's end of the TCP plant link.
+pub struct TcpPlantClient {
+    writer: TcpStream,
+    reader: MavlinkReader<TcpStream>,
+    seq: u8,
+    timeout: Duration,
+    pending_state: Option<apm::HIL_STATE_QUATERNION_DATA>,
+}
+
+impl TcpPlantClient {
+    /// Connects to a listening plant, retrying until `connect_timeout`.
+    ///
+    /// # Errors
+    /// No plant listening within the timeout.
+    pub fn connect(
+        addr: SocketAddr,
+        connect_timeout: Duration,
+        frame_timeout: Duration,
+    ) -> Result<Self, LinkError> {
+        let deadline = Instant::now() + connect_timeout;
+        let stream = loop {
+            match TcpStream::connect_timeout(&addr, Duration::from_millis(500)) {
+                Ok(s) => break s,
+                Err(e) if Instant::now() >= deadline => {
+                    return Err(LinkError::Timeout(format!(
+                        "no plant listening on {addr} within {:.1} s ({e})",
+                        connect_timeout.as_secs_f64()
+                    )))
+                }
+                Err(_) => std::thread::sleep(Duration::from_millis(50)),
+            }
+        };
+        stream.set_nodelay(true)?;
+        let reader = MavlinkReader::new(stream.try_clone()?);
+        Ok(Self {
+            writer: stream,
+            reader,
+            seq: 0,
+            timeout: frame_timeout,
+            pending_state: None,
+        })
+    }
+}
+
+impl PlantLink for TcpPlantClient {
+    fn recv_sensors(&mut self) -> Result<SensorFrame, LinkError> {
+        let pending = &mut self.pending_state;
+        read_until(&mut self.reader, self.timeout, "sensor frame", |msg| {
+            match msg {
+                Msg::Std(apm::MavMessage::HIL_STATE_QUATERNION(s)) => *pending = Some(s),
+                Msg::Std(apm::MavMessage::AOA_SSA(v)) => {
+                    // The vanes follow the state of the same frame.
+                    if let Some(state) = pending.take() {
+                        return Some(SensorFrame { state, vanes: v });
+                    }
+                }
+                _ => {}
+            }
+            None
+        })
+    }
+
+    fn send_actuators(
+        &mut self,
+        answer: &apm::HIL_ACTUATOR_CONTROLS_DATA,
+    ) -> Result<(), LinkError> {
+        let msg = Msg::Std(apm::MavMessage::HIL_ACTUATOR_CONTROLS(answer.clone()));
+        write_msg(&mut self.writer, msg, &mut self.seq, dialect::COMPONENT_ID)?;
+        Ok(())
+    }
+
+    fn remote_paced(&self) -> bool {
+        true
+    }
+}
+
+/// How the plant process runs.
+#[derive(Debug, Clone)]
+pub struct PlantServeConfig {
+    pub frame_hz: f64,
+    /// `None`: lockstep (as fast as the autopilot answers); `Some(x)`: x × real time.
+    pub speedup: Option<f64>,
+    /// Stop after this much simulated time (`None`: run until the link closes).
+    pub duration_s: Option<f64>,
+    /// The longest wait for an answer.
+    pub answer_timeout: Duration,
+    /// The longest wait for the autopilot to connect.
+    pub accept_timeout: Duration,
+}
+
+/// Summary of a served run.
+#[derive(Debug, Clone, Copy)]
+pub struct PlantRunSummary {
+    pub frames: u64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub last_sample: PlantSample,
+}
+
+/// Accepts one autopilot on `listener` and runs the lockstep exchange: send a
+/// frame, wait for its answer, advance one frame period. `on_frame` sees
+/// every sample sent (for traces).
+///
+/// # Errors
+/// No autopilot in time, an answer timeout, or a broken link.
+pub fn serve_plant<P: PlantModel>(
+    listener: &TcpListener,
+    plant: &mut P,
+    cfg: &PlantServeConfig,
+    mut on_frame: impl FnMut(&PlantSample),
+) -> Result<PlantRunSummary, LinkError> {
+    let stream = accept_with_timeout(listener, cfg.accept_timeout)?;
+    stream.set_nodelay(true)?;
+    let mut writer = stream.try_clone()?;
+    let mut reader = MavlinkReader::new(stream);
+    let mut seq = 0u8;
+    let mut clock = FrameClock::new(cfg.frame_hz);
+    let mut pacer = Pacer::new(cfg.speedup);
+    let started = Instant::now();
+    loop {
+        let sample = plant.sample();
+        on_frame(&sample);
+        let done = cfg
+            .duration_s
+            .is_some_and(|d| sample.time_s >= d - 0.5 / cfg.frame_hz);
+        if done {
+            return Ok(PlantRunSummary {
+                frames: clock.frame,
+                sim_time_s: sample.time_s,
+                wall_time_s: started.elapsed().as_secs_f64(),
+                last_sample: sample,
+            });
+        }
+        let frame = hil::encode_sensors(&sample);
+        let t_usec = frame.state.time_usec;
+        write_msg(
+            &mut writer,
+            Msg::Std(apm::MavMessage::HIL_STATE_QUATERNION(frame.state)),
+            &mut seq,
+            PLANT_COMPONENT_ID,
+        )?;
+        write_msg(
+            &mut writer,
+            Msg::Std(apm::MavMessage::AOA_SSA(frame.vanes)),
+            &mut seq,
+            PLANT_COMPONENT_ID,
+        )?;
+        let answer = read_until(
+            &mut reader,
+            cfg.answer_timeout,
+            "actuator answer",
+            |msg| match msg {
+                Msg::Std(apm::MavMessage::HIL_ACTUATOR_CONTROLS(a)) if a.time_usec == t_usec => {
+                    Some(a)
+                }
+                _ => None,
+            },
+        )?;
+        let (cmd, _) = hil::decode_actuators(&answer);
+        let until = clock.next_time();
+        plant.advance(&cmd, until);
+        clock.frame += 1;
+        pacer.wait_until(until);
+    }
+}
+
+fn accept_with_timeout(listener: &TcpListener, timeout: Duration) -> Result<TcpStream, LinkError> {
+    listener.set_nonblocking(true)?;
+    let deadline = Instant::now() + timeout;
+    loop {
+        match listener.accept() {
+            Ok((s, _)) => {
+                s.set_nonblocking(false)?;
+                return Ok(s);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                if Instant::now() >= deadline {
+                    return Err(LinkError::Timeout(format!(
+                        "no autopilot connected within {:.1} s",
+                        timeout.as_secs_f64()
+                    )));
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            Err(e) => return Err(LinkError::Io(e)),
+        }
+    }
+}
+
+/// Monotonic real-time schedule: simulated time `t` is due at
+/// `start + (t − t0) / speedup`. Lateness beyond one period is reported (and
+/// the schedule re-based so that a stall is not followed by a burst).
+#[derive(Debug, Clone)]
+pub struct Pacer {
+    speedup: Option<f64>,
+    origin: Option<(Instant, f64)>,
+}
+
+impl Pacer {
+    pub fn new(speedup: Option<f64>) -> Self {
+        Self {
+            speedup: speedup.filter(|s| s.is_finite() && *s > 0.0),
+            origin: None,
+        }
+    }
+
+    /// Sleeps until simulated time `sim_t_s` is due; returns how late (wall
+    /// seconds) the caller already was, 0 when on time or unpaced.
+    pub fn wait_until(&mut self, sim_t_s: f64) -> f64 {
+        let Some(speedup) = self.speedup else {
+            return 0.0;
+        };
+        let (start, t0) = *self.origin.get_or_insert((Instant::now(), sim_t_s));
+        let due = start + Duration::from_secs_f64(((sim_t_s - t0) / speedup).max(0.0));
+        let now = Instant::now();
+        if now < due {
+            std::thread::sleep(due - now);
+            0.0
+        } else {
+            let late = (now - due).as_secs_f64();
+            if late > 0.05 {
+                // A long stall: start a new schedule from here.
+                self.origin = Some((now, sim_t_s));
+            }
+            late
+        }
+    }
+
+    pub fn paced(&self) -> bool {
+        self.speedup.is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A plant whose α follows the elevator command: enough to check the
+    /// exchange, not physics.
+    struct Toy {
+        t: f64,
+        alpha: f64,
+    }
+
+    impl PlantModel for Toy {
+        fn sample(&self) -> PlantSample {
+            PlantSample {
+                time_s: self.t,
+                vane_time_s: self.t,
+                alpha_rad: self.alpha,
+                airspeed_mps: 100.0,
+                quaternion: [1.0, 0.0, 0.0, 0.0],
+                ..PlantSample::default()
+            }
+        }
+        fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
+            self.alpha += cmd.elevator_norm * (until_s - self.t);
+            self.t = until_s;
+        }
+    }
+
+    fn answer_for(f: &SensorFrame) -> apm::HIL_ACTUATOR_CONTROLS_DATA {
+        let c = EffectorCommands {
+            elevator_norm: 0.5,
+            ..EffectorCommands::default()
+        };
+        hil::encode_actuators(&c, f.state.time_usec, apm::MavModeFlag::empty())
+    }
+
+    fn drive(link: &mut dyn PlantLink, frames: usize) -> Vec<SensorFrame> {
+        let mut seen = Vec::new();
+        for _ in 0..frames {
+            let Ok(f) = link.recv_sensors() else { break };
+            if link.send_actuators(&answer_for(&f)).is_err() {
+                break;
+            }
+            seen.push(f);
+        }
+        seen
+    }
+
+    #[test]
+    fn tcp_and_in_process_links_see_identical_frames() {
+        let cfg = PlantServeConfig {
+            frame_hz: 100.0,
+            speedup: None,
+            duration_s: Some(0.5),
+            answer_timeout: Duration::from_secs(5),
+            accept_timeout: Duration::from_secs(5),
+        };
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        let server = std::thread::spawn(move || {
+            let mut plant = Toy { t: 0.0, alpha: 0.0 };
+            serve_plant(&listener, &mut plant, &cfg, |_| {})
+        });
+        let mut client =
+            TcpPlantClient::connect(addr, Duration::from_secs(5), Duration::from_secs(5))
+                .expect("connect");
+        let remote = drive(&mut client, 1000);
+        let summary = server.join().expect("join").expect("served");
+        assert_eq!(summary.frames, 50);
+        assert_eq!(remote.len(), 50);
+
+        let mut local = InProcessLink::new(Toy { t: 0.0, alpha: 0.0 }, 100.0);
+        let here = drive(&mut local, 50);
+        assert_eq!(here, remote);
+        // α grew at 0.5 rad/s for 0.49 s
+        let last = hil::decode_sensors(&here[49]);
+        assert!((last.alpha_rad - 0.245).abs() < 1e-5, "{}", last.alpha_rad);
+    }
+
+    #[test]
+    fn a_silent_autopilot_is_a_timeout_not_a_hang() {
+        let cfg = PlantServeConfig {
+            frame_hz: 100.0,
+            speedup: None,
+            duration_s: None,
+            answer_timeout: Duration::from_millis(200),
+            accept_timeout: Duration::from_secs(5),
+        };
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        let _silent = TcpStream::connect(addr).expect("connect");
+        let mut plant = Toy { t: 0.0, alpha: 0.0 };
+        let t0 = Instant::now();
+        let err = serve_plant(&listener, &mut plant, &cfg, |_| {}).expect_err("must time out");
+        assert!(matches!(err, LinkError::Timeout(_)), "{err}");
+        assert!(t0.elapsed() < Duration::from_secs(3));
+    }
+}
