@@ -4,4 +4,5 @@
 
 pub mod dialect;
 pub mod hil;
+pub mod param_server;
 pub mod plant_link;
