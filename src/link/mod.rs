@@ -3,6 +3,7 @@
 //! messages). See DESIGN.md §4.
 
 pub mod dialect;
+pub mod gcs;
 pub mod hil;
 pub mod param_server;
 pub mod plant_link;
