@@ -1,1 +1,9 @@
-//! The autopilot loop: sensors -> controller -> actuators; modes, failsafes.
+//! The autopilot: the vehicle logic around the control law (modes,
+//! failsafes, autothrottle), the control thread that runs it on simulated
+//! time, its telemetry, and the start-up of `sitl`, `autopilot` and `plant`.
+pub mod autothrottle;
+pub mod plant_adapter;
+pub mod runner;
+pub mod session;
+pub mod telemetry;
+pub mod vehicle;

@@ -1,0 +1,81 @@
+//! A PI autothrottle on true airspeed (AERO only) and the thrust estimate
+//! the controller's f_α, f_β need (throttle × maximum thrust through the
+//! engine's first-order lag).
+
+use super::vehicle::TrimInfo;
+use crate::params::ParamSet;
+
+#[derive(Debug, Clone)]
+pub struct Autothrottle {
+    kp: f64,
+    ki: f64,
+    trim_throttle: f64,
+    target_mps: f64,
+    integral: f64,
+    max_thrust_n: f64,
+    tau_s: f64,
+    thrust_n: f64,
+}
+
+impl Autothrottle {
+    pub fn new(trim: &TrimInfo) -> Self {
+        let thr = trim.commands.throttle;
+        Self {
+            kp: 0.05,
+            ki: 0.01,
+            trim_throttle: thr,
+            target_mps: trim.airspeed_mps,
+            integral: 0.0,
+            max_thrust_n: trim.max_thrust_n,
+            tau_s: trim.engine_tau_s,
+            thrust_n: thr * trim.max_thrust_n,
+        }
+    }
+
+    pub fn set_gains(&mut self, p: &ParamSet) {
+        self.kp = f64::from(p.get("THR_KP").unwrap_or(0.05));
+        self.ki = f64::from(p.get("THR_KI").unwrap_or(0.01));
+    }
+
+    pub fn set_target(&mut self, v_mps: f64) {
+        self.target_mps = v_mps;
+    }
+
+    pub fn target_mps(&self) -> f64 {
+        self.target_mps
+    }
+
+    pub fn reset(&mut self) {
+        self.integral = 0.0;
+    }
+
+    /// Throttle 0..1 for this step; the integrator stops where the output
+    /// saturates (anti-windup).
+    pub fn step(&mut self, airspeed_mps: f64, dt_s: f64) -> f64 {
+        let e = self.target_mps - airspeed_mps;
+        if !e.is_finite() {
+            return self.trim_throttle;
+        }
+        let candidate = self.integral + self.ki * e * dt_s;
+        let out = self.trim_throttle + self.kp * e + candidate;
+        if (0.0..=1.0).contains(&out) {
+            self.integral = candidate;
+        }
+        (self.trim_throttle + self.kp * e + self.integral).clamp(0.0, 1.0)
+    }
+
+    /// Advances the thrust estimate by one step of `dt_s` at `throttle`.
+    pub fn track_thrust(&mut self, throttle: f64, dt_s: f64) {
+        let target = throttle * self.max_thrust_n;
+        let k = if self.tau_s > 0.0 {
+            1.0 - (-dt_s / self.tau_s).exp()
+        } else {
+            1.0
+        };
+        self.thrust_n += (target - self.thrust_n) * k;
+    }
+
+    pub fn thrust_estimate_n(&self) -> f64 {
+        self.thrust_n
+    }
+}

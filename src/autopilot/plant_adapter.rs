@@ -1,0 +1,268 @@
+//! The built-in SITL plant (`backstep_sitl`) behind the [`PlantModel`] seam,
+//! and the controller's model built from the same airframe file.
+
+use backstep_sitl::{
+    ActuatorCommands, Airframe, AirframeKind, Plant, PlantError, PlantOptions, TrimCondition,
+    TrimPoint,
+};
+use std::cell::{Cell, RefCell};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use nalgebra::Matrix3;
+
+use crate::control::{ControllerModel, MomentModel, SurfaceLimits};
+use crate::control::table::{Spline, Table};
+use crate::link::hil::{EffectorCommands, PlantSample};
+use crate::link::plant_link::PlantModel;
+use crate::params::ParamSet;
+
+/// The trim condition `backstep sitl` starts at (DESIGN.md §3).
+pub const DEFAULT_TRIM: TrimCondition = TrimCondition {
+    mach: 0.5,
+    altitude_m: 1000.0,
+};
+
+/// Loads a built-in airframe by name (`gam`, `ideal`) or a TOML file by path.
+///
+/// # Errors
+/// Unknown name, unreadable or invalid file.
+pub fn load_airframe(name_or_path: &str) -> anyhow::Result<Airframe> {
+    if let Some(af) = Airframe::builtin(name_or_path) {
+        return Ok(af);
+    }
+    let path = std::path::Path::new(name_or_path);
+    if path.exists() {
+        return Ok(Airframe::load(path)?);
+    }
+    anyhow::bail!("unknown airframe {name_or_path:?} (built-in: gam, ideal; or a .toml path)")
+}
+
+/// The plant options a parameter set asks for: `base` with every SIM_*
+/// parameter of the table applied.
+pub fn plant_options(params: &ParamSet, base: &PlantOptions) -> PlantOptions {
+    let mut opts = *base;
+    for (_, spec, value) in params.iter() {
+        if spec.name.starts_with("SIM_") {
+            // The table's ranges match the plant's; a refusal keeps the old option.
+            let _ = backstep_sitl::apply_sim_option(&mut opts, spec.name, f64::from(value));
+        }
+    }
+    opts
+}
+
+/// The SITL plant, stepped at its physics rate up to each frame time.
+pub struct SitlPlant {
+    plant: Plant,
+    base_options: PlantOptions,
+    /// Time of the vanes' last fresh reading (a dropout holds the frame).
+    last_fresh_s: Cell<f64>,
+}
+
+impl SitlPlant {
+    /// A plant at trim.
+    ///
+    /// # Errors
+    /// Invalid options or no trim at `cond`.
+    pub fn new(
+        af: Airframe,
+        base_options: PlantOptions,
+        params: &ParamSet,
+        cond: &TrimCondition,
+    ) -> Result<Self, PlantError> {
+        let opts = plant_options(params, &base_options);
+        Ok(Self {
+            plant: Plant::new(af, opts, cond)?,
+            base_options,
+            last_fresh_s: Cell::new(0.0),
+        })
+    }
+
+    pub fn trim_point(&self) -> &TrimPoint {
+        self.plant.trim_point()
+    }
+
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+}
+
+impl PlantModel for SitlPlant {
+    fn sample(&self) -> PlantSample {
+        let s = self.plant.sensors();
+        // A held (dropout) frame carries the time it was last fresh.
+        if s.fresh {
+            self.last_fresh_s.set(s.time_s);
+        }
+        PlantSample {
+            time_s: s.time_s,
+            vane_time_s: self.last_fresh_s.get(),
+            alpha_rad: s.alpha_rad,
+            beta_rad: s.beta_rad,
+            airspeed_mps: s.airspeed_mps,
+            omega_body_radps: s.omega_body_radps,
+            quaternion: s.quaternion,
+            position_ned_m: s.position_ned_m,
+            velocity_ned_mps: s.velocity_ned_mps,
+            accel_body_mps2: s.accel_body_mps2,
+        }
+    }
+
+    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
+        let c = ActuatorCommands {
+            elevator_norm: cmd.elevator_norm,
+            aileron_norm: cmd.aileron_norm,
+            rudder_norm: cmd.rudder_norm,
+            throttle: cmd.throttle,
+            omega_dot_stab_radps2: cmd.omega_dot_stab_radps2,
+        };
+        // Whole physics steps up to the frame time, self-correcting when the
+        // frame period is not a multiple of the physics step.
+        let steps = ((until_s - self.plant.time_s()) / self.plant.dt_s()).round();
+        for _ in 0..(steps.max(0.0) as u64) {
+            self.plant.step(&c);
+        }
+    }
+
+    fn apply_params(&mut self, params: &ParamSet) {
+        let opts = plant_options(params, &self.base_options);
+        if opts != *self.plant.options() {
+            if let Err(e) = self.plant.set_options(opts) {
+                tracing::warn!("SIM_* options refused by the plant: {e}");
+            }
+        }
+    }
+}
+
+/// A plant that writes every sample it reports to a CSV trace (the same
+/// format as `backstep plant --trace`, so runs can be compared line by line).
+pub struct TracedPlant<P: PlantModel> {
+    inner: P,
+    out: RefCell<Option<BufWriter<File>>>,
+}
+
+impl<P: PlantModel> TracedPlant<P> {
+    /// # Errors
+    /// The trace file cannot be created.
+    pub fn new(inner: P, path: Option<&Path>) -> std::io::Result<Self> {
+        let out = match path {
+            Some(p) => {
+                let mut w = BufWriter::new(File::create(p)?);
+                writeln!(w, "{}", TRACE_HEADER)?;
+                Some(w)
+            }
+            None => None,
+        };
+        Ok(Self {
+            inner,
+            out: RefCell::new(out),
+        })
+    }
+}
+
+impl<P: PlantModel> PlantModel for TracedPlant<P> {
+    fn sample(&self) -> PlantSample {
+        let s = self.inner.sample();
+        if let Some(w) = self.out.borrow_mut().as_mut() {
+            let _ = writeln!(w, "{}", trace_line(&s));
+        }
+        s
+    }
+
+    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
+        self.inner.advance(cmd, until_s);
+    }
+
+    fn apply_params(&mut self, params: &ParamSet) {
+        self.inner.apply_params(params);
+    }
+}
+
+impl<P: PlantModel> Drop for TracedPlant<P> {
+    fn drop(&mut self) {
+        if let Some(w) = self.out.borrow_mut().as_mut() {
+            let _ = w.flush();
+        }
+    }
+}
+
+/// Columns of a trace.
+pub const TRACE_HEADER: &str =
+    "time_s,alpha_rad,beta_rad,p_radps,q_radps,r_radps,qw,qx,qy,qz,airspeed_mps,north_m,east_m,down_m";
+
+/// One trace line (Rust's float formatting round-trips exactly).
+pub fn trace_line(s: &PlantSample) -> String {
+    let [p, q, r] = s.omega_body_radps;
+    let [qw, qx, qy, qz] = s.quaternion;
+    let [n, e, d] = s.position_ned_m;
+    format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        s.time_s, s.alpha_rad, s.beta_rad, p, q, r, qw, qx, qy, qz, s.airspeed_mps, n, e, d
+    )
+}
+
+/// The trim commands as seam values.
+pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
+    EffectorCommands {
+        elevator_norm: t.commands.elevator_norm,
+        aileron_norm: t.commands.aileron_norm,
+        rudder_norm: t.commands.rudder_norm,
+        throttle: t.commands.throttle,
+        omega_dot_stab_radps2: t.commands.omega_dot_stab_radps2,
+    }
+}
+
+/// TEMPORARY shim until `ControllerModel::from_airframe` lands in
+/// `src/control`: the controller's model from the airframe's tables.
+pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
+    let lon = &af.aero.longitudinal;
+    let lat = &af.aero.lateral;
+    let xl = lon.grid.points_rad().to_vec();
+    let xr = lat.grid.points_rad().to_vec();
+    let t = |x: &Vec<f64>, y: &Vec<f64>| Table::new(x.clone(), y.clone());
+    let zero = Table::constant(0.0);
+    let m = &af.mass;
+    let cy_beta = match (af.kind, &af.ideal) {
+        (AirframeKind::Ideal, Some(i)) => Table::constant(i.cy_beta_per_rad),
+        _ => t(&xr, &lat.cy_beta_per_rad)?,
+    };
+    let surf = |s: &backstep_sitl::ActuatorSpec| SurfaceLimits {
+        min_rad: s.min_rad(),
+        max_rad: s.max_rad(),
+        norm_scale_rad: s.full_scale_rad(),
+    };
+    Ok(ControllerModel {
+        mass_kg: m.mass_kg,
+        s_ref_m2: af.geometry.s_ref_m2,
+        b_ref_m: af.geometry.b_ref_m,
+        c_ref_m: af.geometry.c_ref_m,
+        inertia_kgm2: Matrix3::new(
+            m.ixx_kgm2, 0.0, -m.ixz_kgm2, 0.0, m.iyy_kgm2, 0.0, -m.ixz_kgm2, 0.0, m.izz_kgm2,
+        ),
+        z_thrust_m: af.engine.thrust_line_z_m - af.geometry.z_cg_m,
+        g_mps2: m.g_mps2,
+        cl: Spline::new(xl.clone(), lon.cl.clone())?,
+        cy_beta,
+        moments: MomentModel {
+            cm: t(&xl, &lon.cm)?,
+            cm_q: t(&xl, &lon.cm_q)?,
+            cl_beta: t(&xr, &lat.cl_roll_beta_per_rad)?,
+            cl_p: t(&xr, &lat.cl_roll_p)?,
+            cl_r: t(&xr, &lat.cl_roll_r)?,
+            cn_beta: t(&xr, &lat.cn_beta_per_rad)?,
+            cn_p: t(&xr, &lat.cn_p)?,
+            cn_r: t(&xr, &lat.cn_r)?,
+            effectiveness: [
+                [zero.clone(), t(&xr, &lat.cl_roll_da_per_rad)?, t(&xr, &lat.cl_roll_dr_per_rad)?],
+                [t(&xl, &lon.cm_de_per_rad)?, zero.clone(), zero.clone()],
+                [zero, t(&xr, &lat.cn_da_per_rad)?, t(&xr, &lat.cn_dr_per_rad)?],
+            ],
+        },
+        surfaces: [
+            surf(&af.actuators.elevator),
+            surf(&af.actuators.aileron),
+            surf(&af.actuators.rudder),
+        ],
+    })
+}

@@ -1,0 +1,286 @@
+//! Starting the pieces: `backstep sitl` (plant + autopilot in one process),
+//! `backstep autopilot` (autopilot against a plant on TCP 4560) and
+//! `backstep plant` (the plant serving TCP 4560).
+
+use std::net::{SocketAddr, TcpListener};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use anyhow::Context;
+use backstep_sitl::{Airframe, PlantOptions, TrimCondition};
+
+use crate::link::gcs::{self, GcsConfig, GcsLink};
+use crate::link::plant_link::{
+    serve_plant, InProcessLink, LinkError, PlantLink, PlantRunSummary, PlantServeConfig,
+    TcpPlantClient,
+};
+use crate::params::ParamSet;
+
+use super::plant_adapter::{
+    controller_model, load_airframe, trim_commands, trace_line, SitlPlant, TracedPlant,
+    DEFAULT_TRIM, TRACE_HEADER,
+};
+use super::runner::{self, RunConfig, RunStats, RunSummary};
+use super::vehicle::{TrimInfo, Vehicle};
+
+/// The active parameter set: the `.parm` file when it exists (a corrupt one
+/// is an error, never replaced), the table defaults otherwise.
+///
+/// # Errors
+/// The file exists but cannot be read or parsed (message names file and line).
+pub fn load_params(path: &Path) -> anyhow::Result<ParamSet> {
+    if path.exists() {
+        ParamSet::load_parm(path).map_err(|e| anyhow::anyhow!("{e}"))
+    } else {
+        Ok(ParamSet::defaults())
+    }
+}
+
+/// Base plant options: the plant's defaults with the CLI seed (SIM_*
+/// parameters are applied on top).
+pub fn base_plant_options(seed: Option<u64>) -> PlantOptions {
+    let mut o = PlantOptions::default();
+    if let Some(s) = seed {
+        o.seed = s;
+    }
+    o
+}
+
+fn vehicle_for(af: &Airframe, params: ParamSet, cond: &TrimCondition) -> anyhow::Result<Vehicle> {
+    let trim = backstep_sitl::trim(af, cond).context("trim")?;
+    let info = TrimInfo {
+        alpha_rad: trim.alpha_rad,
+        airspeed_mps: trim.airspeed_mps,
+        commands: trim_commands(&trim),
+        max_thrust_n: af.engine.max_thrust_n,
+        engine_tau_s: af.engine.tau_s,
+    };
+    Ok(Vehicle::new(controller_model(af)?, params, info))
+}
+
+/// Options shared by `sitl` and `autopilot`.
+#[derive(Debug, Clone)]
+pub struct AutopilotOptions {
+    pub airframe: String,
+    pub parm_path: PathBuf,
+    pub run: RunConfig,
+    pub udp_bind: SocketAddr,
+    pub udp_out: Vec<SocketAddr>,
+    pub tcp_bind: Option<SocketAddr>,
+}
+
+/// A running autopilot (with its GCS link and, for `sitl`, the plant).
+pub struct Session {
+    pub udp_addr: SocketAddr,
+    pub tcp_addr: Option<SocketAddr>,
+    pub stats: Arc<RunStats>,
+    pub link_stats: Arc<gcs::LinkStats>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<Result<RunSummary, LinkError>>>,
+    gcs: Option<GcsLink>,
+}
+
+impl Session {
+    /// The machine-readable line tests and scripts wait for.
+    pub fn listening_line(&self) -> String {
+        let tcp = self
+            .tcp_addr
+            .map_or_else(|| "none".to_string(), |a| a.to_string());
+        format!("LISTENING udp={} tcp={tcp}", self.udp_addr)
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.thread.as_ref().is_none_or(JoinHandle::is_finished)
+    }
+
+    /// Stops the loop and the link; returns how the run went.
+    ///
+    /// # Errors
+    /// The plant link failed during the run.
+    pub fn stop(mut self) -> anyhow::Result<RunSummary> {
+        self.stop.store(true, Ordering::Relaxed);
+        self.join()
+    }
+
+    /// Waits for the run to end by itself (duration or link error).
+    ///
+    /// # Errors
+    /// The plant link failed during the run.
+    pub fn wait(mut self) -> anyhow::Result<RunSummary> {
+        self.join()
+    }
+
+    fn join(&mut self) -> anyhow::Result<RunSummary> {
+        let r = match self.thread.take() {
+            Some(t) => match t.join() {
+                Ok(r) => r.map_err(anyhow::Error::from),
+                Err(_) => Err(anyhow::anyhow!("control thread panicked")),
+            },
+            None => Err(anyhow::anyhow!("already stopped")),
+        };
+        if let Some(g) = self.gcs.take() {
+            g.stop();
+        }
+        r
+    }
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if self.thread.is_some() {
+            let _ = self.join();
+        }
+    }
+}
+
+fn start_session(
+    opts: &AutopilotOptions,
+    params: ParamSet,
+    mut vehicle: Vehicle,
+    make_link: impl FnOnce() -> anyhow::Result<Box<dyn PlantLink>> + Send + 'static,
+) -> anyhow::Result<Session> {
+    let (link, ports) = gcs::start(
+        GcsConfig {
+            udp_bind: opts.udp_bind,
+            udp_out: opts.udp_out.clone(),
+            tcp_bind: opts.tcp_bind,
+            parm_path: Some(opts.parm_path.clone()),
+        },
+        params,
+    )
+    .context("starting the GCS link")?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let stats = Arc::new(RunStats::default());
+    let run_cfg = opts.run;
+    let (stop2, stats2) = (stop.clone(), stats.clone());
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<anyhow::Result<()>>();
+    let thread = std::thread::Builder::new()
+        .name("control".into())
+        .spawn(move || {
+            let mut plant_link = match make_link() {
+                Ok(l) => {
+                    let _ = ready_tx.send(Ok(()));
+                    l
+                }
+                Err(e) => {
+                    let msg = e.to_string();
+                    let _ = ready_tx.send(Err(e));
+                    return Err(LinkError::Timeout(msg));
+                }
+            };
+            runner::run(
+                plant_link.as_mut(),
+                &mut vehicle,
+                &ports,
+                run_cfg,
+                &stop2,
+                &stats2,
+            )
+        })?;
+    match ready_rx.recv() {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => {
+            let _ = thread.join();
+            return Err(e);
+        }
+        Err(_) => anyhow::bail!("control thread ended before starting"),
+    }
+    Ok(Session {
+        udp_addr: link.udp_addr,
+        tcp_addr: link.tcp_addr,
+        stats,
+        link_stats: link.stats.clone(),
+        stop,
+        thread: Some(thread),
+        gcs: Some(link),
+    })
+}
+
+/// `backstep sitl`: trims the plant, runs it with the autopilot in one
+/// process and serves MAVLink.
+///
+/// # Errors
+/// Bad airframe or parameter file, no trim, a socket that cannot be bound.
+pub fn start_sitl(
+    opts: &AutopilotOptions,
+    seed: Option<u64>,
+    trace: Option<&Path>,
+) -> anyhow::Result<Session> {
+    let af = load_airframe(&opts.airframe)?;
+    let params = load_params(&opts.parm_path)?;
+    let plant = SitlPlant::new(af.clone(), base_plant_options(seed), &params, &DEFAULT_TRIM)
+        .context("plant")?;
+    let plant = TracedPlant::new(plant, trace).context("trace file")?;
+    let frame_hz = f64::from(params.get("LOOP_HZ").unwrap_or(400.0));
+    let vehicle = vehicle_for(&af, params.clone(), &DEFAULT_TRIM)?;
+    start_session(opts, params, vehicle, move || {
+        Ok(Box::new(InProcessLink::new(plant, frame_hz)) as Box<dyn PlantLink>)
+    })
+}
+
+/// `backstep autopilot`: the autopilot against a plant listening on TCP.
+///
+/// # Errors
+/// As [`start_sitl`], or no plant listening within `connect_timeout`.
+pub fn start_autopilot(
+    opts: &AutopilotOptions,
+    plant_addr: SocketAddr,
+    connect_timeout: Duration,
+    frame_timeout: Duration,
+) -> anyhow::Result<Session> {
+    let af = load_airframe(&opts.airframe)?;
+    let params = load_params(&opts.parm_path)?;
+    let vehicle = vehicle_for(&af, params.clone(), &DEFAULT_TRIM)?;
+    start_session(opts, params, vehicle, move || {
+        let c = TcpPlantClient::connect(plant_addr, connect_timeout, frame_timeout)?;
+        Ok(Box::new(c) as Box<dyn PlantLink>)
+    })
+}
+
+/// Options of `backstep plant`.
+#[derive(Debug, Clone)]
+pub struct PlantProcessOptions {
+    pub airframe: String,
+    pub parm_path: PathBuf,
+    pub seed: Option<u64>,
+    pub serve: PlantServeConfig,
+    pub trace: Option<PathBuf>,
+}
+
+/// `backstep plant`: serves the plant on `listener` to one autopilot.
+///
+/// # Errors
+/// Bad airframe or parameters, no trim, no autopilot or no answer in time.
+pub fn run_plant(
+    listener: &TcpListener,
+    opts: &PlantProcessOptions,
+) -> anyhow::Result<PlantRunSummary> {
+    use std::io::Write;
+    let af = load_airframe(&opts.airframe)?;
+    let params = load_params(&opts.parm_path)?;
+    let mut plant = SitlPlant::new(af, base_plant_options(opts.seed), &params, &DEFAULT_TRIM)
+        .context("plant")?;
+    let mut trace = match &opts.trace {
+        Some(p) => {
+            let mut w = std::io::BufWriter::new(std::fs::File::create(p).context("trace file")?);
+            writeln!(w, "{TRACE_HEADER}")?;
+            Some(w)
+        }
+        None => None,
+    };
+    let mut cfg = opts.serve.clone();
+    cfg.frame_hz = f64::from(params.get("LOOP_HZ").unwrap_or(400.0));
+    let summary = serve_plant(listener, &mut plant, &cfg, |s| {
+        if let Some(w) = trace.as_mut() {
+            let _ = writeln!(w, "{}", trace_line(s));
+        }
+    })?;
+    if let Some(w) = trace.as_mut() {
+        w.flush()?;
+    }
+    Ok(summary)
+}

@@ -1,0 +1,233 @@
+//! Telemetry: which message is due (rates from the SR_* parameters, on
+//! simulated time) and how each is built from one control step.
+
+use crate::link::dialect::{apm, backstep, Msg};
+use crate::link::gcs::rate_param;
+use crate::params::ParamSet;
+
+use super::vehicle::{Mode, StepResult, Vehicle};
+
+pub const HEARTBEAT_ID: u32 = 0;
+
+/// Every message the loop streams, with its id.
+const STREAMS: [u32; 9] = [HEARTBEAT_ID, 1, 30, 11020, 74, 33, 83, 36, 42901];
+
+/// Whether MAV_CMD_REQUEST_MESSAGE can be answered by the loop.
+pub fn can_send(id: u32) -> bool {
+    STREAMS.contains(&id)
+}
+
+/// Loop health figures for SYS_STATUS.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LoopHealth {
+    pub overruns: u64,
+    /// step compute time over the period, ×1000
+    pub load_permille: u16,
+    pub dropped_out: u64,
+    pub bad_datagrams: u64,
+}
+
+/// Next-due times in simulated seconds.
+#[derive(Debug, Clone)]
+pub struct Scheduler {
+    next_due_s: [f64; STREAMS.len()],
+}
+
+impl Default for Scheduler {
+    fn default() -> Self {
+        Self {
+            next_due_s: [0.0; STREAMS.len()],
+        }
+    }
+}
+
+impl Scheduler {
+    /// Ids due at `now_s`.
+    pub fn due(&mut self, now_s: f64, params: &ParamSet) -> Vec<u32> {
+        let mut out = Vec::new();
+        for (i, id) in STREAMS.iter().enumerate() {
+            let hz = match rate_param(*id) {
+                Some(name) => f64::from(params.get(name).unwrap_or(0.0)),
+                None => 1.0, // HEARTBEAT
+            };
+            if hz <= 0.0 || !hz.is_finite() {
+                continue;
+            }
+            if now_s >= self.next_due_s[i] {
+                out.push(*id);
+                let period = 1.0 / hz;
+                // Keep the phase; after a long gap restart from now.
+                self.next_due_s[i] = if now_s - self.next_due_s[i] > period {
+                    now_s + period
+                } else {
+                    self.next_due_s[i] + period
+                };
+            }
+        }
+        out
+    }
+}
+
+fn ms(time_s: f64) -> u32 {
+    (time_s * 1000.0).round().max(0.0) as u64 as u32
+}
+
+fn pwm(norm: f64) -> u16 {
+    (1500.0 + 500.0 * norm.clamp(-1.0, 1.0)).round() as u16
+}
+
+/// Builds message `id` for step `r`.
+pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg> {
+    let d = &r.sensors;
+    let t = d.time_s;
+    let msg = match id {
+        HEARTBEAT_ID => apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            custom_mode: v.mode() as u32,
+            mavtype: apm::MavType::MAV_TYPE_FIXED_WING,
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_GENERIC,
+            base_mode: v.mode_flags(),
+            system_status: match (v.mode(), v.armed()) {
+                (Mode::Failsafe, _) => apm::MavState::MAV_STATE_CRITICAL,
+                (_, true) => apm::MavState::MAV_STATE_ACTIVE,
+                (_, false) => apm::MavState::MAV_STATE_STANDBY,
+            },
+            mavlink_version: 3,
+        }),
+        1 => {
+            use apm::MavSysStatusSensor as S;
+            let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+                | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+                | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+                | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION;
+            let mut health = present;
+            if !v.sensors_ok() {
+                health.remove(
+                    S::MAV_SYS_STATUS_SENSOR_3D_GYRO | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
+                );
+            }
+            let c16 = |x: u64| u16::try_from(x).unwrap_or(u16::MAX);
+            apm::MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+                onboard_control_sensors_present: present,
+                onboard_control_sensors_enabled: present,
+                onboard_control_sensors_health: health,
+                load: h.load_permille,
+                voltage_battery: u16::MAX,
+                current_battery: -1,
+                battery_remaining: -1,
+                errors_comm: c16(h.bad_datagrams),
+                // errors_count1: control-loop overruns; 2: steps the
+                // controller held its last good output; 3: telemetry dropped.
+                errors_count1: c16(h.overruns),
+                errors_count2: c16(v.held_steps()),
+                errors_count3: c16(h.dropped_out),
+                ..apm::SYS_STATUS_DATA::default()
+            })
+        }
+        30 => apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+            time_boot_ms: ms(t),
+            roll: d.roll_rad as f32,
+            pitch: d.pitch_rad as f32,
+            yaw: d.yaw_rad as f32,
+            rollspeed: d.omega_body_radps[0] as f32,
+            pitchspeed: d.omega_body_radps[1] as f32,
+            yawspeed: d.omega_body_radps[2] as f32,
+        }),
+        11020 => apm::MavMessage::AOA_SSA(apm::AOA_SSA_DATA {
+            time_usec: (t * 1e6).round().max(0.0) as u64,
+            AOA: d.alpha_rad.to_degrees() as f32,
+            SSA: d.beta_rad.to_degrees() as f32,
+        }),
+        74 => {
+            let [vn, ve, vd] = d.velocity_ned_mps;
+            apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
+                airspeed: d.airspeed_mps as f32,
+                groundspeed: vn.hypot(ve) as f32,
+                alt: d.altitude_m as f32,
+                climb: -vd as f32,
+                heading: d.yaw_rad.to_degrees().rem_euclid(360.0).round() as i16,
+                throttle: (r.commands.throttle * 100.0).round() as u16,
+            })
+        }
+        33 => {
+            let [vn, ve, vd] = d.velocity_ned_mps;
+            let cm = |v: f64| (v * 100.0).round() as i16;
+            apm::MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: ms(t),
+                lat: (d.lat_deg * 1e7).round() as i32,
+                lon: (d.lon_deg * 1e7).round() as i32,
+                alt: (d.altitude_m * 1000.0).round() as i32,
+                relative_alt: (d.altitude_m * 1000.0).round() as i32,
+                vx: cm(vn),
+                vy: cm(ve),
+                vz: cm(vd),
+                hdg: (d.yaw_rad.to_degrees().rem_euclid(360.0) * 100.0).round() as u16,
+            })
+        }
+        83 => apm::MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {
+            time_boot_ms: ms(t),
+            q: [1.0, 0.0, 0.0, 0.0],
+            // The inner loop commands α, β, p_s, not an attitude: only the
+            // roll rate (p_s_ref) and thrust are meaningful here.
+            body_roll_rate: r.setpoint.ps_radps as f32,
+            body_pitch_rate: 0.0,
+            body_yaw_rate: 0.0,
+            thrust: r.commands.throttle as f32,
+            type_mask: apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+                | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+            ..apm::ATTITUDE_TARGET_DATA::default()
+        }),
+        36 => {
+            let c = &r.commands;
+            apm::MavMessage::SERVO_OUTPUT_RAW(apm::SERVO_OUTPUT_RAW_DATA {
+                time_usec: ((t * 1e6).round().max(0.0) as u64) as u32,
+                // ArduPilot plane order: aileron, elevator, throttle, rudder.
+                servo1_raw: pwm(c.aileron_norm),
+                servo2_raw: pwm(c.elevator_norm),
+                servo3_raw: (1000.0 + 1000.0 * c.throttle.clamp(0.0, 1.0)).round() as u16,
+                servo4_raw: pwm(c.rudder_norm),
+                ..apm::SERVO_OUTPUT_RAW_DATA::default()
+            })
+        }
+        42901 => return Some(Msg::Bs(controller_state(r, v))),
+        _ => return None,
+    };
+    Some(Msg::Std(msg))
+}
+
+fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
+    let tm = &r.output.telemetry;
+    let [a_hat, q_hat, b_hat, r_hat] = v.estimates();
+    let f = |x: f64| x as f32;
+    backstep::MavMessage::BACKSTEP_CONTROLLER_STATE(backstep::BACKSTEP_CONTROLLER_STATE_DATA {
+        time_boot_ms: ms(r.sensors.time_s),
+        alpha: f(r.sensors.alpha_rad),
+        alpha_hat: f(a_hat),
+        q_s_hat: f(q_hat),
+        beta: f(r.sensors.beta_rad),
+        beta_hat: f(b_hat),
+        r_s_hat: f(r_hat),
+        p_s: f(tm.ps_radps),
+        alpha_ref: f(tm.alpha.r),
+        beta_ref: f(tm.beta.r),
+        p_s_ref: f(r.setpoint.ps_radps),
+        z1_alpha: f(tm.alpha.z1),
+        z2_alpha: f(tm.alpha.z2),
+        z1_beta: f(tm.beta.z1),
+        z2_beta: f(tm.beta.z2),
+        u1: f(r.output.u_stab_radps2[0]),
+        u2: f(r.output.u_stab_radps2[1]),
+        u3: f(r.output.u_stab_radps2[2]),
+        elevator: f(r.commands.elevator_norm),
+        aileron: f(r.commands.aileron_norm),
+        rudder: f(r.commands.rudder_norm),
+        throttle: f(r.commands.throttle),
+        mode: v.mode() as u8,
+        status: u8::from(matches!(
+            r.output.status,
+            crate::control::ControlStatus::HeldLastGood(_)
+        )),
+    })
+}
+

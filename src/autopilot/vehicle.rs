@@ -1,0 +1,524 @@
+//! The vehicle logic around the control law: modes, arming, setpoint
+//! validation, failsafes and the autothrottle. Time is the plant's simulated
+//! time carried by each sensor frame; nothing here reads a clock or a socket.
+
+use crate::control::{ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint};
+use crate::link::dialect::{apm, backstep, Msg};
+use crate::link::gcs::{ack, VehicleRequest};
+use crate::link::hil::{self, DecodedSensors, EffectorCommands, SensorFrame};
+use crate::link::param_server::statustext;
+use crate::params::{self, ParamSet};
+
+use super::autothrottle::Autothrottle;
+
+/// Flight modes (HEARTBEAT.custom_mode).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Effectors from MANUAL_CONTROL around trim, no stabilisation.
+    Manual = 0,
+    /// Track the GCS setpoints (α, β, p_s).
+    Aero = 1,
+    /// Hold trim α, β = 0, wings level, trim throttle.
+    Failsafe = 2,
+}
+
+impl Mode {
+    pub fn from_custom(v: u32) -> Option<Mode> {
+        match v {
+            0 => Some(Mode::Manual),
+            1 => Some(Mode::Aero),
+            2 => Some(Mode::Failsafe),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Manual => "MANUAL",
+            Mode::Aero => "AERO",
+            Mode::Failsafe => "FAILSAFE",
+        }
+    }
+}
+
+/// Wings-level gain in FAILSAFE: p_s_ref = −K φ (1/s).
+const WINGS_LEVEL_GAIN_PER_S: f64 = 2.0;
+/// Airspeed targets MAV_CMD_DO_CHANGE_SPEED accepts (m/s).
+const SPEED_RANGE_MPS: (f64, f64) = (50.0, 400.0);
+
+/// Trim and engine facts the vehicle logic needs.
+#[derive(Debug, Clone, Copy)]
+pub struct TrimInfo {
+    pub alpha_rad: f64,
+    pub airspeed_mps: f64,
+    pub commands: EffectorCommands,
+    pub max_thrust_n: f64,
+    pub engine_tau_s: f64,
+}
+
+/// One step's result.
+#[derive(Debug, Clone)]
+pub struct StepResult {
+    pub sensors: DecodedSensors,
+    pub commands: EffectorCommands,
+    pub output: ControlOutput,
+    /// The setpoint the controller tracked this step.
+    pub setpoint: Setpoint,
+    /// HIL answer for the plant.
+    pub answer: apm::HIL_ACTUATOR_CONTROLS_DATA,
+}
+
+/// Modes, failsafes, setpoints and the controller.
+pub struct Vehicle {
+    params: ParamSet,
+    controller: Controller,
+    trim: TrimInfo,
+    mode: Mode,
+    armed: bool,
+    setpoint: Setpoint,
+    /// Stream deadline (sim s); `None` while no stream is expected.
+    sp_deadline_s: Option<f64>,
+    clamp_reported: bool,
+    nan_reported: bool,
+    manual: Option<apm::MANUAL_CONTROL_DATA>,
+    autothrottle: Autothrottle,
+    failsafe_reason: Option<String>,
+    sensors_ok: bool,
+    started: bool,
+    /// Re-start observers and prefilters on the next good frame (bumpless
+    /// entry from MANUAL).
+    pending_reset: bool,
+    now_s: f64,
+    held_steps: u64,
+    held_reported: bool,
+    outbox: Vec<Msg>,
+    requested: Vec<u32>,
+}
+
+impl Vehicle {
+    pub fn new(model: ControllerModel, params: ParamSet, trim: TrimInfo) -> Self {
+        let controller = Controller::new(model, &params::gains(&params));
+        Self {
+            autothrottle: Autothrottle::new(&trim),
+            setpoint: Setpoint {
+                alpha_rad: trim.alpha_rad,
+                beta_rad: 0.0,
+                ps_radps: 0.0,
+            },
+            params,
+            controller,
+            trim,
+            mode: Mode::Aero,
+            armed: true,
+            sp_deadline_s: None,
+            clamp_reported: false,
+            nan_reported: false,
+            manual: None,
+            failsafe_reason: None,
+            sensors_ok: true,
+            started: false,
+            pending_reset: false,
+            now_s: 0.0,
+            held_steps: 0,
+            held_reported: false,
+            outbox: Vec::new(),
+            requested: Vec::new(),
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    pub fn params(&self) -> &ParamSet {
+        &self.params
+    }
+
+    pub fn failsafe_reason(&self) -> Option<&str> {
+        self.failsafe_reason.as_deref()
+    }
+
+    pub fn sensors_ok(&self) -> bool {
+        self.sensors_ok
+    }
+
+    pub fn held_steps(&self) -> u64 {
+        self.held_steps
+    }
+
+    pub fn airspeed_target_mps(&self) -> f64 {
+        self.autothrottle.target_mps()
+    }
+
+    pub fn estimates(&self) -> [f64; 4] {
+        self.controller.estimates()
+    }
+
+    /// Messages (STATUSTEXT, COMMAND_ACK) produced since the last call.
+    pub fn take_outbox(&mut self) -> Vec<Msg> {
+        std::mem::take(&mut self.outbox)
+    }
+
+    /// Message ids requested by MAV_CMD_REQUEST_MESSAGE since the last call.
+    pub fn take_requested(&mut self) -> Vec<u32> {
+        std::mem::take(&mut self.requested)
+    }
+
+    fn say(&mut self, severity: apm::MavSeverity, text: &str) {
+        tracing::info!("{text}");
+        self.outbox.extend(statustext(severity, text));
+    }
+
+    /// New parameters between two steps: gains (and the observer's
+    /// discretisation, when ε, γ, a1 or LOOP_HZ changed) apply at once.
+    pub fn apply_params(&mut self, p: ParamSet) {
+        self.controller.set_gains(&params::gains(&p));
+        self.autothrottle.set_gains(&p);
+        self.params = p;
+    }
+
+    fn deg(&self, name: &str) -> f64 {
+        f64::from(self.params.get(name).unwrap_or(0.0)).to_radians()
+    }
+
+    fn fs_sp_timeout_s(&self) -> f64 {
+        f64::from(self.params.get("FS_SP_TIMEOUT").unwrap_or(0.5))
+    }
+
+    /// A BACKSTEP_SETPOINT from the GCS.
+    pub fn on_setpoint(&mut self, sp: &backstep::BACKSTEP_SETPOINT_DATA) {
+        let mask = sp.type_mask;
+        let pick = |bit: u8, new: f32, old: f64| {
+            if mask & (1 << bit) != 0 {
+                old
+            } else {
+                f64::from(new)
+            }
+        };
+        let raw = Setpoint {
+            alpha_rad: pick(0, sp.alpha_ref, self.setpoint.alpha_rad),
+            beta_rad: pick(1, sp.beta_ref, self.setpoint.beta_rad),
+            ps_radps: pick(2, sp.p_s_ref, self.setpoint.ps_radps),
+        };
+        if ![raw.alpha_rad, raw.beta_rad, raw.ps_radps]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            if !self.nan_reported {
+                self.nan_reported = true;
+                self.say(
+                    apm::MavSeverity::MAV_SEVERITY_WARNING,
+                    "setpoint refused: not finite",
+                );
+            }
+            return;
+        }
+        self.nan_reported = false;
+        let clamped = Setpoint {
+            alpha_rad: raw
+                .alpha_rad
+                .clamp(self.deg("ALPHA_MIN"), self.deg("ALPHA_MAX").max(self.deg("ALPHA_MIN"))),
+            beta_rad: raw.beta_rad.clamp(-self.deg("BETA_MAX"), self.deg("BETA_MAX")),
+            ps_radps: raw.ps_radps.clamp(-self.deg("PS_MAX"), self.deg("PS_MAX")),
+        };
+        if clamped != raw {
+            if !self.clamp_reported {
+                self.clamp_reported = true;
+                let text = format!(
+                    "setpoint clamped: a {:.1}->{:.1} b {:.1}->{:.1} ps {:.0}->{:.0} deg",
+                    raw.alpha_rad.to_degrees(),
+                    clamped.alpha_rad.to_degrees(),
+                    raw.beta_rad.to_degrees(),
+                    clamped.beta_rad.to_degrees(),
+                    raw.ps_radps.to_degrees(),
+                    clamped.ps_radps.to_degrees()
+                );
+                self.say(apm::MavSeverity::MAV_SEVERITY_WARNING, &text);
+            }
+        } else {
+            self.clamp_reported = false;
+        }
+        self.setpoint = clamped;
+        if self.mode == Mode::Aero {
+            self.sp_deadline_s = Some(self.now_s + self.fs_sp_timeout_s());
+        }
+    }
+
+    pub fn on_manual(&mut self, m: apm::MANUAL_CONTROL_DATA) {
+        self.manual = Some(m);
+    }
+
+    /// A command or SET_MODE from the GCS; the ACK goes to the outbox.
+    pub fn on_request(&mut self, req: VehicleRequest) {
+        use apm::MavCmd as C;
+        use apm::MavResult as R;
+        match req {
+            VehicleRequest::SetMode { custom_mode, .. } => {
+                if let Some(m) = Mode::from_custom(custom_mode) {
+                    let _ = self.set_mode(m);
+                }
+            }
+            VehicleRequest::Command { command, params: p } => {
+                let result = match command {
+                    C::MAV_CMD_DO_SET_MODE => match integral(p[1]).and_then(Mode::from_custom) {
+                        Some(m) => self.set_mode(m),
+                        None => R::MAV_RESULT_DENIED,
+                    },
+                    C::MAV_CMD_COMPONENT_ARM_DISARM => match integral(p[0]) {
+                        Some(1) => {
+                            self.armed = true;
+                            self.say(apm::MavSeverity::MAV_SEVERITY_INFO, "armed");
+                            R::MAV_RESULT_ACCEPTED
+                        }
+                        Some(0) => {
+                            self.armed = false;
+                            self.say(
+                                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                                "disarmed: effectors held at trim",
+                            );
+                            R::MAV_RESULT_ACCEPTED
+                        }
+                        _ => R::MAV_RESULT_DENIED,
+                    },
+                    C::MAV_CMD_DO_CHANGE_SPEED => self.change_speed(p),
+                    C::MAV_CMD_REQUEST_MESSAGE => match integral(p[0]) {
+                        Some(id) if super::telemetry::can_send(id) => {
+                            self.requested.push(id);
+                            R::MAV_RESULT_ACCEPTED
+                        }
+                        _ => R::MAV_RESULT_DENIED,
+                    },
+                    _ => R::MAV_RESULT_UNSUPPORTED,
+                };
+                self.outbox.push(ack(command, result));
+            }
+        }
+    }
+
+    fn change_speed(&mut self, p: [f32; 7]) -> apm::MavResult {
+        let speed_type = integral(p[0]);
+        let speed = f64::from(p[1]);
+        if speed_type != Some(0) && speed_type != Some(1) {
+            return apm::MavResult::MAV_RESULT_DENIED;
+        }
+        if speed == -1.0 || speed == -2.0 {
+            return apm::MavResult::MAV_RESULT_ACCEPTED; // "no change"
+        }
+        if !(speed.is_finite() && (SPEED_RANGE_MPS.0..=SPEED_RANGE_MPS.1).contains(&speed)) {
+            return apm::MavResult::MAV_RESULT_DENIED;
+        }
+        self.autothrottle.set_target(speed);
+        self.say(
+            apm::MavSeverity::MAV_SEVERITY_INFO,
+            &format!("airspeed target {speed:.1} m/s"),
+        );
+        apm::MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    fn set_mode(&mut self, m: Mode) -> apm::MavResult {
+        if m == Mode::Aero && !self.sensors_ok {
+            self.say(
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                "AERO refused: sensor data bad",
+            );
+            return apm::MavResult::MAV_RESULT_DENIED;
+        }
+        if m == self.mode {
+            return apm::MavResult::MAV_RESULT_ACCEPTED;
+        }
+        let from = self.mode;
+        self.mode = m;
+        match m {
+            Mode::Aero => {
+                // A commanded AERO expects a stream: it starts with the trim
+                // hold and must see a setpoint within FS_SP_TIMEOUT.
+                self.setpoint = self.hold_setpoint(0.0);
+                self.sp_deadline_s = Some(self.now_s + self.fs_sp_timeout_s());
+                self.failsafe_reason = None;
+                self.autothrottle.reset();
+            }
+            Mode::Failsafe => {
+                self.failsafe_reason = Some("commanded".into());
+                self.sp_deadline_s = None;
+            }
+            Mode::Manual => self.sp_deadline_s = None,
+        }
+        self.pending_reset = from == Mode::Manual;
+        self.say(
+            apm::MavSeverity::MAV_SEVERITY_INFO,
+            &format!("mode {} -> {}", from.name(), m.name()),
+        );
+        apm::MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    fn hold_setpoint(&self, roll_rad: f64) -> Setpoint {
+        let ps_max = self.deg("PS_MAX");
+        Setpoint {
+            alpha_rad: self.trim.alpha_rad,
+            beta_rad: 0.0,
+            ps_radps: (-WINGS_LEVEL_GAIN_PER_S * roll_rad).clamp(-ps_max, ps_max),
+        }
+    }
+
+    fn enter_failsafe(&mut self, reason: &str) {
+        if self.mode != Mode::Failsafe {
+            let from = self.mode;
+            self.mode = Mode::Failsafe;
+            self.sp_deadline_s = None;
+            self.failsafe_reason = Some(reason.to_string());
+            self.say(
+                apm::MavSeverity::MAV_SEVERITY_CRITICAL,
+                &format!("FAILSAFE ({} -> FAILSAFE): {reason}", from.name()),
+            );
+        }
+    }
+
+    fn check_sensors(&mut self, d: &DecodedSensors) -> Option<String> {
+        let values = [
+            d.alpha_rad,
+            d.beta_rad,
+            d.omega_body_radps[0],
+            d.omega_body_radps[1],
+            d.omega_body_radps[2],
+            d.roll_rad,
+            d.pitch_rad,
+            d.airspeed_mps,
+            d.altitude_m,
+        ];
+        if !values.iter().all(|v| v.is_finite()) {
+            return Some("sensor data not finite".into());
+        }
+        let timeout = f64::from(self.params.get("FS_SENS_TIMEOUT").unwrap_or(0.1));
+        if d.time_s - d.vane_time_s > timeout {
+            return Some(format!(
+                "vane data stale for {:.3} s",
+                d.time_s - d.vane_time_s
+            ));
+        }
+        None
+    }
+
+    /// One control step on one sensor frame.
+    pub fn step(&mut self, frame: &SensorFrame) -> StepResult {
+        let d = hil::decode_sensors(frame);
+        self.now_s = d.time_s;
+        let sensor_problem = self.check_sensors(&d);
+        self.sensors_ok = sensor_problem.is_none();
+        if let Some(reason) = &sensor_problem {
+            self.enter_failsafe(reason);
+        }
+        if self.mode == Mode::Aero && self.sp_deadline_s.is_some_and(|t| d.time_s > t) {
+            let text = format!("setpoint stream lost for {:.2} s", self.fs_sp_timeout_s());
+            self.enter_failsafe(&text);
+        }
+
+        let dt = 1.0 / f64::from(self.params.get("LOOP_HZ").unwrap_or(400.0));
+        let m = Measurements {
+            alpha_rad: d.alpha_rad,
+            beta_rad: d.beta_rad,
+            omega_body_radps: d.omega_body_radps,
+            roll_rad: d.roll_rad,
+            pitch_rad: d.pitch_rad,
+            airspeed_mps: d.airspeed_mps,
+            altitude_m: d.altitude_m,
+            thrust_n: self.autothrottle.thrust_estimate_n(),
+        };
+        if !self.started || (self.pending_reset && self.sensors_ok) {
+            self.controller.reset(&m);
+            self.started = true;
+            self.pending_reset = false;
+        }
+        let sp = match self.mode {
+            Mode::Aero => self.setpoint,
+            Mode::Failsafe => self.hold_setpoint(d.roll_rad),
+            Mode::Manual => Setpoint {
+                alpha_rad: d.alpha_rad,
+                beta_rad: d.beta_rad,
+                ps_radps: 0.0,
+            },
+        };
+        let output = self.controller.step(&m, &sp);
+        if let ControlStatus::HeldLastGood(reason) = &output.status {
+            self.held_steps += 1;
+            if !self.held_reported {
+                self.held_reported = true;
+                let text = format!("controller holding last good output: {reason}");
+                self.say(apm::MavSeverity::MAV_SEVERITY_WARNING, &text);
+            }
+        } else {
+            self.held_reported = false;
+        }
+
+        let throttle = match self.mode {
+            Mode::Aero if self.armed => self.autothrottle.step(d.airspeed_mps, dt),
+            _ => {
+                self.autothrottle.reset();
+                self.trim.commands.throttle
+            }
+        };
+        let commands = if !self.armed {
+            self.trim.commands
+        } else if self.mode == Mode::Manual {
+            self.manual_commands()
+        } else {
+            EffectorCommands {
+                elevator_norm: output.surfaces_norm[0],
+                aileron_norm: output.surfaces_norm[1],
+                rudder_norm: output.surfaces_norm[2],
+                throttle,
+                omega_dot_stab_radps2: output.u_stab_radps2,
+            }
+        };
+        self.autothrottle.track_thrust(commands.throttle, dt);
+        let answer = hil::encode_actuators(&commands, frame.state.time_usec, self.mode_flags());
+        StepResult {
+            sensors: d,
+            commands,
+            output,
+            setpoint: sp,
+            answer,
+        }
+    }
+
+    fn manual_commands(&self) -> EffectorCommands {
+        let t = self.trim.commands;
+        match &self.manual {
+            None => t,
+            Some(m) => {
+                let s = |v: i16| (f64::from(v) / 1000.0).clamp(-1.0, 1.0);
+                EffectorCommands {
+                    elevator_norm: (t.elevator_norm + s(m.x)).clamp(-1.0, 1.0),
+                    aileron_norm: (t.aileron_norm + s(m.y)).clamp(-1.0, 1.0),
+                    rudder_norm: (t.rudder_norm + s(m.r)).clamp(-1.0, 1.0),
+                    throttle: s(m.z).clamp(0.0, 1.0),
+                    omega_dot_stab_radps2: [0.0; 3],
+                }
+            }
+        }
+    }
+
+    /// HEARTBEAT.base_mode for the current state.
+    pub fn mode_flags(&self) -> apm::MavModeFlag {
+        let mut f = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        if self.armed {
+            f |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        f |= match self.mode {
+            Mode::Manual => apm::MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+            Mode::Aero => {
+                apm::MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                    | apm::MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
+            }
+            Mode::Failsafe => apm::MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED,
+        };
+        f
+    }
+}
+
+fn integral(v: f32) -> Option<u32> {
+    (v.is_finite() && v >= 0.0 && v.fract() == 0.0 && v <= 1e6).then_some(v as u32)
+}
