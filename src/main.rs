@@ -1,1 +1,53 @@
-fn main() {}
+//! `backstep`: the command line. Each subcommand's body lives in a module;
+//! this file only parses and dispatches.
+
+use clap::{Parser, Subcommand};
+
+use backstep::autopilot::cli;
+
+#[derive(Debug, Parser)]
+#[command(name = "backstep", version, about = "Observer-backstepping inner-loop autopilot with a MAVLink interface and a built-in SITL plant")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Trim the built-in plant (Mach 0.5 / 1000 m), fly it with the autopilot
+    /// in one process, and serve MAVLink (the default command).
+    Sitl(cli::SitlArgs),
+    /// The plant alone, serving HIL messages to one autopilot on TCP 4560.
+    Plant(cli::PlantArgs),
+    /// The autopilot alone, flying a plant on TCP 4560 and serving MAVLink.
+    Autopilot(cli::AutopilotArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Sitl(a)) => cli::sitl(&a),
+        Some(Command::Plant(a)) => cli::plant(&a),
+        Some(Command::Autopilot(a)) => cli::autopilot(&a),
+        None => match Cli::try_parse_from(["backstep", "sitl"]) {
+            Ok(Cli {
+                command: Some(Command::Sitl(a)),
+            }) => cli::sitl(&a),
+            _ => Err(anyhow::anyhow!("internal: default sitl arguments")),
+        },
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("backstep: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

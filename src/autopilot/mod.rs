@@ -2,6 +2,7 @@
 //! failsafes, autothrottle), the control thread that runs it on simulated
 //! time, its telemetry, and the start-up of `sitl`, `autopilot` and `plant`.
 pub mod autothrottle;
+pub mod cli;
 pub mod plant_adapter;
 pub mod runner;
 pub mod session;
