@@ -6,7 +6,11 @@ use clap::{Parser, Subcommand};
 use backstep::autopilot::cli;
 
 #[derive(Debug, Parser)]
-#[command(name = "backstep", version, about = "Observer-backstepping inner-loop autopilot with a MAVLink interface and a built-in SITL plant")]
+#[command(
+    name = "backstep",
+    version,
+    about = "Observer-backstepping inner-loop autopilot with a MAVLink interface and a built-in SITL plant"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -21,6 +25,8 @@ enum Command {
     Plant(cli::PlantArgs),
     /// The autopilot alone, flying a plant on TCP 4560 and serving MAVLink.
     Autopilot(cli::AutopilotArgs),
+    /// Fly maneuver scripts in lockstep, judge them, write logs and plots.
+    Fly(backstep::fly::cli::FlyArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -33,6 +39,7 @@ fn main() -> std::process::ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
+        Some(Command::Fly(a)) => return backstep::fly::cli::run(a),
         Some(Command::Sitl(a)) => cli::sitl(&a),
         Some(Command::Plant(a)) => cli::plant(&a),
         Some(Command::Autopilot(a)) => cli::autopilot(&a),

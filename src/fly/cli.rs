@@ -99,7 +99,7 @@ pub fn fly_file(
     progress: &mut dyn FnMut(f64),
 ) -> Result<(Outcome, Setup, Flight), FlyError> {
     let setup = load(path)?;
-    let flight = runner::fly(&setup, None, progress)?;
+    let flight = runner::fly(&setup, outputs.tlog, progress)?;
     let outcome = Outcome::judge(&setup, &flight);
     if let Some(dir) = dir {
         write_outputs(dir, outputs, &outcome, &setup, &flight)?;
@@ -111,7 +111,13 @@ pub fn fly_file(
 ///
 /// # Errors
 /// Any file that cannot be written.
-pub fn write_outputs(dir: &Path, outputs: Outputs, o: &Outcome, setup: &Setup, flight: &Flight) -> Result<(), FlyError> {
+pub fn write_outputs(
+    dir: &Path,
+    outputs: Outputs,
+    o: &Outcome,
+    setup: &Setup,
+    flight: &Flight,
+) -> Result<(), FlyError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     if outputs.csv {
         let p = dir.join("run.csv");
@@ -123,9 +129,14 @@ pub fn write_outputs(dir: &Path, outputs: Outputs, o: &Outcome, setup: &Setup, f
         }
         w.flush().map_err(io_err(&p))?;
     }
+    if outputs.tlog && !flight.tlog.is_empty() {
+        let p = dir.join("telemetry.tlog");
+        std::fs::write(&p, &flight.tlog).map_err(io_err(&p))?;
+    }
     if outputs.summary {
         let p = dir.join("summary.json");
-        let text = serde_json::to_string_pretty(&report::summary_json(o, setup, flight)).unwrap_or_default();
+        let text = serde_json::to_string_pretty(&report::summary_json(o, setup, flight))
+            .unwrap_or_default();
         std::fs::write(&p, text + "\n").map_err(io_err(&p))?;
     }
     Ok(())
@@ -166,7 +177,13 @@ impl Progress {
 
 fn dir_name(name: &str) -> String {
     name.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -193,7 +210,9 @@ pub fn run(args: FlyArgs) -> ExitCode {
         let name = setup.script.name.clone();
         let total = setup.script.duration_s;
         let dir = args.out.join(dir_name(&name));
-        let flown = runner::fly(&setup, None, &mut |t| progress.show(&name, t, total));
+        let flown = runner::fly(&setup, outputs.tlog, &mut |t| {
+            progress.show(&name, t, total)
+        });
         progress.clear();
         let flight = match flown {
             Ok(f) => f,
@@ -214,7 +233,10 @@ pub fn run(args: FlyArgs) -> ExitCode {
         outcomes.push(outcome);
     }
     if outcomes.len() > 1 {
-        println!("{:<20} {:<8} {:<8} {:>10}", "script", "verdict", "expected", "× real time");
+        println!(
+            "{:<20} {:<8} {:<8} {:>10}",
+            "script", "verdict", "expected", "× real time"
+        );
         for o in &outcomes {
             println!(
                 "{:<20} {:<8} {:<8} {:>10.0}",

@@ -13,12 +13,13 @@
 //! Pure parts: [`script`], [`timeline`], [`criteria`]. The runner owns the
 //! lockstep loop; [`cli`] owns files, progress and the exit code.
 
+pub mod autopilot_driver;
+pub mod cli;
 pub mod criteria;
+pub mod record;
+pub mod report;
+pub mod runner;
 pub mod script;
 pub mod timeline;
-pub mod record;
-pub mod runner;
-pub mod cli;
-pub mod report;
 
 pub use script::{Expect, Script};

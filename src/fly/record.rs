@@ -151,7 +151,12 @@ impl Record {
         put(&[self.ps, self.alpha_true, self.beta_true]);
         put(&self.omega_body_true);
         put(&self.omega_stab_true);
-        put(&[self.roll_true, self.pitch_true, self.airspeed_true, self.altitude_true]);
+        put(&[
+            self.roll_true,
+            self.pitch_true,
+            self.airspeed_true,
+            self.altitude_true,
+        ]);
         put(&self.omega_body_meas);
         put(&[self.roll_meas, self.pitch_meas, self.airspeed_meas]);
         put(&self.u);

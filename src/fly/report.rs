@@ -98,7 +98,13 @@ pub fn table(o: &Outcome) -> String {
         o.wall_s,
         o.speed_x()
     );
-    let w = o.results.iter().map(|r| r.name.chars().count()).max().unwrap_or(9).max(9);
+    let w = o
+        .results
+        .iter()
+        .map(|r| r.name.chars().count())
+        .max()
+        .unwrap_or(9)
+        .max(9);
     s.push_str(&format!(
         "  {:<w$}  {:>11}  {:>9}  {:<7} {}\n",
         "criterion", "measured", "bound", "unit", "verdict"
@@ -111,7 +117,10 @@ pub fn table(o: &Outcome) -> String {
             fmt_value(r.max),
             r.unit,
             verdict(r.pass),
-            r.note.as_ref().map(|n| format!("  ({n})")).unwrap_or_default()
+            r.note
+                .as_ref()
+                .map(|n| format!("  ({n})"))
+                .unwrap_or_default()
         ));
     }
     if let Some(d) = &o.divergence {
@@ -124,7 +133,11 @@ pub fn table(o: &Outcome) -> String {
     s.push_str(&format!(
         "  verdict: {} (expected to {expect}{})\n",
         verdict(o.passed()),
-        if o.as_expected() { "" } else { " — UNEXPECTED" }
+        if o.as_expected() {
+            ""
+        } else {
+            " — UNEXPECTED"
+        }
     ));
     s
 }
@@ -135,7 +148,10 @@ pub fn overview_markdown(outcomes: &[Outcome]) -> String {
         "| script | airframe | loop / physics (Hz) | criterion | measured | bound | verdict |\n|---|---|---|---|---:|---:|---|\n",
     );
     for o in outcomes {
-        let head = format!("`{}` | {} | {} / {}", o.name, o.airframe, o.loop_hz, o.physics_hz);
+        let head = format!(
+            "`{}` | {} | {} / {}",
+            o.name, o.airframe, o.loop_hz, o.physics_hz
+        );
         if let Some(d) = &o.divergence {
             s.push_str(&format!(
                 "| {head} | **diverged** at {:.3} s | {} | — | FAIL |\n",
@@ -205,7 +221,8 @@ pub fn summary_json(o: &Outcome, setup: &Setup, flight: &Flight) -> Value {
     let plant: serde_json::Map<String, Value> = backstep_sitl::SIM_OPTIONS
         .iter()
         .filter_map(|spec| {
-            backstep_sitl::sim_option_value(po, spec.name).map(|v| (spec.name.to_string(), json!(v)))
+            backstep_sitl::sim_option_value(po, spec.name)
+                .map(|v| (spec.name.to_string(), json!(v)))
         })
         .collect();
     let t = &flight.trim;

@@ -3,25 +3,22 @@
 //! Time is the plant's; nothing here reads a clock except the caller's
 //! progress callback.
 //!
-//! The driver is the one seam between this runner and whatever flies the
-//! aircraft: today [`DirectDriver`] (the control law alone, with trim
-//! throttle and a minimal setpoint-loss hold); the autopilot runner replaces
-//! it behind the same trait.
+//! The [`Driver`] is the one seam between this runner and whatever flies the
+//! aircraft: the autopilot's vehicle logic (modes, failsafes, autothrottle,
+//! telemetry) in [`super::autopilot_driver`].
 
 use std::path::{Path, PathBuf};
 
 use backstep_sitl::{
-    ActuatorCommands, Airframe, FaultKind, FaultSpec, NoiseOptions, Plant, PlantOptions, SensorChannel,
-    SensorReadings, TrimCondition, TrimPoint,
+    ActuatorCommands, Airframe, FaultKind, FaultSpec, NoiseOptions, Plant, PlantOptions,
+    SensorChannel, SensorReadings, TrimCondition, TrimPoint,
 };
 use nalgebra::Vector3;
 
 use super::criteria::{Trace, TrimValues};
 use super::record::{ChannelRecord, Record};
 use super::script::{FaultSensor, FaultType, Script};
-use crate::control::{
-    frames, ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
-};
+use crate::control::{frames, ControlOutput, ControlStatus, Setpoint};
 use crate::params::ParamSet;
 
 /// Why a flight could not start (the script's data, not the flight).
@@ -53,8 +50,6 @@ pub struct Setup {
     pub plant_options: PlantOptions,
     pub trim: TrimCondition,
     pub loop_hz: f64,
-    /// physics steps per control step
-    pub substeps: usize,
 }
 
 /// Resolve a script's files (relative to the script's folder) and options.
@@ -102,16 +97,16 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
     };
 
     let mut o = PlantOptions {
-        physics_hz: script.physics_hz.unwrap_or(loop_hz.max(PlantOptions::default().physics_hz)),
+        physics_hz: script
+            .physics_hz
+            .unwrap_or(loop_hz.max(PlantOptions::default().physics_hz)),
         ..PlantOptions::default()
     };
-    let ratio = o.physics_hz / loop_hz;
-    let substeps = ratio.round();
-    if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 {
+    if o.physics_hz < loop_hz {
         return Err(bad(
             "rates.physics_hz",
             format!(
-                "physics rate {} Hz must be a whole multiple of the loop rate {loop_hz} Hz",
+                "physics rate {} Hz is below the loop rate {loop_hz} Hz",
                 o.physics_hz
             ),
         ));
@@ -163,6 +158,13 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
             magnitude: f.magnitude,
         });
     }
+    // the plant options are parameters too (SIM_*): keep the set in step so
+    // that summary.json lists what the plant really used
+    for (_, spec, _) in ParamSet::defaults().iter() {
+        if let Some(v) = backstep_sitl::sim_option_value(&o, spec.name) {
+            let _ = params.set(spec.name, v as f32);
+        }
+    }
     let trim = TrimCondition {
         mach: script.trim.mach,
         altitude_m: script.trim.altitude_m,
@@ -174,7 +176,6 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
         plant_options: o,
         trim,
         loop_hz,
-        substeps: substeps as usize,
         script,
     })
 }
@@ -184,6 +185,7 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
 pub enum FlightMode {
     Aero,
     Failsafe,
+    Manual,
 }
 
 impl FlightMode {
@@ -191,6 +193,7 @@ impl FlightMode {
         match self {
             FlightMode::Aero => 0.0,
             FlightMode::Failsafe => 1.0,
+            FlightMode::Manual => 2.0,
         }
     }
 
@@ -198,6 +201,7 @@ impl FlightMode {
         match self {
             FlightMode::Aero => "AERO",
             FlightMode::Failsafe => "FAILSAFE",
+            FlightMode::Manual => "MANUAL",
         }
     }
 }
@@ -217,101 +221,25 @@ pub trait Driver {
     /// One control step. `setpoint` is `None` when no new setpoint arrived
     /// (the stream has stopped).
     fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep;
-}
 
-/// The control law driven directly: trim throttle, and when the setpoint
-/// stream stops for FS_SP_TIMEOUT, trim α, β = 0 and wings level.
-#[derive(Debug, Clone)]
-pub struct DirectDriver {
-    controller: Controller,
-    trim: TrimPoint,
-    /// the autopilot's estimate of the thrust (trim throttle is held)
-    thrust_n: f64,
-    started: bool,
-    last_sp: Setpoint,
-    last_sp_time_s: f64,
-    sp_timeout_s: f64,
-    mode: FlightMode,
-}
-
-/// Wings-level gain of the setpoint-loss hold: p_s_ref = −K φ (1/s).
-const FAILSAFE_ROLL_GAIN_PER_S: f64 = 1.5;
-/// Largest roll-rate command of the hold (rad/s).
-const FAILSAFE_MAX_PS_RADPS: f64 = 0.5;
-
-impl DirectDriver {
-    pub fn new(model: ControllerModel, params: &ParamSet, trim: &TrimPoint) -> Self {
-        let gains = crate::params::gains(params);
-        DirectDriver {
-            controller: Controller::new(model, &gains),
-            trim: *trim,
-            thrust_n: trim.thrust_n,
-            started: false,
-            last_sp: Setpoint {
-                alpha_rad: trim.alpha_rad,
-                beta_rad: 0.0,
-                ps_radps: 0.0,
-            },
-            last_sp_time_s: 0.0,
-            sp_timeout_s: f64::from(params.req("FS_SP_TIMEOUT")),
-            mode: FlightMode::Aero,
-        }
+    /// The telemetry recorded so far as `.tlog` bytes (empty if none).
+    fn take_tlog(&mut self) -> Vec<u8> {
+        Vec::new()
     }
 }
 
-/// The controller's inputs from the sensors.
-pub fn measurements(s: &SensorReadings, thrust_n: f64) -> Measurements {
-    Measurements {
-        alpha_rad: s.alpha_rad,
-        beta_rad: s.beta_rad,
-        omega_body_radps: s.omega_body_radps,
-        roll_rad: s.roll_rad,
-        pitch_rad: s.pitch_rad,
-        airspeed_mps: s.airspeed_mps,
-        altitude_m: s.altitude_m,
-        thrust_n,
-    }
-}
-
-impl Driver for DirectDriver {
-    fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep {
-        let m = measurements(sensors, self.thrust_n);
-        if !self.started {
-            self.controller.reset(&m);
-            self.started = true;
-            self.last_sp_time_s = sensors.time_s;
-        }
-        if let Some(sp) = setpoint {
-            self.last_sp = *sp;
-            self.last_sp_time_s = sensors.time_s;
-            self.mode = FlightMode::Aero;
-        } else if sensors.time_s - self.last_sp_time_s >= self.sp_timeout_s {
-            self.mode = FlightMode::Failsafe;
-        }
-        let sp = match self.mode {
-            FlightMode::Aero => self.last_sp,
-            FlightMode::Failsafe => Setpoint {
-                alpha_rad: self.trim.alpha_rad,
-                beta_rad: 0.0,
-                ps_radps: (-FAILSAFE_ROLL_GAIN_PER_S * sensors.roll_rad)
-                    .clamp(-FAILSAFE_MAX_PS_RADPS, FAILSAFE_MAX_PS_RADPS),
-            },
-        };
-        let control = self.controller.step(&m, &sp);
-        let [e, a, r] = control.surfaces_norm;
-        DriverStep {
-            commands: ActuatorCommands {
-                elevator_norm: e,
-                aileron_norm: a,
-                rudder_norm: r,
-                throttle: self.trim.throttle,
-                omega_dot_stab_radps2: control.u_stab_radps2,
-            },
-            control,
-            mode: self.mode,
-            setpoint: sp,
-        }
-    }
+/// The driver a flight uses: the autopilot's vehicle logic.
+///
+/// # Errors
+/// The airframe cannot serve as the controller's model.
+pub fn default_driver(
+    setup: &Setup,
+    trim: &TrimPoint,
+    tlog: bool,
+) -> Result<Box<dyn Driver>, SetupError> {
+    super::autopilot_driver::AutopilotDriver::new(&setup.airframe, setup.params.clone(), trim, tlog)
+        .map(|d| Box::new(d) as Box<dyn Driver>)
+        .map_err(|e| SetupError::Airframe(format!("{e:#}")))
 }
 
 /// Why a flight stopped early.
@@ -331,6 +259,8 @@ pub struct Flight {
     pub sim_s: f64,
     /// wall-clock seconds of the lockstep loop alone
     pub wall_s: f64,
+    /// the autopilot's telemetry as `.tlog` bytes (empty when not asked for)
+    pub tlog: Vec<u8>,
 }
 
 impl Flight {
@@ -372,10 +302,18 @@ impl Flight {
 }
 
 /// Which failure ends a flight, if any, after this step.
-fn check_divergence(plant: &Plant, s: &SensorReadings, out: &ControlOutput, fault_scripted: bool) -> Option<String> {
+fn check_divergence(
+    plant: &Plant,
+    s: &SensorReadings,
+    out: &ControlOutput,
+    fault_scripted: bool,
+) -> Option<String> {
     let truth = plant.truth();
     let a = truth.alpha_rad();
-    if !(a.is_finite() && truth.beta_rad().is_finite() && truth.omega_body_radps.iter().all(|v| v.is_finite())) {
+    if !(a.is_finite()
+        && truth.beta_rad().is_finite()
+        && truth.omega_body_radps.iter().all(|v| v.is_finite()))
+    {
         return Some("the plant state is not finite".to_string());
     }
     if plant.out_of_model() {
@@ -388,7 +326,10 @@ fn check_divergence(plant: &Plant, s: &SensorReadings, out: &ControlOutput, faul
         ));
     }
     if truth.beta_rad().abs() > crate::control::MAX_BETA_RAD {
-        return Some(format!("|β| = {:.1}° beyond the model's range", truth.beta_rad().to_degrees()));
+        return Some(format!(
+            "|β| = {:.1}° beyond the model's range",
+            truth.beta_rad().to_degrees()
+        ));
     }
     if !fault_scripted {
         if !(s.alpha_rad.is_finite() && s.beta_rad.is_finite()) {
@@ -408,24 +349,15 @@ fn check_divergence(plant: &Plant, s: &SensorReadings, out: &ControlOutput, faul
 /// # Errors
 /// The plant cannot be built (trim fails) or the airframe cannot be a
 /// controller model.
-pub fn fly(
-    setup: &Setup,
-    driver: Option<Box<dyn Driver>>,
-    progress: &mut dyn FnMut(f64),
-) -> Result<Flight, SetupError> {
+pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<Flight, SetupError> {
     let mut plant = Plant::new(setup.airframe.clone(), setup.plant_options, &setup.trim)
         .map_err(|e| SetupError::Plant(e.to_string()))?;
     let trim = *plant.trim_point();
-    let mut driver: Box<dyn Driver> = match driver {
-        Some(d) => d,
-        None => {
-            let model = ControllerModel::from_airframe(&setup.airframe)
-                .map_err(|e| SetupError::Airframe(e.to_string()))?;
-            Box::new(DirectDriver::new(model, &setup.params, &trim))
-        }
-    };
+    let mut driver = default_driver(setup, &trim, tlog)?;
     let script = &setup.script;
-    let timeline = script.timeline.compile([trim.alpha_rad.to_degrees(), 0.0, 0.0]);
+    let timeline = script
+        .timeline
+        .compile([trim.alpha_rad.to_degrees(), 0.0, 0.0]);
     let dt = 1.0 / setup.loop_hz;
     let steps = (script.duration_s * setup.loop_hz).round() as usize + 1;
     let fault_scripted = setup.plant_options.fault.is_some();
@@ -434,8 +366,11 @@ pub fn fly(
     let progress_every = (setup.loop_hz as usize).max(1);
     let wall = std::time::Instant::now();
     for k in 0..steps {
-        let t = k as f64 * dt;
         let s = plant.sensors();
+        // the plant's clock: with a physics rate that is not a multiple of
+        // the loop rate (1 kHz / 400 Hz) control steps are 2 or 3 physics
+        // steps apart, as in the autopilot's own plant adapter
+        let t = s.time_s;
         let [a, b, p] = timeline.at(t);
         let streaming = script.setpoints_stop_s.is_none_or(|stop| t < stop);
         let sp = Setpoint {
@@ -452,7 +387,8 @@ pub fn fly(
         if k + 1 == steps {
             break;
         }
-        for _ in 0..setup.substeps {
+        let next_s = (k + 1) as f64 * dt;
+        while plant.time_s() < next_s - 0.5 * plant.dt_s() {
             plant.step(&out.commands);
         }
         if k % progress_every == 0 {
@@ -467,6 +403,7 @@ pub fn fly(
         trim,
         sim_s,
         wall_s,
+        tlog: driver.take_tlog(),
     })
 }
 
@@ -501,7 +438,11 @@ fn record(t: f64, plant: &Plant, s: &SensorReadings, out: &DriverStep) -> Record
         t_s: t,
         mode: out.mode.code(),
         held: f64::from(u8::from(matches!(c.status, ControlStatus::HeldLastGood(_)))),
-        cmd: [out.setpoint.alpha_rad, out.setpoint.beta_rad, out.setpoint.ps_radps],
+        cmd: [
+            out.setpoint.alpha_rad,
+            out.setpoint.beta_rad,
+            out.setpoint.ps_radps,
+        ],
         alpha,
         beta,
         ps: c.telemetry.ps_radps,

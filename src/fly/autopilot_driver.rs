@@ -1,0 +1,136 @@
+//! The autopilot as a [`Driver`]: the same [`Vehicle`] that `backstep sitl`
+//! runs (modes, setpoint clamps, failsafes, autothrottle), fed through the
+//! same HIL message values, with its telemetry stream recorded as a MAVLink
+//! `.tlog` (8-byte big-endian timestamp in µs of simulated time, then the
+//! MAVLink 2 frame — the format pymavlink's `mavlogdump.py` reads).
+
+use backstep_sitl::{ActuatorCommands, Airframe, SensorReadings, TrimPoint};
+
+use super::runner::{Driver, DriverStep, FlightMode};
+use crate::autopilot::plant_adapter::{controller_model, trim_commands};
+use crate::autopilot::telemetry::{self, LoopHealth, Scheduler};
+use crate::autopilot::vehicle::{Mode, TrimInfo, Vehicle};
+use crate::control::Setpoint;
+use crate::link::dialect::{self, backstep};
+use crate::link::hil::{self, PlantSample};
+use crate::params::ParamSet;
+
+pub struct AutopilotDriver {
+    vehicle: Vehicle,
+    scheduler: Scheduler,
+    health: LoopHealth,
+    /// time of the vanes' last fresh reading (a dropout holds the frame)
+    last_fresh_s: f64,
+    tlog: Option<Vec<u8>>,
+    sequence: u8,
+}
+
+impl AutopilotDriver {
+    /// A vehicle in AERO, armed, at `trim`. `tlog`: record the telemetry.
+    ///
+    /// # Errors
+    /// The airframe cannot serve as the controller's model.
+    pub fn new(
+        af: &Airframe,
+        params: ParamSet,
+        trim: &TrimPoint,
+        tlog: bool,
+    ) -> anyhow::Result<Self> {
+        let info = TrimInfo {
+            alpha_rad: trim.alpha_rad,
+            airspeed_mps: trim.airspeed_mps,
+            commands: trim_commands(trim),
+            max_thrust_n: af.engine.max_thrust_n,
+            engine_tau_s: af.engine.tau_s,
+        };
+        Ok(AutopilotDriver {
+            vehicle: Vehicle::new(controller_model(af)?, params, info),
+            scheduler: Scheduler::default(),
+            health: LoopHealth::default(),
+            last_fresh_s: 0.0,
+            tlog: tlog.then(|| Vec::with_capacity(1 << 20)),
+            sequence: 0,
+        })
+    }
+
+    fn log(&mut self, time_s: f64, msg: &dialect::Msg) {
+        if let Some(buf) = &mut self.tlog {
+            let usec = (time_s.max(0.0) * 1e6).round() as u64;
+            buf.extend_from_slice(&usec.to_be_bytes());
+            buf.extend_from_slice(&dialect::encode_v2(msg, self.sequence));
+            self.sequence = self.sequence.wrapping_add(1);
+        }
+    }
+}
+
+fn sample(s: &SensorReadings, vane_time_s: f64) -> PlantSample {
+    PlantSample {
+        time_s: s.time_s,
+        vane_time_s,
+        alpha_rad: s.alpha_rad,
+        beta_rad: s.beta_rad,
+        airspeed_mps: s.airspeed_mps,
+        omega_body_radps: s.omega_body_radps,
+        quaternion: s.quaternion,
+        position_ned_m: s.position_ned_m,
+        velocity_ned_mps: s.velocity_ned_mps,
+        accel_body_mps2: s.accel_body_mps2,
+    }
+}
+
+impl Driver for AutopilotDriver {
+    fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep {
+        if sensors.fresh {
+            self.last_fresh_s = sensors.time_s;
+        }
+        let frame = hil::encode_sensors(&sample(sensors, self.last_fresh_s));
+        if let Some(sp) = setpoint {
+            // what a ground station sends: BACKSTEP_SETPOINT, all fields valid
+            self.vehicle.on_setpoint(&backstep::BACKSTEP_SETPOINT_DATA {
+                time_boot_ms: (sensors.time_s * 1e3).round() as u32,
+                alpha_ref: sp.alpha_rad as f32,
+                beta_ref: sp.beta_rad as f32,
+                p_s_ref: sp.ps_radps as f32,
+                target_system: dialect::SYSTEM_ID,
+                target_component: dialect::COMPONENT_ID,
+                type_mask: 0,
+            });
+        }
+        let r = self.vehicle.step(&frame);
+        if self.tlog.is_some() {
+            let t = r.sensors.time_s;
+            for m in self.vehicle.take_outbox() {
+                self.log(t, &m);
+            }
+            let ids = self.scheduler.due(t, self.vehicle.params());
+            for id in ids {
+                if let Some(m) = telemetry::build(id, &r, &self.vehicle, &self.health) {
+                    self.log(t, &m);
+                }
+            }
+        } else {
+            self.vehicle.take_outbox();
+        }
+        let c = r.commands;
+        DriverStep {
+            commands: ActuatorCommands {
+                elevator_norm: c.elevator_norm,
+                aileron_norm: c.aileron_norm,
+                rudder_norm: c.rudder_norm,
+                throttle: c.throttle,
+                omega_dot_stab_radps2: c.omega_dot_stab_radps2,
+            },
+            mode: match self.vehicle.mode() {
+                Mode::Aero => FlightMode::Aero,
+                Mode::Failsafe => FlightMode::Failsafe,
+                Mode::Manual => FlightMode::Manual,
+            },
+            setpoint: r.setpoint,
+            control: r.output,
+        }
+    }
+
+    fn take_tlog(&mut self) -> Vec<u8> {
+        self.tlog.take().unwrap_or_default()
+    }
+}
