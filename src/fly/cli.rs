@@ -29,6 +29,10 @@ pub struct FlyArgs {
     /// Write the overview table as Markdown to this file
     #[arg(long)]
     pub markdown: Option<PathBuf>,
+    /// Override a parameter after the script's own (NAME=VALUE; repeatable),
+    /// for tuning sweeps
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// What to write for a flight.
@@ -142,6 +146,36 @@ pub fn write_outputs(
     Ok(())
 }
 
+/// Apply `NAME=VALUE` overrides from the command line.
+///
+/// # Errors
+/// A malformed pair, an unknown name or a value out of range.
+pub fn override_params(mut setup: Setup, set: &[String]) -> Result<Setup, FlyError> {
+    for kv in set {
+        let bad = |message: String| runner::SetupError::Script {
+            file: "--set".to_string(),
+            line: 0,
+            field: kv.clone(),
+            message,
+        };
+        let (name, value) = kv
+            .split_once('=')
+            .ok_or_else(|| bad("expected NAME=VALUE".to_string()))?;
+        let v: f32 = value
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("`{value}` is not a number")))?;
+        setup
+            .params
+            .set(name.trim(), v)
+            .map_err(|e| bad(e.to_string()))?;
+        if name.trim() == "LOOP_HZ" {
+            setup.loop_hz = f64::from(v);
+        }
+    }
+    Ok(setup)
+}
+
 /// A progress line on stderr, only when stderr is a terminal, at most every
 /// half second of wall time.
 struct Progress {
@@ -199,7 +233,7 @@ pub fn run(args: FlyArgs) -> ExitCode {
     let mut bad_input = false;
     for path in &args.files {
         let mut progress = Progress::new();
-        let setup = match load(path) {
+        let setup = match load(path).and_then(|s| override_params(s, &args.set)) {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -86,11 +86,12 @@ impl Trace {
         self.t_s.is_empty()
     }
 
-    /// Index range of the samples with from ≤ t ≤ to.
+    /// Index range of the samples with from ≤ t < to (half open, so that a
+    /// window may end where the next step begins).
     fn window(&self, from_s: f64, to_s: Option<f64>) -> std::ops::Range<usize> {
-        let start = self.t_s.partition_point(|&t| t < from_s - 1e-12);
+        let start = self.t_s.partition_point(|&t| t < from_s - 1e-9);
         let end = match to_s {
-            Some(to) => self.t_s.partition_point(|&t| t <= to + 1e-12),
+            Some(to) => self.t_s.partition_point(|&t| t < to - 1e-9),
             None => self.t_s.len(),
         };
         start..end.max(start)
