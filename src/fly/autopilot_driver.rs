@@ -23,6 +23,10 @@ pub struct AutopilotDriver {
     last_fresh_s: f64,
     tlog: Option<Vec<u8>>,
     sequence: u8,
+    /// the scheduler is asked only this often (the fastest SR_* period):
+    /// no stream can fall due in between
+    telemetry_period_s: f64,
+    next_telemetry_s: f64,
 }
 
 impl AutopilotDriver {
@@ -43,6 +47,7 @@ impl AutopilotDriver {
             max_thrust_n: af.engine.max_thrust_n,
             engine_tau_s: af.engine.tau_s,
         };
+        let params_copy = params.clone();
         Ok(AutopilotDriver {
             vehicle: Vehicle::new(controller_model(af)?, params, info),
             scheduler: Scheduler::default(),
@@ -50,6 +55,8 @@ impl AutopilotDriver {
             last_fresh_s: 0.0,
             tlog: tlog.then(|| Vec::with_capacity(1 << 20)),
             sequence: 0,
+            telemetry_period_s: fastest_stream_period_s(&params_copy),
+            next_telemetry_s: 0.0,
         })
     }
 
@@ -102,6 +109,10 @@ impl Driver for AutopilotDriver {
             for m in self.vehicle.take_outbox() {
                 self.log(t, &m);
             }
+            if t < self.next_telemetry_s - 1e-9 {
+                return step_of(r, self.vehicle.mode());
+            }
+            self.next_telemetry_s = t + self.telemetry_period_s;
             let ids = self.scheduler.due(t, self.vehicle.params());
             for id in ids {
                 if let Some(m) = telemetry::build(id, &r, &self.vehicle, &self.health) {
@@ -111,26 +122,40 @@ impl Driver for AutopilotDriver {
         } else {
             self.vehicle.take_outbox();
         }
-        let c = r.commands;
-        DriverStep {
-            commands: ActuatorCommands {
-                elevator_norm: c.elevator_norm,
-                aileron_norm: c.aileron_norm,
-                rudder_norm: c.rudder_norm,
-                throttle: c.throttle,
-                omega_dot_stab_radps2: c.omega_dot_stab_radps2,
-            },
-            mode: match self.vehicle.mode() {
-                Mode::Aero => FlightMode::Aero,
-                Mode::Failsafe => FlightMode::Failsafe,
-                Mode::Manual => FlightMode::Manual,
-            },
-            setpoint: r.setpoint,
-            control: r.output,
-        }
+        step_of(r, self.vehicle.mode())
     }
 
     fn take_tlog(&mut self) -> Vec<u8> {
         self.tlog.take().unwrap_or_default()
+    }
+}
+
+/// The shortest period of the telemetry streams (HEARTBEAT 1 Hz, SR_* rates).
+fn fastest_stream_period_s(p: &ParamSet) -> f64 {
+    let fastest_hz = p
+        .iter()
+        .filter(|(_, s, _)| s.name.starts_with("SR_"))
+        .map(|(_, _, v)| f64::from(v))
+        .fold(1.0, f64::max);
+    1.0 / fastest_hz
+}
+
+fn step_of(r: crate::autopilot::vehicle::StepResult, mode: Mode) -> DriverStep {
+    let c = r.commands;
+    DriverStep {
+        commands: ActuatorCommands {
+            elevator_norm: c.elevator_norm,
+            aileron_norm: c.aileron_norm,
+            rudder_norm: c.rudder_norm,
+            throttle: c.throttle,
+            omega_dot_stab_radps2: c.omega_dot_stab_radps2,
+        },
+        mode: match mode {
+            Mode::Aero => FlightMode::Aero,
+            Mode::Failsafe => FlightMode::Failsafe,
+            Mode::Manual => FlightMode::Manual,
+        },
+        setpoint: r.setpoint,
+        control: r.output,
     }
 }

@@ -221,6 +221,12 @@ fn dir_name(name: &str) -> String {
         .collect()
 }
 
+/// Print to stdout; a closed pipe (`| head`) is not an error worth a panic.
+fn say(text: &str) {
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
+}
+
 /// The `fly` subcommand.
 pub fn run(args: FlyArgs) -> ExitCode {
     let outputs = Outputs {
@@ -257,23 +263,23 @@ pub fn run(args: FlyArgs) -> ExitCode {
             }
         };
         let outcome = Outcome::judge(&setup, &flight);
-        print!("{}", report::table(&outcome));
+        say(&report::table(&outcome));
         if let Err(e) = write_outputs(&dir, outputs, &outcome, &setup, &flight) {
             eprintln!("error: {e}");
             bad_input = true;
         } else {
-            println!("  outputs: {}\n", dir.display());
+            say(&format!("  outputs: {}\n\n", dir.display()));
         }
         outcomes.push(outcome);
     }
     if outcomes.len() > 1 {
-        println!(
-            "{:<20} {:<8} {:<8} {:>10}",
+        say(&format!(
+            "{:<20} {:<8} {:<8} {:>10}\n",
             "script", "verdict", "expected", "× real time"
-        );
+        ));
         for o in &outcomes {
-            println!(
-                "{:<20} {:<8} {:<8} {:>10.0}",
+            say(&format!(
+                "{:<20} {:<8} {:<8} {:>10.0}\n",
                 o.name,
                 if o.passed() { "PASS" } else { "FAIL" },
                 match o.expect {
@@ -281,7 +287,7 @@ pub fn run(args: FlyArgs) -> ExitCode {
                     Expect::Fail => "fail",
                 },
                 o.speed_x()
-            );
+            ));
         }
     }
     if let Some(md) = &args.markdown {

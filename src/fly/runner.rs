@@ -219,7 +219,7 @@ pub struct DriverStep {
 /// The seam between the lockstep runner and whatever flies the aircraft.
 pub trait Driver {
     /// One control step. `setpoint` is `None` when no new setpoint arrived
-    /// (the stream has stopped).
+    /// this step (between two of the stream's, or after it stopped).
     fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep;
 
     /// The telemetry recorded so far as `.tlog` bytes (empty if none).
@@ -301,6 +301,37 @@ impl Flight {
     }
 }
 
+/// A law pinned at a limit this long (every step saturated, or chattering
+/// between the two limits) has lost the aircraft.
+pub const SATURATED_DIVERGENCE_S: f64 = 0.5;
+
+/// Counts how long each axis of u has been saturated without a break.
+#[derive(Debug, Clone, Default)]
+struct SaturationWatch {
+    since_s: [Option<f64>; 3],
+}
+
+impl SaturationWatch {
+    fn check(&mut self, t: f64, out: &ControlOutput, limits: &[f64; 3]) -> Option<String> {
+        const AXES: [&str; 3] = ["u1 (roll)", "u2 (pitch)", "u3 (yaw)"];
+        for i in 0..3 {
+            if out.u_saturated[i] {
+                let since = *self.since_s[i].get_or_insert(t);
+                if t - since >= SATURATED_DIVERGENCE_S {
+                    return Some(format!(
+                        "{} pinned at its limit ±{} rad/s² for {SATURATED_DIVERGENCE_S} s (since t = {since:.4} s): \
+                         the loop is unstable at this sampling rate or has lost control authority",
+                        AXES[i], limits[i]
+                    ));
+                }
+            } else {
+                self.since_s[i] = None;
+            }
+        }
+        None
+    }
+}
+
 /// Which failure ends a flight, if any, after this step.
 fn check_divergence(
     plant: &Plant,
@@ -363,7 +394,11 @@ pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<F
     let fault_scripted = setup.plant_options.fault.is_some();
     let mut records = Vec::with_capacity(steps);
     let mut divergence = None;
+    let mut saturation = SaturationWatch::default();
+    let u_limits = crate::params::gains(&setup.params).u_max_radps2;
     let progress_every = (setup.loop_hz as usize).max(1);
+    let sp_period_s = 1.0 / script.setpoint_rate_hz;
+    let mut next_send_s = 0.0;
     let wall = std::time::Instant::now();
     for k in 0..steps {
         let s = plant.sensors();
@@ -371,16 +406,25 @@ pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<F
         // the loop rate (1 kHz / 400 Hz) control steps are 2 or 3 physics
         // steps apart, as in the autopilot's own plant adapter
         let t = s.time_s;
-        let [a, b, p] = timeline.at(t);
         let streaming = script.setpoints_stop_s.is_none_or(|stop| t < stop);
-        let sp = Setpoint {
-            alpha_rad: a,
-            beta_rad: b,
-            ps_radps: p,
+        // the stream a ground station sends: the timeline sampled at its rate
+        let send = streaming && t >= next_send_s - 1e-9;
+        let sp = if send {
+            next_send_s += sp_period_s;
+            let [a, b, p] = timeline.at(t);
+            Some(Setpoint {
+                alpha_rad: a,
+                beta_rad: b,
+                ps_radps: p,
+            })
+        } else {
+            None
         };
-        let out = driver.step(&s, streaming.then_some(&sp));
+        let out = driver.step(&s, sp.as_ref());
         records.push(record(t, &plant, &s, &out));
-        if let Some(what) = check_divergence(&plant, &s, &out.control, fault_scripted) {
+        if let Some(what) = check_divergence(&plant, &s, &out.control, fault_scripted)
+            .or_else(|| saturation.check(t, &out.control, &u_limits))
+        {
             divergence = Some(Divergence { t_s: t, what });
             break;
         }

@@ -249,9 +249,15 @@ pub struct Script {
     pub plant: PlantSpec,
     /// sim time after which the setpoint stream stops (failsafe tests)
     pub setpoints_stop_s: Option<f64>,
+    /// how often the setpoint is sent, as a ground station streams it (Hz)
+    pub setpoint_rate_hz: f64,
     pub timeline: Timeline,
     pub criteria: Vec<CriterionSpec>,
 }
+
+/// A ground station's usual setpoint stream rate (Hz): each setpoint is the
+/// timeline's value when it is sent, held by the vehicle until the next.
+pub const DEFAULT_SETPOINT_RATE_HZ: f64 = 100.0;
 
 // ---------------------------------------------------------------- raw TOML
 
@@ -320,6 +326,7 @@ struct RawPlant {
 #[serde(deny_unknown_fields)]
 struct RawStream {
     stop_s: Option<Spanned<f64>>,
+    rate_hz: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -560,6 +567,13 @@ pub fn parse(text: &str, file: &str) -> Result<Script, ScriptError> {
         .map(|v| cx.positive(v, "setpoint_stream.stop_s"))
         .transpose()?;
 
+    let setpoint_rate_hz = raw
+        .setpoint_stream
+        .rate_hz
+        .as_ref()
+        .map(|v| cx.positive(v, "setpoint_stream.rate_hz"))
+        .transpose()?
+        .unwrap_or(DEFAULT_SETPOINT_RATE_HZ);
     let timeline = build_timeline(&cx, &raw.segment, duration_s)?;
 
     let mut criteria = Vec::new();
@@ -588,6 +602,7 @@ pub fn parse(text: &str, file: &str) -> Result<Script, ScriptError> {
         physics_hz,
         plant,
         setpoints_stop_s,
+        setpoint_rate_hz,
         timeline,
         criteria,
     })
