@@ -133,6 +133,12 @@ pub fn write_outputs(
         }
         w.flush().map_err(io_err(&p))?;
     }
+    if outputs.plots {
+        // a machine without fonts still gets its CSV and verdicts
+        if let Err(e) = super::plot::write_all(dir, o, &flight.records) {
+            eprintln!("warning: {}: plots not written: {e}", dir.display());
+        }
+    }
     if outputs.tlog && !flight.tlog.is_empty() {
         let p = dir.join("telemetry.tlog");
         std::fs::write(&p, &flight.tlog).map_err(io_err(&p))?;

@@ -16,6 +16,7 @@
 pub mod autopilot_driver;
 pub mod cli;
 pub mod criteria;
+pub mod plot;
 pub mod record;
 pub mod report;
 pub mod runner;

@@ -1,0 +1,284 @@
+//! PNG plots of a flight in the spirit of the seed's figures 3–5:
+//! `references.png` (commands, prefiltered references and responses),
+//! `estimates.png` (α, β, q_s, r_s against their observer estimates) and
+//! `controls.png` (u1–u3, effector commands and positions). Degrees on the
+//! axes: these are for people.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::record::Record;
+use super::report::Outcome;
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+const SIZE: (u32, u32) = (1200, 900);
+/// Points per series; longer records are thinned by a stride.
+const MAX_POINTS: usize = 3000;
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+/// One line of a panel: label, colour, value of a record.
+struct Line<'a> {
+    label: &'a str,
+    color: RGBColor,
+    dashed: bool,
+    value: &'a dyn Fn(&Record) -> f64,
+}
+
+struct Panel<'a> {
+    title: &'a str,
+    unit: &'a str,
+    lines: Vec<Line<'a>>,
+}
+
+const BLUE_: RGBColor = RGBColor(31, 119, 180);
+const ORANGE_: RGBColor = RGBColor(255, 127, 14);
+const GREEN_: RGBColor = RGBColor(44, 160, 44);
+const GREY_: RGBColor = RGBColor(120, 120, 120);
+
+fn thinned(records: &[Record]) -> Vec<&Record> {
+    let stride = records.len().div_ceil(MAX_POINTS).max(1);
+    let mut v: Vec<&Record> = records.iter().step_by(stride).collect();
+    if let Some(last) = records.last() {
+        if v.last().is_none_or(|r| r.t_s != last.t_s) {
+            v.push(last);
+        }
+    }
+    v
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    if hi - lo < 1e-9 {
+        return (lo - 1.0, hi + 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-6 + lo.abs().max(hi.abs()) * 1e-3);
+    (lo - pad, hi + pad)
+}
+
+fn draw(path: &Path, title: &str, records: &[Record], panels: &[Panel<'_>]) -> PlotResult {
+    let pts = thinned(records);
+    let t_end = pts.last().map_or(1.0, |r| r.t_s).max(1e-3);
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (area, panel) in areas.iter().zip(panels) {
+        let (lo, hi) = range(
+            panel
+                .lines
+                .iter()
+                .flat_map(|l| pts.iter().map(move |r| (l.value)(r))),
+        );
+        let mut chart = ChartBuilder::on(area)
+            .caption(panel.title, ("sans-serif", 16))
+            .margin(6)
+            .x_label_area_size(28)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, lo..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(panel.unit)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        for l in &panel.lines {
+            let data = pts
+                .iter()
+                .map(|r| (r.t_s, (l.value)(r)))
+                .filter(|(_, v)| v.is_finite());
+            let color = l.color;
+            if l.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(data, 6, 4, color.stroke_width(2)))?
+                    .label(l.label)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+            } else {
+                chart
+                    .draw_series(LineSeries::new(data, color.stroke_width(2)))?
+                    .label(l.label)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn line<'a>(
+    label: &'a str,
+    color: RGBColor,
+    dashed: bool,
+    value: &'a dyn Fn(&Record) -> f64,
+) -> Line<'a> {
+    Line {
+        label,
+        color,
+        dashed,
+        value,
+    }
+}
+
+/// Write the three figures into `dir`.
+///
+/// # Errors
+/// A figure that cannot be drawn or written (e.g. no usable font).
+pub fn write_all(dir: &Path, o: &Outcome, records: &[Record]) -> PlotResult {
+    let head = |what: &str| format!("{} — {what} ({}, {} Hz)", o.name, o.airframe, o.loop_hz);
+
+    let a_cmd = |r: &Record| r.cmd[0] * DEG;
+    let a_ref = |r: &Record| r.alpha.r * DEG;
+    let a = |r: &Record| r.alpha.y * DEG;
+    let b_cmd = |r: &Record| r.cmd[1] * DEG;
+    let b_ref = |r: &Record| r.beta.r * DEG;
+    let b = |r: &Record| r.beta.y * DEG;
+    let p_cmd = |r: &Record| r.cmd[2] * DEG;
+    let p = |r: &Record| r.ps * DEG;
+    let ea = |r: &Record| (r.alpha.y - r.alpha.r) * DEG;
+    let eb = |r: &Record| (r.beta.y - r.beta.r) * DEG;
+    draw(
+        &dir.join("references.png"),
+        &head("references and responses"),
+        records,
+        &[
+            Panel {
+                title: "angle of attack α",
+                unit: "deg",
+                lines: vec![
+                    line("α command", GREY_, true, &a_cmd),
+                    line("r_α (prefiltered)", ORANGE_, true, &a_ref),
+                    line("α", BLUE_, false, &a),
+                ],
+            },
+            Panel {
+                title: "sideslip β",
+                unit: "deg",
+                lines: vec![
+                    line("β command", GREY_, true, &b_cmd),
+                    line("r_β (prefiltered)", ORANGE_, true, &b_ref),
+                    line("β", BLUE_, false, &b),
+                ],
+            },
+            Panel {
+                title: "stability-axis roll rate p_s",
+                unit: "deg/s",
+                lines: vec![
+                    line("p_s command", GREY_, true, &p_cmd),
+                    line("p_s", BLUE_, false, &p),
+                ],
+            },
+            Panel {
+                title: "tracking errors against the prefiltered references",
+                unit: "deg",
+                lines: vec![
+                    line("α − r_α", BLUE_, false, &ea),
+                    line("β − r_β", ORANGE_, false, &eb),
+                ],
+            },
+        ],
+    )?;
+
+    let a_hat = |r: &Record| r.alpha.y_hat * DEG;
+    let b_hat = |r: &Record| r.beta.y_hat * DEG;
+    let qs = |r: &Record| r.omega_stab_true[1] * DEG;
+    let qs_hat = |r: &Record| r.alpha.rate_hat * DEG;
+    let rs = |r: &Record| r.omega_stab_true[2] * DEG;
+    let rs_hat = |r: &Record| -r.beta.rate_hat * DEG;
+    draw(
+        &dir.join("estimates.png"),
+        &head("states and observer estimates"),
+        records,
+        &[
+            Panel {
+                title: "α (measured) and its estimate",
+                unit: "deg",
+                lines: vec![
+                    line("α", BLUE_, false, &a),
+                    line("α estimate", ORANGE_, true, &a_hat),
+                ],
+            },
+            Panel {
+                title: "β (measured) and its estimate",
+                unit: "deg",
+                lines: vec![
+                    line("β", BLUE_, false, &b),
+                    line("β estimate", ORANGE_, true, &b_hat),
+                ],
+            },
+            Panel {
+                title: "q_s (true) and its estimate",
+                unit: "deg/s",
+                lines: vec![
+                    line("q_s", BLUE_, false, &qs),
+                    line("q_s estimate", ORANGE_, true, &qs_hat),
+                ],
+            },
+            Panel {
+                title: "r_s (true) and its estimate",
+                unit: "deg/s",
+                lines: vec![
+                    line("r_s", BLUE_, false, &rs),
+                    line("r_s estimate", ORANGE_, true, &rs_hat),
+                ],
+            },
+        ],
+    )?;
+
+    let u1 = |r: &Record| r.u[0];
+    let u2 = |r: &Record| r.u[1];
+    let u3 = |r: &Record| r.u[2];
+    let e_c = |r: &Record| r.surf_cmd[0] * DEG;
+    let e_p = |r: &Record| r.surf_pos[0] * DEG;
+    let a_c = |r: &Record| r.surf_cmd[1] * DEG;
+    let a_p = |r: &Record| r.surf_pos[1] * DEG;
+    let r_c = |r: &Record| r.surf_cmd[2] * DEG;
+    let r_p = |r: &Record| r.surf_pos[2] * DEG;
+    let mut panels = vec![Panel {
+        title: "control signals u = dω_s/dt",
+        unit: "rad/s²",
+        lines: vec![
+            line("u1 (roll)", BLUE_, false, &u1),
+            line("u2 (pitch)", ORANGE_, false, &u2),
+            line("u3 (yaw)", GREEN_, false, &u3),
+        ],
+    }];
+    if o.airframe != "ideal" {
+        panels.push(Panel {
+            title: "effectors: commanded (dashed) and actual",
+            unit: "deg",
+            lines: vec![
+                line("elevator cmd", BLUE_, true, &e_c),
+                line("elevator", BLUE_, false, &e_p),
+                line("aileron cmd", ORANGE_, true, &a_c),
+                line("aileron", ORANGE_, false, &a_p),
+                line("rudder cmd", GREEN_, true, &r_c),
+                line("rudder", GREEN_, false, &r_p),
+            ],
+        });
+    }
+    draw(
+        &dir.join("controls.png"),
+        &head("control signals"),
+        records,
+        &panels,
+    )
+}
