@@ -15,6 +15,8 @@ use super::script::{About, CriterionKind, CriterionSpec, Quantity};
 const RAD2DEG: f64 = 180.0 / std::f64::consts::PI;
 /// A commanded change smaller than this (SI) is no step at all.
 const MIN_STEP: f64 = 1e-9;
+/// The mode code of FAILSAFE in [`Trace::mode`].
+pub const FAILSAFE_MODE: f64 = 1.0;
 /// 1 − e⁻¹: a first-order response reaches it after one time constant.
 pub const ONE_TIME_CONSTANT: f64 = 0.632_120_558_828_557_7;
 
@@ -44,6 +46,8 @@ pub struct Trace {
     pub rs_hat: Vec<f64>,
     /// u1..u3 after saturation
     pub u: [Vec<f64>; 3],
+    /// flight mode code (0 AERO, 1 FAILSAFE, 2 MANUAL)
+    pub mode: Vec<f64>,
 }
 
 /// Values of the trim point that `about = "trim"` refers to (SI).
@@ -75,6 +79,7 @@ impl Trace {
             qs_hat: v(),
             rs_hat: v(),
             u: [v(), v(), v()],
+            mode: v(),
         }
     }
 
@@ -129,7 +134,9 @@ pub struct CriterionResult {
 fn unit_of(kind: CriterionKind, q: Quantity) -> (&'static str, f64) {
     match kind {
         CriterionKind::Overshoot => ("%", 100.0),
-        CriterionKind::RiseTime | CriterionKind::RollTimeConstant => ("s", 1.0),
+        CriterionKind::RiseTime
+        | CriterionKind::RollTimeConstant
+        | CriterionKind::FailsafeDelay => ("s", 1.0),
         CriterionKind::MaxU => ("rad/s²", 1.0),
         _ => match q {
             Quantity::Ps | Quantity::QS | Quantity::RS => ("deg/s", RAD2DEG),
@@ -304,6 +311,15 @@ pub fn evaluate(spec: &CriterionSpec, tr: &Trace, trim: &TrimValues) -> Criterio
                 let zero = vec![0.0; t.len()];
                 max_abs_diff(t, &tr.u[i], &zero, w)
             }
+            CriterionKind::FailsafeDelay => {
+                match w.clone().find(|&i| tr.mode[i] == FAILSAFE_MODE) {
+                    Some(i) => (t[i] - spec.from_s, Some(t[i])),
+                    None => {
+                        note = Some("the vehicle never entered FAILSAFE in the window".into());
+                        (f64::INFINITY, None)
+                    }
+                }
+            }
             CriterionKind::EstimationError => {
                 let (x, xh): (&[f64], &[f64]) = match spec.quantity {
                     Quantity::Alpha => (&tr.alpha, &tr.alpha_hat),
@@ -383,6 +399,7 @@ mod tests {
             for col in tr.u.iter_mut() {
                 col.push(0.0);
             }
+            tr.mode.push(if t >= 1.5 { FAILSAFE_MODE } else { 0.0 });
         }
         tr
     }
@@ -507,6 +524,18 @@ mod tests {
         s.about = About::Trim;
         let r = evaluate(&s, &tr, &trim);
         assert!((r.measured - 0.01 * RAD2DEG).abs() < 1e-9);
+    }
+
+    #[test]
+    fn failsafe_delay_is_the_time_to_the_mode_change() {
+        let tr = step_trace(1.0, 2.0, |_| 1.0);
+        let r = evaluate(
+            &spec(CriterionKind::FailsafeDelay, Quantity::Mode, 1.0, 0.6),
+            &tr,
+            &TrimValues::default(),
+        );
+        assert!((r.measured - 0.5).abs() < 1e-9, "{r:?}");
+        assert!(r.pass);
     }
 
     #[test]

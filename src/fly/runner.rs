@@ -296,6 +296,7 @@ impl Flight {
             t.beta_hat.push(r.beta.y_hat);
             t.qs_hat.push(r.alpha.rate_hat);
             t.rs_hat.push(-r.beta.rate_hat);
+            t.mode.push(r.mode);
         }
         t
     }

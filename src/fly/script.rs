@@ -148,6 +148,8 @@ pub enum CriterionKind {
     MaxU,
     /// max |y − ŷ| (α, β: deg) or |η̂2 − η2| (q_s, r_s: deg/s).
     EstimationError,
+    /// Time from `from_s` until the vehicle is in FAILSAFE, s.
+    FailsafeDelay,
 }
 
 impl CriterionKind {
@@ -160,6 +162,7 @@ impl CriterionKind {
             CriterionKind::MaxAbs => "max_abs",
             CriterionKind::MaxU => "max_u",
             CriterionKind::EstimationError => "estimation_error",
+            CriterionKind::FailsafeDelay => "failsafe_delay",
         }
     }
 }
@@ -184,6 +187,8 @@ pub enum Quantity {
     Q,
     /// u3
     R,
+    /// the flight mode
+    Mode,
 }
 
 impl Quantity {
@@ -200,6 +205,7 @@ impl Quantity {
             Quantity::P => "p",
             Quantity::Q => "q",
             Quantity::R => "r",
+            Quantity::Mode => "mode",
         }
     }
 }
@@ -752,6 +758,7 @@ fn build_criterion(
         K::MaxAbs => &[Q::Alpha, Q::Beta, Q::Ps, Q::Roll, Q::Pitch, Q::Airspeed],
         K::MaxU => &[Q::P, Q::Q, Q::R],
         K::EstimationError => &[Q::Alpha, Q::Beta, Q::QS, Q::RS],
+        K::FailsafeDelay => &[Q::Mode],
     };
     if !ok_signals.contains(&r.signal) {
         let names: Vec<&str> = ok_signals.iter().map(|q| q.name()).collect();
