@@ -1,0 +1,173 @@
+//! Every shipped maneuver script flies to the verdict its `expect` names,
+//! and a flight leaves the outputs `backstep fly` promises.
+
+use std::path::{Path, PathBuf};
+
+use backstep::fly::cli::{fly_file, Outputs};
+use backstep::fly::Expect;
+
+fn script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/maneuvers")
+        .join(name)
+}
+
+/// Fly a script and assert its verdict is the one it expects.
+fn flies_as_expected(name: &str) -> backstep::fly::report::Outcome {
+    let (outcome, _, _) = fly_file(&script(name), None, Outputs::NONE, &mut |_| {}).expect("script flies");
+    assert!(
+        outcome.as_expected(),
+        "{name}: expected to {:?}, got:\n{}",
+        outcome.expect,
+        backstep::fly::report::table(&outcome)
+    );
+    outcome
+}
+
+#[test]
+fn paper_tracks_and_estimates_within_a_hundredth_of_a_degree() {
+    let o = flies_as_expected("paper.toml");
+    assert_eq!(o.expect, Expect::Pass);
+    for r in o.results.iter().filter(|r| r.unit == "deg") {
+        assert!(r.measured <= 0.01, "{}: {} deg", r.name, r.measured);
+    }
+}
+
+#[test]
+fn paper_at_400_hz_fails_and_says_it_diverged() {
+    let o = flies_as_expected("paper-400hz.toml");
+    assert_eq!(o.expect, Expect::Fail);
+    let d = o.divergence.expect("the seed's gains diverge at 400 Hz");
+    assert!(d.t_s < 1.0, "diverges within the first second, not at {}", d.t_s);
+    assert!(d.what.contains("u2"), "{}", d.what);
+}
+
+#[test]
+fn alpha_steps() {
+    flies_as_expected("alpha-steps.toml");
+}
+
+#[test]
+fn roll_doublet() {
+    flies_as_expected("roll-doublet.toml");
+}
+
+#[test]
+fn high_alpha() {
+    flies_as_expected("high-alpha.toml");
+}
+
+#[test]
+fn noise_and_delay() {
+    flies_as_expected("noise-and-delay.toml");
+}
+
+#[test]
+fn failsafe() {
+    flies_as_expected("failsafe.toml");
+}
+
+#[test]
+fn every_shipped_script_has_a_test_here() {
+    let tested = [
+        "alpha-steps.toml",
+        "failsafe.toml",
+        "high-alpha.toml",
+        "noise-and-delay.toml",
+        "paper-400hz.toml",
+        "paper.toml",
+        "roll-doublet.toml",
+    ];
+    let mut shipped: Vec<String> = std::fs::read_dir(script(""))
+        .expect("tests/maneuvers")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    shipped.sort();
+    assert_eq!(shipped, tested, "a new script needs its test in tests/fly_scripts.rs");
+}
+
+#[test]
+fn a_flight_writes_csv_summary_tlog_and_plots() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (outcome, setup, flight) =
+        fly_file(&script("roll-doublet.toml"), Some(dir.path()), Outputs::ALL, &mut |_| {}).expect("flies");
+
+    let csv = std::fs::read_to_string(dir.path().join("run.csv")).expect("run.csv");
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    for col in [
+        "t_s",
+        "alpha_r_rad",
+        "alpha_rdot_radps",
+        "alpha_rddot_radps2",
+        "alpha_y_rad",
+        "alpha_yhat_rad",
+        "qs_hat_radps",
+        "alpha_f_radps",
+        "alpha_fprime_1ps",
+        "alpha_z1_rad",
+        "beta_z2_radps",
+        "u1_radps2",
+        "elevator_pos_rad",
+    ] {
+        assert!(header.contains(&col), "column {col} missing");
+    }
+    assert_eq!(lines.count(), flight.records.len(), "one row per control step");
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).expect("summary"))
+            .expect("valid JSON");
+    assert_eq!(summary["pass"], serde_json::json!(outcome.passed()));
+    assert_eq!(
+        summary["criteria"].as_array().map(Vec::len),
+        Some(setup.script.criteria.len())
+    );
+    let params = summary["parameters"].as_object().expect("parameters");
+    assert_eq!(params.len(), setup.params.len(), "every parameter value is listed");
+    assert!(summary["speed"]["x_real_time"].as_f64().is_some_and(|x| x > 1.0));
+
+    // .tlog: 8-byte big-endian µs timestamp, then a MAVLink 2 frame (0xFD)
+    let tlog = std::fs::read(dir.path().join("telemetry.tlog")).expect("tlog");
+    let mut at = 0;
+    let mut frames = 0;
+    let mut last_t = 0u64;
+    while at < tlog.len() {
+        let t = u64::from_be_bytes(tlog[at..at + 8].try_into().expect("8 bytes"));
+        assert!(t >= last_t, "timestamps never go back");
+        last_t = t;
+        assert_eq!(tlog[at + 8], 0xFD, "MAVLink 2 magic at frame {frames}");
+        let payload_len = usize::from(tlog[at + 9]);
+        at += 8 + 10 + payload_len + 2;
+        frames += 1;
+    }
+    assert_eq!(at, tlog.len(), "the log ends on a frame boundary");
+    assert!(frames > 100, "{frames} frames");
+
+    for png in ["references.png", "estimates.png", "controls.png"] {
+        let p = dir.path().join(png);
+        let bytes = std::fs::read(&p).unwrap_or_default();
+        // a machine without fonts skips plots with a warning; where they are
+        // written they are PNGs
+        if !bytes.is_empty() {
+            assert_eq!(&bytes[1..4], b"PNG", "{png}");
+        }
+    }
+}
+
+#[test]
+fn a_bad_script_names_file_line_and_field() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let p = dir.path().join("bad.toml");
+    std::fs::write(
+        &p,
+        "airframe = \"gam\"\nduration_s = 5\n[trim]\nmach = 0.5\naltitude_m = 1000\n\n[[segment]]\nsignal = \"alpha_deg\"\nshape = \"ramp\"\nto = 5\nduration_s = -1\n",
+    )
+    .expect("write");
+    let err = fly_file(&p, None, Outputs::NONE, &mut |_| {})
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("bad.toml:11: segment[0].duration_s"), "{err}");
+}
