@@ -48,9 +48,34 @@ pub fn isa(altitude_m: f64) -> Atmosphere {
     }
 }
 
+/// dρ/dh of the ISA at `altitude_m` (kg/m⁴), for a first-order density model over
+/// one physics step (saves the `powf` of [`isa`] in every RK4 stage).
+pub fn isa_density_gradient_kgm4(altitude_m: f64) -> f64 {
+    density_gradient_kgm4(&isa(altitude_m), altitude_m)
+}
+
+/// dρ/dh from an already computed [`isa`] at `altitude_m`.
+pub(crate) fn density_gradient_kgm4(a: &Atmosphere, altitude_m: f64) -> f64 {
+    if altitude_m <= TROPOPAUSE_M {
+        // ρ ∝ T^(n − 1), n = g/(R L), dT/dh = −L.
+        let n = G_ISA_MPS2 / (R_AIR_JPKGK * LAPSE_KPM);
+        -a.density_kgm3 * (n - 1.0) * LAPSE_KPM / a.temperature_k
+    } else {
+        -a.density_kgm3 * G_ISA_MPS2 / (R_AIR_JPKGK * a.temperature_k)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn density_gradient_matches_a_finite_difference() {
+        for h in [0.0, 1000.0, 10_000.0, 15_000.0] {
+            let fd = (isa(h + 0.5).density_kgm3 - isa(h - 0.5).density_kgm3) / 1.0;
+            assert!((isa_density_gradient_kgm4(h) - fd).abs() < 1e-9, "{h}");
+        }
+    }
 
     /// The shared data file prints these to 5–6 significant digits.
     const PRINTED_REL_TOL: f64 = 1e-5;

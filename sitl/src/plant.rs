@@ -7,7 +7,9 @@ use crate::airframe::{Airframe, AirframeKind};
 use crate::atmosphere::isa;
 use crate::ideal::{IdealCondition, IdealModel, IdealState};
 use crate::options::{FaultSpec, PlantOptions};
-use crate::rigid_body::{BodyDerivative, BodyState, ForceInputs, PhysicsSwitches, RigidBody};
+use crate::rigid_body::{
+    BodyDerivative, BodyState, ForceInputs, LocalDensity, PhysicsSwitches, RigidBody,
+};
 use crate::sensors::{
     add_bias_and_noise, apply_fault, channel_values, SensorDynamics, SensorSignals,
 };
@@ -301,10 +303,12 @@ impl Plant {
             Model::SixDof(p) => {
                 let applied = p.delay.push(*cmd);
                 let wind = self.truth.wind_ned_mps;
+                let air = LocalDensity::isa_at(-p.state.position_ned_m.z);
                 let start = ForceInputs {
                     effectors: p.effectors(),
                     thrust_n: p.engine.thrust_n,
                     wind_ned_mps: wind,
+                    air,
                 };
                 let a = &self.af.actuators;
                 let (el_mid, el_end) = p
@@ -321,6 +325,7 @@ impl Plant {
                     },
                     thrust_n: t,
                     wind_ned_mps: wind,
+                    air,
                 };
                 let inputs = [
                     start,
@@ -426,6 +431,7 @@ impl Plant {
                     effectors: p.effectors(),
                     thrust_n: p.engine.thrust_n,
                     wind_ned_mps: self.truth.wind_ned_mps,
+                    air: LocalDensity::isa_at(-p.state.position_ned_m.z),
                 },
             )),
             Model::Ideal(_) => None,

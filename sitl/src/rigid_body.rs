@@ -9,7 +9,7 @@
 
 use crate::aero::{body_force_coefficients, quasi_steady, AeroInput};
 use crate::airframe::Airframe;
-use crate::atmosphere::isa;
+use crate::atmosphere::{density_gradient_kgm4, isa};
 use crate::state::EffectorPositions;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
@@ -69,12 +69,39 @@ impl BodyState {
     }
 }
 
+/// Air density near one altitude, ρ(h) ≈ ρ0 + (dρ/dh)(h − h0): exact at h0 and
+/// second-order accurate over the ~0.2 m an aircraft climbs in one physics step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalDensity {
+    pub altitude_m: f64,
+    pub density_kgm3: f64,
+    pub gradient_kgm4: f64,
+}
+
+impl LocalDensity {
+    /// The ISA around `altitude_m`.
+    pub fn isa_at(altitude_m: f64) -> LocalDensity {
+        let a = isa(altitude_m);
+        LocalDensity {
+            altitude_m,
+            density_kgm3: a.density_kgm3,
+            gradient_kgm4: density_gradient_kgm4(&a, altitude_m),
+        }
+    }
+
+    #[inline]
+    pub fn density_kgm3(&self, altitude_m: f64) -> f64 {
+        self.density_kgm3 + self.gradient_kgm4 * (altitude_m - self.altitude_m)
+    }
+}
+
 /// What drives the rigid body during one RK4 stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceInputs {
     pub effectors: EffectorPositions,
     pub thrust_n: f64,
     pub wind_ned_mps: Vector3<f64>,
+    pub air: LocalDensity,
 }
 
 /// Constants of the rigid body precomputed from the airframe.
@@ -147,7 +174,7 @@ impl RigidBody {
             let (u, v, w) = (v_air.x, v_air.y, v_air.z);
             let alpha = w.atan2(u);
             let beta = (v / vt).clamp(-1.0, 1.0).asin();
-            let rho = isa(-s.position_ned_m.z).density_kgm3;
+            let rho = inp.air.density_kgm3(-s.position_ned_m.z);
             let qbar_s = 0.5 * rho * vt * vt * g.s_ref_m2;
             let half_b_over_v = g.b_ref_m / (2.0 * vt);
             let half_c_over_v = g.c_ref_m / (2.0 * vt);

@@ -8,7 +8,7 @@
 use crate::actuators::ActuatorCommands;
 use crate::airframe::{Airframe, AirframeKind};
 use crate::atmosphere::isa;
-use crate::rigid_body::{BodyState, ForceInputs, RigidBody};
+use crate::rigid_body::{BodyState, ForceInputs, LocalDensity, RigidBody};
 use crate::state::EffectorPositions;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
@@ -169,6 +169,7 @@ fn residual(
             },
             thrust_n: x[2],
             wind_ned_mps: Vector3::zeros(),
+            air: LocalDensity::isa_at(cond.altitude_m),
         },
     );
     Vector3::new(
