@@ -61,18 +61,22 @@ impl Grid {
     #[inline]
     pub fn locate(&self, x_rad: f64) -> GridPoint {
         let n = self.points_rad.len();
-        let index = match self.uniform_step_rad {
-            Some(step) => {
-                let s = (x_rad - self.points_rad[0]) / step;
-                // `as usize` saturates: negatives and NaN give 0.
-                (s.max(0.0) as usize).min(n - 2)
-            }
-            None => self
-                .points_rad
-                .partition_point(|&p| p <= x_rad)
-                .saturating_sub(1)
-                .min(n - 2),
-        };
+        if let Some(step) = self.uniform_step_rad {
+            // O(1) and division-free apart from one multiply by the reciprocal step.
+            let s = (x_rad - self.points_rad[0]) * (1.0 / step);
+            // `as usize` saturates: negatives and NaN give 0.
+            let index = (s.max(0.0) as usize).min(n - 2);
+            let fraction = (s - index as f64).clamp(0.0, 1.0);
+            return GridPoint {
+                index,
+                fraction: if fraction.is_nan() { 0.0 } else { fraction },
+            };
+        }
+        let index = self
+            .points_rad
+            .partition_point(|&p| p <= x_rad)
+            .saturating_sub(1)
+            .min(n - 2);
         let x0 = self.points_rad[index];
         let x1 = self.points_rad[index + 1];
         let fraction = ((x_rad - x0) / (x1 - x0)).clamp(0.0, 1.0);
