@@ -14,6 +14,7 @@
 pub mod allocation;
 pub mod backstepping;
 pub mod frames;
+pub mod from_airframe;
 pub mod model;
 pub mod observer;
 pub mod reference;
@@ -24,6 +25,7 @@ use nalgebra::Vector3;
 
 pub use allocation::{Allocator, DirectInverse};
 pub use backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput, ChannelLawOutput};
+pub use from_airframe::ModelError;
 pub use model::{ControllerModel, FlightCondition, ModelScales, MomentModel, SurfaceLimits};
 pub use observer::{Observer, ObserverGains};
 pub use reference::{Prefilter, PrefilterGains, Reference};
@@ -277,6 +279,19 @@ impl Controller {
         self.ref_beta.reset(finite(m.beta_rad));
     }
 
+    /// Put the prefilters at rest on the given references (for a reference
+    /// that is already where it should be, e.g. a study of the error
+    /// dynamics from an offset).
+    pub fn reset_reference(&mut self, alpha_rad: f64, beta_rad: f64) {
+        self.ref_alpha.reset(alpha_rad);
+        self.ref_beta.reset(beta_rad);
+    }
+
+    /// The α and β observers (their gains and discretisations).
+    pub fn observers(&self) -> (&Observer, &Observer) {
+        (&self.obs_alpha, &self.obs_beta)
+    }
+
     /// Observer estimates [α̂, q̂_s, β̂, r̂_s].
     pub fn estimates(&self) -> [f64; 4] {
         [
@@ -327,7 +342,7 @@ impl Controller {
         let omega_body = Vector3::from(m.omega_body_radps);
         let omega_stab = frames::body_to_stab_rates(m.alpha_rad, &omega_body);
         let ps = omega_stab.x;
-        let rho = air_density_kgm3(m.altitude_m);
+        let rho = backstep_sitl::isa(m.altitude_m).density_kgm3;
         let fc = FlightCondition {
             alpha_rad: m.alpha_rad,
             beta_rad: m.beta_rad,
@@ -452,11 +467,4 @@ impl Controller {
             telemetry,
         }
     }
-}
-
-/// ISA troposphere density (the air-data computer's model).
-fn air_density_kgm3(altitude_m: f64) -> f64 {
-    let t = 288.15 - 0.0065 * altitude_m;
-    let p = 101_325.0 * (t / 288.15).powf(9.81 / (287.0 * 0.0065));
-    p / (287.0 * t)
 }

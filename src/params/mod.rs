@@ -23,9 +23,40 @@ pub fn specs() -> &'static [ParamSpec] {
     })
 }
 
-/// The plant's tunable options as parameters.
+/// SIM_* options whose values must be whole numbers (seed, switch, codes).
+const SIM_INTEGER_OPTIONS: &[&str] = &[
+    "SIM_SEED",
+    "SIM_SENS_DYN",
+    "SIM_FAULT_SENS",
+    "SIM_FAULT_TYPE",
+];
+
+/// The plant's tunable options (`backstep_sitl::SIM_OPTIONS`) as parameters.
 fn sim_specs() -> Vec<ParamSpec> {
-    Vec::new()
+    backstep_sitl::options::SIM_OPTIONS
+        .iter()
+        .map(|o| ParamSpec {
+            name: o.name,
+            default: o.default as f32,
+            min: o.min as f32,
+            max: o.max as f32,
+            units: if o.units.is_empty() { "-" } else { o.units },
+            description: o.description,
+            integer: SIM_INTEGER_OPTIONS.contains(&o.name),
+        })
+        .collect()
+}
+
+/// The plant options described by the SIM_* parameters of `p`.
+pub fn plant_options(p: &ParamSet) -> backstep_sitl::PlantOptions {
+    let mut sim = backstep_sitl::options::SimParamSet::default();
+    for (_, spec, value) in p.iter().filter(|(_, s, _)| s.name.starts_with("SIM_")) {
+        // Every value in a ParamSet passed the same range and integer checks.
+        if let Err(e) = sim.set(spec.name, decimal_f64(value)) {
+            debug_assert!(false, "ParamSet holds a value the plant refuses: {e}");
+        }
+    }
+    sim.to_options()
 }
 
 /// MAVLink index of a parameter name (exact, case-sensitive as MAVLink is).
@@ -161,64 +192,16 @@ impl ParamSet {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_are_unique_and_fit_mavlink() {
-        let mut seen = std::collections::HashSet::new();
-        for s in specs() {
-            assert!(s.name.len() <= 16, "{} is longer than 16 chars", s.name);
-            assert!(s.name.is_ascii(), "{} is not ASCII", s.name);
-            assert!(seen.insert(s.name), "{} appears twice", s.name);
-        }
-    }
-
-    #[test]
-    fn defaults_are_valid_values() {
-        for s in specs() {
-            assert!(
-                ParamSet::check(s.name, s.default).is_ok(),
-                "default of {} is refused by its own range",
-                s.name
-            );
-            assert!(s.min <= s.max, "{}: min > max", s.name);
-            assert!(!s.description.is_empty() && !s.units.is_empty());
-        }
-    }
-
-    #[test]
-    fn refused_values_leave_the_set_unchanged() {
-        let mut p = ParamSet::defaults();
-        let before = p.clone();
-        assert!(matches!(
-            p.set("BS_C_ALPHA", f32::NAN),
-            Err(ParamError::NotFinite { .. })
-        ));
-        assert!(matches!(
-            p.set("BS_C_ALPHA", f32::INFINITY),
-            Err(ParamError::NotFinite { .. })
-        ));
-        assert!(matches!(
-            p.set("BS_C_ALPHA", -1.0),
-            Err(ParamError::OutOfRange { .. })
-        ));
-        assert!(matches!(
-            p.set("LOOP_HZ", 400.5),
-            Err(ParamError::NotInteger { .. })
-        ));
-        assert!(matches!(p.set("NO_SUCH", 1.0), Err(ParamError::Unknown(_))));
-        assert_eq!(p, before);
-        assert!(p.set("BS_C_ALPHA", 7.5).is_ok());
-        assert_eq!(p.get("BS_C_ALPHA"), Some(7.5));
-    }
+/// The f64 a person means by a REAL32 value: the nearest f64 to its shortest
+/// decimal form (0.02f32 gives 0.02, not 0.0199999995529).
+pub fn decimal_f64(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(f64::from(v))
 }
 
 /// The control law's gains from a parameter set.
 pub fn gains(p: &ParamSet) -> crate::control::ControlGains {
     use crate::control::{ControlGains, ModelScales, ObserverGains, PrefilterGains};
-    let v = |name: &str| f64::from(p.req(name));
+    let v = |name: &str| decimal_f64(p.req(name));
     ControlGains {
         c_alpha: v("BS_C_ALPHA"),
         c_beta: v("BS_C_BETA"),
@@ -262,4 +245,74 @@ pub fn markdown_table() -> String {
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_unique_and_fit_mavlink() {
+        let mut seen = std::collections::HashSet::new();
+        for s in specs() {
+            assert!(s.name.len() <= 16, "{} is longer than 16 chars", s.name);
+            assert!(s.name.is_ascii(), "{} is not ASCII", s.name);
+            assert!(seen.insert(s.name), "{} appears twice", s.name);
+        }
+    }
+
+    #[test]
+    fn sim_parameters_validate_as_the_plant_does() {
+        use backstep_sitl::options::{SimOptionError, SimParamSet, SIM_OPTIONS};
+        for o in SIM_OPTIONS {
+            let spec = &specs()[index_of(o.name).expect("every SIM option is a parameter")];
+            let half = o.min + 0.5;
+            let plant_says_integer = matches!(
+                SimParamSet::default().set(o.name, half),
+                Err(SimOptionError::NotInteger { .. })
+            );
+            assert_eq!(spec.integer, plant_says_integer, "{}", o.name);
+        }
+        let opts = plant_options(&ParamSet::defaults());
+        assert_eq!(opts, backstep_sitl::PlantOptions::default());
+    }
+
+    #[test]
+    fn defaults_are_valid_values() {
+        for s in specs() {
+            assert!(
+                ParamSet::check(s.name, s.default).is_ok(),
+                "default of {} is refused by its own range",
+                s.name
+            );
+            assert!(s.min <= s.max, "{}: min > max", s.name);
+            assert!(!s.description.is_empty() && !s.units.is_empty());
+        }
+    }
+
+    #[test]
+    fn refused_values_leave_the_set_unchanged() {
+        let mut p = ParamSet::defaults();
+        let before = p.clone();
+        assert!(matches!(
+            p.set("BS_C_ALPHA", f32::NAN),
+            Err(ParamError::NotFinite { .. })
+        ));
+        assert!(matches!(
+            p.set("BS_C_ALPHA", f32::INFINITY),
+            Err(ParamError::NotFinite { .. })
+        ));
+        assert!(matches!(
+            p.set("BS_C_ALPHA", -1.0),
+            Err(ParamError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            p.set("LOOP_HZ", 400.5),
+            Err(ParamError::NotInteger { .. })
+        ));
+        assert!(matches!(p.set("NO_SUCH", 1.0), Err(ParamError::Unknown(_))));
+        assert_eq!(p, before);
+        assert!(p.set("BS_C_ALPHA", 7.5).is_ok());
+        assert_eq!(p.get("BS_C_ALPHA"), Some(7.5));
+    }
 }
