@@ -66,12 +66,9 @@ fn allocated_deflections_reproduce_the_required_moment() {
         };
         let w = [0.3, -0.05, 0.02];
         let required = Vector3::new(2.0e4, -3.0e4, 5.0e3);
-        let aero0 = Vector3::from(model.moment_at_zero_deflection(&fc, &w));
-        let (d, clamped) = DirectInverse.allocate(
-            &(required - aero0),
-            &model.effectiveness(&fc),
-            &model.surfaces,
-        );
+        let (aero0, effectiveness) = model.moments(&fc, &w);
+        let (d, clamped) =
+            DirectInverse.allocate(&(required - aero0), &effectiveness, &model.surfaces);
         assert!(!clamped, "α {alpha_deg}°: {d:?} saturated");
         let got = plant_moment(&af, &fc, &w, &d);
         assert!(

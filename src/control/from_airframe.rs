@@ -6,7 +6,7 @@ use nalgebra::Matrix3;
 use backstep_sitl::{Airframe, AirframeKind};
 
 use super::model::{ControllerModel, MomentModel, SurfaceLimits};
-use super::table::{Spline, Table, TableError};
+use super::table::{GridTables, Spline, Table, TableError};
 
 /// Why an airframe cannot serve as the controller's model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -39,9 +39,6 @@ impl ControllerModel {
         let lat = &af.aero.lateral;
         let a_lon = lon.grid.points_rad().to_vec();
         let a_lat = lat.grid.points_rad().to_vec();
-        let lon_t = |v: &[f64], name: &'static str| {
-            Table::new(a_lon.clone(), v.to_vec()).map_err(err(name))
-        };
         let lat_t = |v: &[f64], name: &'static str| {
             Table::new(a_lat.clone(), v.to_vec()).map_err(err(name))
         };
@@ -51,33 +48,33 @@ impl ControllerModel {
             (AirframeKind::Ideal, Some(ideal)) => Table::constant(ideal.cy_beta_per_rad),
             _ => lat_t(&lat.cy_beta_per_rad, "cy_beta")?,
         };
-        let zero = Table::constant(0.0);
         let moments = MomentModel {
-            cm: lon_t(&lon.cm, "cm")?,
-            cm_q: lon_t(&lon.cm_q, "cm_q")?,
-            cl_beta: lat_t(&lat.cl_roll_beta_per_rad, "cl_beta")?,
-            cl_p: lat_t(&lat.cl_roll_p, "cl_p")?,
-            cl_r: lat_t(&lat.cl_roll_r, "cl_r")?,
-            cn_beta: lat_t(&lat.cn_beta_per_rad, "cn_beta")?,
-            cn_p: lat_t(&lat.cn_p, "cn_p")?,
-            cn_r: lat_t(&lat.cn_r, "cn_r")?,
-            effectiveness: [
+            longitudinal: GridTables::new(
+                a_lon.clone(),
+                [lon.cm.clone(), lon.cm_q.clone(), lon.cm_de_per_rad.clone()],
+            )
+            .map_err(|(i, e)| err(["cm", "cm_q", "cm_de"][i])(e))?,
+            lateral: GridTables::new(
+                a_lat.clone(),
                 [
-                    zero.clone(),
-                    lat_t(&lat.cl_roll_da_per_rad, "cl_da")?,
-                    lat_t(&lat.cl_roll_dr_per_rad, "cl_dr")?,
+                    lat.cl_roll_beta_per_rad.clone(),
+                    lat.cl_roll_p.clone(),
+                    lat.cl_roll_r.clone(),
+                    lat.cn_beta_per_rad.clone(),
+                    lat.cn_p.clone(),
+                    lat.cn_r.clone(),
+                    lat.cl_roll_da_per_rad.clone(),
+                    lat.cl_roll_dr_per_rad.clone(),
+                    lat.cn_da_per_rad.clone(),
+                    lat.cn_dr_per_rad.clone(),
                 ],
-                [
-                    lon_t(&lon.cm_de_per_rad, "cm_de")?,
-                    zero.clone(),
-                    zero.clone(),
-                ],
-                [
-                    zero,
-                    lat_t(&lat.cn_da_per_rad, "cn_da")?,
-                    lat_t(&lat.cn_dr_per_rad, "cn_dr")?,
-                ],
-            ],
+            )
+            .map_err(|(i, e)| {
+                err([
+                    "cl_beta", "cl_p", "cl_r", "cn_beta", "cn_p", "cn_r", "cl_da", "cl_dr",
+                    "cn_da", "cn_dr",
+                ][i])(e)
+            })?,
         };
         let m = &af.mass;
         let limits = |a: &backstep_sitl::airframe::ActuatorSpec| SurfaceLimits {

@@ -228,6 +228,8 @@ pub struct Controller {
     ref_alpha: Prefilter,
     ref_beta: Prefilter,
     last_good: ControlOutput,
+    /// (altitude, ISA density) of the last sample
+    density_cache: (f64, f64),
 }
 
 impl Controller {
@@ -242,6 +244,7 @@ impl Controller {
             ref_alpha: Prefilter::new(gains.prefilter, dt),
             ref_beta: Prefilter::new(gains.prefilter, dt),
             last_good: ControlOutput::neutral(),
+            density_cache: (f64::NAN, f64::NAN),
         }
     }
 
@@ -315,18 +318,19 @@ impl Controller {
         if let Some(reason) = reason {
             return self.hold(reason);
         }
-        let saved = (
-            self.obs_alpha.clone(),
-            self.obs_beta.clone(),
-            self.ref_alpha.clone(),
-            self.ref_beta.clone(),
-        );
-        let out = self.compute(m, sp);
+        let (out, commit) = self.compute(m, sp);
         if out.all_finite() {
+            // advance the observers with the applied (saturated) inputs and
+            // the prefilters with the held commands — only after a good step
+            self.obs_alpha
+                .update(commit.alpha_rad, commit.f_alpha, commit.u_alpha);
+            self.obs_beta
+                .update(commit.beta_rad, commit.f_beta, commit.u_beta);
+            self.ref_alpha.advance(sp.alpha_rad);
+            self.ref_beta.advance(sp.beta_rad);
             self.last_good = out.clone();
             out
         } else {
-            (self.obs_alpha, self.obs_beta, self.ref_alpha, self.ref_beta) = saved;
             self.hold("non-finite result".to_string())
         }
     }
@@ -337,12 +341,14 @@ impl Controller {
         out
     }
 
-    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
+    /// The command for this sample and the observers' inputs; the observers
+    /// and prefilters are not advanced here.
+    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> (ControlOutput, StateUpdate) {
         let g = self.gains;
         let omega_body = Vector3::from(m.omega_body_radps);
         let omega_stab = frames::body_to_stab_rates(m.alpha_rad, &omega_body);
         let ps = omega_stab.x;
-        let rho = backstep_sitl::isa(m.altitude_m).density_kgm3;
+        let rho = self.density_kgm3(m.altitude_m);
         let fc = FlightCondition {
             alpha_rad: m.alpha_rad,
             beta_rad: m.beta_rad,
@@ -406,15 +412,9 @@ impl Controller {
         let omega_dot_body = frames::body_accel_from_stab(m.alpha_rad, alpha_dot, &omega_stab, &u);
         let required =
             allocation::required_moment(&self.model.inertia_kgm2, &omega_body, &omega_dot_body);
-        let aero = Vector3::from(
-            self.model
-                .moment_at_zero_deflection(&fc, &m.omega_body_radps),
-        );
-        let (surfaces_rad, clamped) = DirectInverse.allocate(
-            &(required - aero),
-            &self.model.effectiveness(&fc),
-            &self.model.surfaces,
-        );
+        let (aero, effectiveness) = self.model.moments(&fc, &m.omega_body_radps);
+        let (surfaces_rad, clamped) =
+            DirectInverse.allocate(&(required - aero), &effectiveness, &self.model.surfaces);
         let surfaces_norm = [0, 1, 2]
             .map(|i| (surfaces_rad[i] / self.model.surfaces[i].norm_scale_rad).clamp(-1.0, 1.0));
 
@@ -450,14 +450,15 @@ impl Controller {
             u_ps: u1,
         };
 
-        // advance the observers with the applied (saturated) inputs, and the
-        // prefilters with the held commands
-        self.obs_alpha.update(m.alpha_rad, fa, u2);
-        self.obs_beta.update(m.beta_rad, fb, v_beta);
-        self.ref_alpha.advance(sp.alpha_rad);
-        self.ref_beta.advance(sp.beta_rad);
-
-        ControlOutput {
+        let commit = StateUpdate {
+            alpha_rad: m.alpha_rad,
+            f_alpha: fa,
+            u_alpha: u2,
+            beta_rad: m.beta_rad,
+            f_beta: fb,
+            u_beta: v_beta,
+        };
+        let out = ControlOutput {
             u_stab_radps2: [u1, u2, u3],
             surfaces_rad,
             surfaces_norm,
@@ -465,6 +466,27 @@ impl Controller {
             surfaces_clamped: clamped,
             status: ControlStatus::Ok,
             telemetry,
-        }
+        };
+        (out, commit)
     }
+
+    /// ISA density at the measured altitude, recomputed only when it changes.
+    fn density_kgm3(&mut self, altitude_m: f64) -> f64 {
+        if altitude_m != self.density_cache.0 {
+            self.density_cache = (altitude_m, backstep_sitl::isa(altitude_m).density_kgm3);
+        }
+        self.density_cache.1
+    }
+}
+
+/// The observers' inputs of one sample, applied once the output is known to
+/// be good.
+#[derive(Debug, Clone, Copy)]
+struct StateUpdate {
+    alpha_rad: f64,
+    f_alpha: f64,
+    u_alpha: f64,
+    beta_rad: f64,
+    f_beta: f64,
+    u_beta: f64,
 }

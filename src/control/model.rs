@@ -6,9 +6,9 @@
 //! model mismatch scales it ([`ModelScales`], the MDL_* parameters) without
 //! touching the plant.
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Vector3};
 
-use super::table::{Spline, Table};
+use super::table::{GridTables, Spline, Table};
 
 /// Multipliers on the model for mismatch studies (1 = the airframe file).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,20 +42,27 @@ pub struct SurfaceLimits {
     pub norm_scale_rad: f64,
 }
 
-/// Body-axis moment coefficients versus α (radians) at zero deflection, and
-/// the 3×3 effectiveness (rows: roll, pitch, yaw coefficient; columns:
-/// elevator, aileron, rudder; per radian).
+/// Body-axis moment coefficients versus α (radians) at zero deflection,
+/// and the control derivatives (per radian). Longitudinal and lateral data
+/// each share one α grid, so each is one interval search per step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MomentModel {
-    pub cm: Table,
-    pub cm_q: Table,
-    pub cl_beta: Table,
-    pub cl_p: Table,
-    pub cl_r: Table,
-    pub cn_beta: Table,
-    pub cn_p: Table,
-    pub cn_r: Table,
-    pub effectiveness: [[Table; 3]; 3],
+    /// [C_m, C_mq, C_mδe]
+    pub longitudinal: GridTables<3>,
+    /// [C_lβ, C_lp, C_lr, C_nβ, C_np, C_nr, C_lδa, C_lδr, C_nδa, C_nδr]
+    pub lateral: GridTables<10>,
+}
+
+impl MomentModel {
+    /// Scale on the control derivatives only (MDL_CTRL_SCL).
+    pub fn with_control_scale(&self, k: f64) -> Self {
+        Self {
+            longitudinal: self.longitudinal.scaled(&[1.0, 1.0, k]),
+            lateral: self
+                .lateral
+                .scaled(&[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, k, k, k, k]),
+        }
+    }
 }
 
 /// Everything f_α, f_β need besides the channel's own state.
@@ -99,11 +106,7 @@ impl ControllerModel {
         m.inertia_kgm2 *= k.inertia;
         m.cl = self.cl.scaled(k.lift);
         m.cy_beta = self.cy_beta.scaled(k.side_force);
-        for row in m.moments.effectiveness.iter_mut() {
-            for t in row.iter_mut() {
-                *t = t.scaled(k.control);
-            }
-        }
+        m.moments = self.moments.with_control_scale(k.control);
         m
     }
 
@@ -144,35 +147,40 @@ impl ControllerModel {
     }
 
     /// Body-axis aerodynamic + thrust moment (N·m) at zero deflection, with
-    /// body rates `omega_body_radps` = [p, q, r].
-    pub fn moment_at_zero_deflection(
+    /// body rates `omega_body_radps` = [p, q, r], and ∂M/∂δ (N·m per rad;
+    /// columns elevator, aileron, rudder).
+    #[inline]
+    pub fn moments(
         &self,
         fc: &FlightCondition,
         omega_body_radps: &[f64; 3],
-    ) -> [f64; 3] {
+    ) -> (Vector3<f64>, Matrix3<f64>) {
         let a = fc.alpha_rad;
-        let mm = &self.moments;
+        let [cm, cm_q, cm_de] = self.moments.longitudinal.eval(a);
+        let [cl_b, cl_p, cl_r, cn_b, cn_p, cn_r, cl_da, cl_dr, cn_da, cn_dr] =
+            self.moments.lateral.eval(a);
         let v2 = 2.0 * fc.airspeed_mps;
-        let p_hat = omega_body_radps[0] * self.b_ref_m / v2;
-        let q_hat = omega_body_radps[1] * self.c_ref_m / v2;
-        let r_hat = omega_body_radps[2] * self.b_ref_m / v2;
-        let cl =
-            mm.cl_beta.eval(a) * fc.beta_rad + mm.cl_p.eval(a) * p_hat + mm.cl_r.eval(a) * r_hat;
-        let cm = mm.cm.eval(a) + mm.cm_q.eval(a) * q_hat;
-        let cn =
-            mm.cn_beta.eval(a) * fc.beta_rad + mm.cn_p.eval(a) * p_hat + mm.cn_r.eval(a) * r_hat;
+        let (b, c) = (self.b_ref_m, self.c_ref_m);
+        let p_hat = omega_body_radps[0] * b / v2;
+        let q_hat = omega_body_radps[1] * c / v2;
+        let r_hat = omega_body_radps[2] * b / v2;
         let qs = fc.qbar_pa * self.s_ref_m2;
-        [
-            qs * self.b_ref_m * cl,
-            qs * self.c_ref_m * cm + self.z_thrust_m * fc.thrust_n,
-            qs * self.b_ref_m * cn,
-        ]
-    }
-
-    /// ∂M/∂δ (N·m per rad), columns elevator, aileron, rudder.
-    pub fn effectiveness(&self, fc: &FlightCondition) -> Matrix3<f64> {
-        let qs = fc.qbar_pa * self.s_ref_m2;
-        let arm = [self.b_ref_m, self.c_ref_m, self.b_ref_m];
-        Matrix3::from_fn(|i, j| qs * arm[i] * self.moments.effectiveness[i][j].eval(fc.alpha_rad))
+        let m0 = Vector3::new(
+            qs * b * (cl_b * fc.beta_rad + cl_p * p_hat + cl_r * r_hat),
+            qs * c * (cm + cm_q * q_hat) + self.z_thrust_m * fc.thrust_n,
+            qs * b * (cn_b * fc.beta_rad + cn_p * p_hat + cn_r * r_hat),
+        );
+        let eff = Matrix3::new(
+            0.0,
+            qs * b * cl_da,
+            qs * b * cl_dr,
+            qs * c * cm_de,
+            0.0,
+            0.0,
+            0.0,
+            qs * b * cn_da,
+            qs * b * cn_dr,
+        );
+        (m0, eff)
     }
 }

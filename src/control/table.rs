@@ -88,6 +88,43 @@ impl Table {
     }
 }
 
+/// `N` tables on one shared, strictly increasing grid, interpolated
+/// linearly with a single interval search (held constant beyond the ends).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridTables<const N: usize> {
+    x: Vec<f64>,
+    y: [Vec<f64>; N],
+}
+
+impl<const N: usize> GridTables<N> {
+    /// # Errors
+    /// As [`Table::new`], for the first column that fails.
+    pub fn new(x: Vec<f64>, y: [Vec<f64>; N]) -> Result<Self, (usize, TableError)> {
+        for (i, col) in y.iter().enumerate() {
+            validate(&x, col).map_err(|e| (i, e))?;
+        }
+        Ok(Self { x, y })
+    }
+
+    /// Every column scaled by its factor.
+    pub fn scaled(&self, k: &[f64; N]) -> Self {
+        let mut out = self.clone();
+        for (col, k) in out.y.iter_mut().zip(k) {
+            col.iter_mut().for_each(|v| *v *= k);
+        }
+        out
+    }
+
+    /// All N values at `x`.
+    #[inline]
+    pub fn eval(&self, x: f64) -> [f64; N] {
+        let x = x.clamp(self.x[0], self.x[self.x.len() - 1]);
+        let i = interval(&self.x, x);
+        let t = (x - self.x[i]) / (self.x[i + 1] - self.x[i]);
+        std::array::from_fn(|c| self.y[c][i] + t * (self.y[c][i + 1] - self.y[c][i]))
+    }
+}
+
 /// Natural cubic spline through the table points: C² inside the grid,
 /// continued linearly with the end slopes outside it, so value and
 /// derivative are continuous everywhere.
