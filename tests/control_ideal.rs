@@ -109,10 +109,10 @@ fn seed_gains_at_10_khz_track_a_smooth_alpha_step() {
     let dt = g.dt_s();
     let alpha_cmd = |t: f64| 2.0 * DEG + 8.0 * DEG * smooth((t - 1.0) / 1.0);
     const TRACKING_TOL_DEG: f64 = 0.01;
-    // The observer's rate error settles at the model mismatch Δf between the
-    // controller's C_L spline and the plant's piecewise-linear table (≈ 4e-4
-    // rad/s here); "negligible" = 1 % of the largest pitch rate of the step.
-    const RATE_ESTIMATE_REL_TOL: f64 = 0.01;
+    // The observer holds y and f(y) over each 100 µs sample while the true
+    // ones move (dt/ε = 0.1), which leaves ≈ 2e-4 rad/s of rate error during
+    // the step; "negligible" = 0.5 % of the step's largest pitch rate.
+    const RATE_ESTIMATE_REL_TOL: f64 = 0.005;
     let mut max_q: f64 = 0.0;
     let mut max_err_deg: f64 = 0.0;
     let mut max_rate_err: f64 = 0.0;

@@ -43,17 +43,22 @@ impl ControllerModel {
             Table::new(a_lat.clone(), v.to_vec()).map_err(err(name))
         };
 
-        let cl = Spline::new(a_lon.clone(), lon.cl.clone()).map_err(err("cl"))?;
+        // The data give node slopes of C_L: a Hermite curve through them is C¹
+        // and follows the airframe's own lift curve between the nodes.
+        let cl = Spline::hermite(a_lon.clone(), lon.cl.clone(), lon.cl_alpha_per_rad.clone())
+            .map_err(err("cl"))?;
         let cy_beta = match (&af.kind, &af.ideal) {
             (AirframeKind::Ideal, Some(ideal)) => Table::constant(ideal.cy_beta_per_rad),
             _ => lat_t(&lat.cy_beta_per_rad, "cy_beta")?,
         };
         let moments = MomentModel {
+            cm: Spline::hermite(a_lon.clone(), lon.cm.clone(), lon.cm_alpha_per_rad.clone())
+                .map_err(err("cm"))?,
             longitudinal: GridTables::new(
                 a_lon.clone(),
-                [lon.cm.clone(), lon.cm_q.clone(), lon.cm_de_per_rad.clone()],
+                [lon.cm_q.clone(), lon.cm_de_per_rad.clone()],
             )
-            .map_err(|(i, e)| err(["cm", "cm_q", "cm_de"][i])(e))?,
+            .map_err(|(i, e)| err(["cm_q", "cm_de"][i])(e))?,
             lateral: GridTables::new(
                 a_lat.clone(),
                 [

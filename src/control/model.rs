@@ -47,8 +47,10 @@ pub struct SurfaceLimits {
 /// each share one α grid, so each is one interval search per step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MomentModel {
-    /// [C_m, C_mq, C_mδe]
-    pub longitudinal: GridTables<3>,
+    /// C_m(α), C¹ like the airframe's own curve
+    pub cm: Spline,
+    /// [C_mq, C_mδe]
+    pub longitudinal: GridTables<2>,
     /// [C_lβ, C_lp, C_lr, C_nβ, C_np, C_nr, C_lδa, C_lδr, C_nδa, C_nδr]
     pub lateral: GridTables<10>,
 }
@@ -57,7 +59,8 @@ impl MomentModel {
     /// Scale on the control derivatives only (MDL_CTRL_SCL).
     pub fn with_control_scale(&self, k: f64) -> Self {
         Self {
-            longitudinal: self.longitudinal.scaled(&[1.0, 1.0, k]),
+            cm: self.cm.clone(),
+            longitudinal: self.longitudinal.scaled(&[1.0, k]),
             lateral: self
                 .lateral
                 .scaled(&[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, k, k, k, k]),
@@ -89,7 +92,7 @@ pub struct ControllerModel {
     /// Thrust-line offset below the c.g. (body z, m): pitching moment z·T.
     pub z_thrust_m: f64,
     pub g_mps2: f64,
-    /// C_L(α), α in radians; smooth so that f'(α) is continuous.
+    /// C_L(α), α in radians; C¹ so that f'(α) is continuous.
     pub cl: Spline,
     /// ∂C_Y/∂β versus α (per radian); C_Y(β) = C_Yβ(α) β.
     pub cy_beta: Table,
@@ -156,7 +159,8 @@ impl ControllerModel {
         omega_body_radps: &[f64; 3],
     ) -> (Vector3<f64>, Matrix3<f64>) {
         let a = fc.alpha_rad;
-        let [cm, cm_q, cm_de] = self.moments.longitudinal.eval(a);
+        let (cm, _) = self.moments.cm.eval(a);
+        let [cm_q, cm_de] = self.moments.longitudinal.eval(a);
         let [cl_b, cl_p, cl_r, cn_b, cn_p, cn_r, cl_da, cl_dr, cn_da, cn_dr] =
             self.moments.lateral.eval(a);
         let v2 = 2.0 * fc.airspeed_mps;

@@ -125,52 +125,75 @@ impl<const N: usize> GridTables<N> {
     }
 }
 
-/// Natural cubic spline through the table points: C² inside the grid,
-/// continued linearly with the end slopes outside it, so value and
-/// derivative are continuous everywhere.
+/// A C¹ piecewise cubic through the table points, in Hermite form (node
+/// values and node slopes): either a natural cubic spline (slopes from the C²
+/// condition, zero end curvature) or a Hermite curve through slopes the data
+/// give. Outside the grid it continues linearly with the end slopes, so value
+/// and derivative are continuous everywhere.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spline {
     x: Vec<f64>,
     y: Vec<f64>,
-    /// second derivatives at the knots
-    m: Vec<f64>,
+    /// dy/dx at the knots
+    d: Vec<f64>,
 }
 
 impl Spline {
+    /// Natural cubic spline.
+    ///
     /// # Errors
     /// As [`Table::new`].
-    pub fn new(x: Vec<f64>, y: Vec<f64>) -> Result<Self, TableError> {
+    pub fn natural(x: Vec<f64>, y: Vec<f64>) -> Result<Self, TableError> {
         validate(&x, &y)?;
         let n = x.len();
+        // second derivatives m (m0 = m_{n-1} = 0) from the tridiagonal
+        // system, by the Thomas algorithm
         let mut m = vec![0.0; n];
         if n > 2 {
-            // Tridiagonal system for the natural spline (m0 = m_{n-1} = 0),
-            // solved by the Thomas algorithm.
             let mut c = vec![0.0; n];
             let mut d = vec![0.0; n];
             for i in 1..n - 1 {
                 let h0 = x[i] - x[i - 1];
                 let h1 = x[i + 1] - x[i];
-                let a = h0;
-                let b = 2.0 * (h0 + h1);
-                let cc = h1;
                 let rhs = 6.0 * ((y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0);
-                let denom = b - a * c[i - 1];
-                c[i] = cc / denom;
-                d[i] = (rhs - a * d[i - 1]) / denom;
+                let denom = 2.0 * (h0 + h1) - h0 * c[i - 1];
+                c[i] = h1 / denom;
+                d[i] = (rhs - h0 * d[i - 1]) / denom;
             }
             for i in (1..n - 1).rev() {
                 m[i] = d[i] - c[i] * m[i + 1];
             }
         }
-        Ok(Self { x, y, m })
+        // knot slopes of that spline
+        let slopes = (0..n)
+            .map(|i| {
+                if i + 1 < n {
+                    let h = x[i + 1] - x[i];
+                    (y[i + 1] - y[i]) / h - h * (2.0 * m[i] + m[i + 1]) / 6.0
+                } else {
+                    let h = x[i] - x[i - 1];
+                    (y[i] - y[i - 1]) / h + h * (m[i - 1] + 2.0 * m[i]) / 6.0
+                }
+            })
+            .collect();
+        Ok(Self { x, y, d: slopes })
+    }
+
+    /// Cubic Hermite through the values `y` with the slopes `d` at the knots.
+    ///
+    /// # Errors
+    /// As [`Table::new`], for `y` or `d`.
+    pub fn hermite(x: Vec<f64>, y: Vec<f64>, d: Vec<f64>) -> Result<Self, TableError> {
+        validate(&x, &y)?;
+        validate(&x, &d)?;
+        Ok(Self { x, y, d })
     }
 
     pub fn scaled(&self, k: f64) -> Self {
         Self {
             x: self.x.clone(),
             y: self.y.iter().map(|v| v * k).collect(),
-            m: self.m.iter().map(|v| v * k).collect(),
+            d: self.d.iter().map(|v| v * k).collect(),
         }
     }
 
@@ -180,27 +203,28 @@ impl Spline {
         let n = self.x.len();
         let (x0, xn) = (self.x[0], self.x[n - 1]);
         if x < x0 {
-            let (v, d) = self.eval_inside(x0);
-            return (v + d * (x - x0), d);
+            return (self.y[0] + self.d[0] * (x - x0), self.d[0]);
         }
         if x > xn {
-            let (v, d) = self.eval_inside(xn);
-            return (v + d * (x - xn), d);
+            return (self.y[n - 1] + self.d[n - 1] * (x - xn), self.d[n - 1]);
         }
-        self.eval_inside(x)
-    }
-
-    #[inline]
-    fn eval_inside(&self, x: f64) -> (f64, f64) {
         let i = interval(&self.x, x);
         let h = self.x[i + 1] - self.x[i];
-        let a = (self.x[i + 1] - x) / h;
-        let b = (x - self.x[i]) / h;
-        let (m0, m1) = (self.m[i], self.m[i + 1]);
+        let t = (x - self.x[i]) / h;
         let (y0, y1) = (self.y[i], self.y[i + 1]);
-        let v = a * y0 + b * y1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
-        let d = (y1 - y0) / h + (-(3.0 * a * a - 1.0) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
-        (v, d)
+        let (m0, m1) = (self.d[i] * h, self.d[i + 1] * h);
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let v = (2.0 * t3 - 3.0 * t2 + 1.0) * y0
+            + (t3 - 2.0 * t2 + t) * m0
+            + (-2.0 * t3 + 3.0 * t2) * y1
+            + (t3 - t2) * m1;
+        let dv = ((6.0 * t2 - 6.0 * t) * y0
+            + (3.0 * t2 - 4.0 * t + 1.0) * m0
+            + (-6.0 * t2 + 6.0 * t) * y1
+            + (3.0 * t2 - 2.0 * t) * m1)
+            / h;
+        (v, dv)
     }
 }
 
@@ -213,7 +237,7 @@ mod tests {
         // A linear function is reproduced exactly by a natural spline.
         let x: Vec<f64> = (0..10).map(|i| i as f64 * 0.3).collect();
         let y: Vec<f64> = x.iter().map(|v| 2.0 * v - 1.0).collect();
-        let s = Spline::new(x, y).unwrap();
+        let s = Spline::natural(x, y).unwrap();
         for k in 0..50 {
             let xv = -0.5 + k as f64 * 0.08;
             let (v, d) = s.eval(xv);
@@ -225,7 +249,7 @@ mod tests {
     fn spline_slope_matches_a_fine_difference_of_its_value() {
         let x: Vec<f64> = (0..12).map(|i| i as f64 * 0.1).collect();
         let y: Vec<f64> = x.iter().map(|v| (3.0 * v).sin()).collect();
-        let s = Spline::new(x, y).unwrap();
+        let s = Spline::natural(x, y).unwrap();
         let h = 1e-6;
         for k in 1..100 {
             let xv = k as f64 * 0.011;
@@ -237,13 +261,49 @@ mod tests {
     }
 
     #[test]
+    fn hermite_passes_through_values_and_slopes() {
+        let s = Spline::hermite(
+            vec![0.0, 1.0, 3.0],
+            vec![1.0, 2.0, 0.0],
+            vec![0.5, -1.0, 2.0],
+        )
+        .unwrap();
+        for (x, y, d) in [(0.0, 1.0, 0.5), (1.0, 2.0, -1.0), (3.0, 0.0, 2.0)] {
+            let (v, dv) = s.eval(x);
+            assert!(
+                (v - y).abs() < 1e-12 && (dv - d).abs() < 1e-12,
+                "at {x}: {v}, {dv}"
+            );
+        }
+    }
+
+    /// The natural spline's knot slopes make it C²: the second derivative
+    /// (by difference of slopes) agrees from both sides of an inner knot.
+    #[test]
+    fn natural_spline_is_twice_continuously_differentiable() {
+        let x: Vec<f64> = vec![0.0, 0.4, 1.0, 1.3, 2.0];
+        let y: Vec<f64> = vec![0.0, 1.0, -0.5, 0.2, 0.0];
+        let s = Spline::natural(x.clone(), y).unwrap();
+        let h = 1e-5;
+        for &k in &x[1..4] {
+            let left = (s.eval(k - h).1 - s.eval(k - 2.0 * h).1) / h;
+            let right = (s.eval(k + 2.0 * h).1 - s.eval(k + h).1) / h;
+            assert!(
+                (left - right).abs() < 1e-3 * (1.0 + left.abs()),
+                "at {k}: {left} vs {right}"
+            );
+        }
+    }
+
+    #[test]
     fn bad_grids_are_refused() {
         assert_eq!(
             Table::new(vec![0.0, 1.0, 1.0], vec![0.0; 3]),
             Err(TableError::NotIncreasing(2))
         );
         assert_eq!(Table::new(vec![0.0], vec![0.0]), Err(TableError::TooShort));
-        assert!(Spline::new(vec![0.0, 1.0], vec![0.0, f64::NAN]).is_err());
+        assert!(Spline::natural(vec![0.0, 1.0], vec![0.0, f64::NAN]).is_err());
+        assert!(Spline::hermite(vec![0.0, 1.0], vec![0.0, 1.0], vec![0.0]).is_err());
     }
 
     #[test]
