@@ -6,7 +6,11 @@ use clap::{Parser, Subcommand};
 use backstep::autopilot::cli;
 
 #[derive(Debug, Parser)]
-#[command(name = "backstep", version, about = "Observer-backstepping inner-loop autopilot with a MAVLink interface and a built-in SITL plant")]
+#[command(
+    name = "backstep",
+    version,
+    about = "Observer-backstepping inner-loop autopilot with a MAVLink interface and a built-in SITL plant"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

@@ -12,8 +12,8 @@ use std::path::Path;
 
 use nalgebra::Matrix3;
 
-use crate::control::{ControllerModel, MomentModel, SurfaceLimits};
 use crate::control::table::{Spline, Table};
+use crate::control::{ControllerModel, MomentModel, SurfaceLimits};
 use crate::link::hil::{EffectorCommands, PlantSample};
 use crate::link::plant_link::PlantModel;
 use crate::params::ParamSet;
@@ -238,7 +238,15 @@ pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
         b_ref_m: af.geometry.b_ref_m,
         c_ref_m: af.geometry.c_ref_m,
         inertia_kgm2: Matrix3::new(
-            m.ixx_kgm2, 0.0, -m.ixz_kgm2, 0.0, m.iyy_kgm2, 0.0, -m.ixz_kgm2, 0.0, m.izz_kgm2,
+            m.ixx_kgm2,
+            0.0,
+            -m.ixz_kgm2,
+            0.0,
+            m.iyy_kgm2,
+            0.0,
+            -m.ixz_kgm2,
+            0.0,
+            m.izz_kgm2,
         ),
         z_thrust_m: af.engine.thrust_line_z_m - af.geometry.z_cg_m,
         g_mps2: m.g_mps2,
@@ -254,9 +262,17 @@ pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
             cn_p: t(&xr, &lat.cn_p)?,
             cn_r: t(&xr, &lat.cn_r)?,
             effectiveness: [
-                [zero.clone(), t(&xr, &lat.cl_roll_da_per_rad)?, t(&xr, &lat.cl_roll_dr_per_rad)?],
+                [
+                    zero.clone(),
+                    t(&xr, &lat.cl_roll_da_per_rad)?,
+                    t(&xr, &lat.cl_roll_dr_per_rad)?,
+                ],
                 [t(&xl, &lon.cm_de_per_rad)?, zero.clone(), zero.clone()],
-                [zero, t(&xr, &lat.cn_da_per_rad)?, t(&xr, &lat.cn_dr_per_rad)?],
+                [
+                    zero,
+                    t(&xr, &lat.cn_da_per_rad)?,
+                    t(&xr, &lat.cn_dr_per_rad)?,
+                ],
             ],
         },
         surfaces: [

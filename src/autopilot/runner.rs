@@ -123,10 +123,7 @@ pub fn run(
         let t_s = frame.state.time_usec as f64 * 1e-6;
         sim_time_s = t_s;
         let loop_hz = f64::from(vehicle.params().get("LOOP_HZ").unwrap_or(400.0));
-        if cfg
-            .duration_s
-            .is_some_and(|d| t_s >= d - 0.5 / loop_hz)
-        {
+        if cfg.duration_s.is_some_and(|d| t_s >= d - 0.5 / loop_hz) {
             break;
         }
         let work_start = Instant::now();
@@ -156,7 +153,7 @@ pub fn run(
         stats.steps.store(steps, Ordering::Relaxed);
 
         for m in vehicle.take_outbox() {
-            ports.send(m);
+            ports.send_reply(m);
         }
         health.dropped_out = ports.stats.dropped_out.load(Ordering::Relaxed);
         health.bad_datagrams = ports.stats.bad_datagrams.load(Ordering::Relaxed);
@@ -206,7 +203,7 @@ pub fn run(
                 );
                 tracing::warn!("{text}");
                 for m in statustext(apm::MavSeverity::MAV_SEVERITY_WARNING, &text) {
-                    ports.send(m);
+                    ports.send_reply(m);
                 }
             }
         }

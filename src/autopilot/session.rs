@@ -20,7 +20,7 @@ use crate::link::plant_link::{
 use crate::params::ParamSet;
 
 use super::plant_adapter::{
-    controller_model, load_airframe, trim_commands, trace_line, SitlPlant, TracedPlant,
+    controller_model, load_airframe, trace_line, trim_commands, SitlPlant, TracedPlant,
     DEFAULT_TRIM, TRACE_HEADER,
 };
 use super::runner::{self, RunConfig, RunStats, RunSummary};

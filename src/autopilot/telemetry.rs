@@ -103,7 +103,8 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             let mut health = present;
             if !v.sensors_ok() {
                 health.remove(
-                    S::MAV_SYS_STATUS_SENSOR_3D_GYRO | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
+                    S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+                        | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
                 );
             }
             let c16 = |x: u64| u16::try_from(x).unwrap_or(u16::MAX);
@@ -230,4 +231,3 @@ fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
         )),
     })
 }
-

@@ -2,7 +2,9 @@
 //! validation, failsafes and the autothrottle. Time is the plant's simulated
 //! time carried by each sensor frame; nothing here reads a clock or a socket.
 
-use crate::control::{ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint};
+use crate::control::{
+    ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
+};
 use crate::link::dialect::{apm, backstep, Msg};
 use crate::link::gcs::{ack, VehicleRequest};
 use crate::link::hil::{self, DecodedSensors, EffectorCommands, SensorFrame};
@@ -219,10 +221,13 @@ impl Vehicle {
         }
         self.nan_reported = false;
         let clamped = Setpoint {
-            alpha_rad: raw
-                .alpha_rad
-                .clamp(self.deg("ALPHA_MIN"), self.deg("ALPHA_MAX").max(self.deg("ALPHA_MIN"))),
-            beta_rad: raw.beta_rad.clamp(-self.deg("BETA_MAX"), self.deg("BETA_MAX")),
+            alpha_rad: raw.alpha_rad.clamp(
+                self.deg("ALPHA_MIN"),
+                self.deg("ALPHA_MAX").max(self.deg("ALPHA_MIN")),
+            ),
+            beta_rad: raw
+                .beta_rad
+                .clamp(-self.deg("BETA_MAX"), self.deg("BETA_MAX")),
             ps_radps: raw.ps_radps.clamp(-self.deg("PS_MAX"), self.deg("PS_MAX")),
         };
         if clamped != raw {

@@ -112,14 +112,25 @@ pub struct LinkStats {
 pub struct ControlPorts {
     pub inbox: Arc<Inbox>,
     pub requests: std_mpsc::Receiver<VehicleRequest>,
+    /// Telemetry: dropped when the queue is full.
     pub out: mpsc::Sender<Msg>,
+    /// Answers (COMMAND_ACK, STATUSTEXT): a queue of their own that the link
+    /// serves first, so a telemetry burst cannot crowd them out.
+    pub replies: mpsc::Sender<Msg>,
     pub stats: Arc<LinkStats>,
 }
 
 impl ControlPorts {
-    /// Queue a message for every GCS; never waits (a full queue drops it).
+    /// Queue telemetry for every GCS; never waits (a full queue drops it).
     pub fn send(&self, msg: Msg) {
         if self.out.try_send(msg).is_err() {
+            self.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Queue an answer for every GCS; never waits.
+    pub fn send_reply(&self, msg: Msg) {
+        if self.replies.try_send(msg).is_err() {
             self.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -185,6 +196,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
     let inbox = Arc::new(Inbox::default());
     let stats = Arc::new(LinkStats::default());
     let (out_tx, out_rx) = mpsc::channel(OUT_QUEUE);
+    let (reply_tx, reply_rx) = mpsc::channel(OUT_QUEUE);
     let (req_tx, req_rx) = std_mpsc::sync_channel(REQUEST_QUEUE);
     let (stop_tx, stop_rx) = oneshot::channel();
 
@@ -199,7 +211,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         server: Arc::new(Mutex::new(ParamServer::new(params))),
         inbox: inbox.clone(),
         requests: req_tx,
-        out: out_tx.clone(),
+        out: reply_tx.clone(),
         parm_path: cfg.parm_path.clone(),
         persist: None,
     };
@@ -208,7 +220,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         .spawn(move || {
             runtime.block_on(async move {
                 tokio::select! {
-                    () = run(hub, router, tcp, out_rx) => {}
+                    () = run(hub, router, tcp, out_rx, reply_rx) => {}
                     _ = stop_rx => {}
                 }
             });
@@ -218,6 +230,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         inbox,
         requests: req_rx,
         out: out_tx,
+        replies: reply_tx,
         stats: stats.clone(),
     };
     Ok((
@@ -281,6 +294,7 @@ async fn run(
     mut router: Router,
     tcp: Option<TcpListener>,
     mut out_rx: mpsc::Receiver<Msg>,
+    mut reply_rx: mpsc::Receiver<Msg>,
 ) {
     let (client_in_tx, mut client_in_rx) = mpsc::channel::<Received>(1024);
     let (persist_tx, persist_rx) = mpsc::channel::<PersistJob>(256);
@@ -291,6 +305,12 @@ async fn run(
     loop {
         tokio::select! {
             biased;
+            Some(msg) = reply_rx.recv() => {
+                hub.fan_out(&msg);
+                while let Ok(m) = reply_rx.try_recv() {
+                    hub.fan_out(&m);
+                }
+            }
             Some(msg) = out_rx.recv() => {
                 hub.fan_out(&msg);
                 // Drain what is already queued before looking at input again.
