@@ -128,10 +128,14 @@ fn garbage_truncated_frames_and_bad_crcs_do_not_disturb_the_loop() {
         steps_after > steps_before + 100,
         "loop stalled: {steps_before} -> {steps_after} in {flood:?}"
     );
-    gcs.send(param_read_name("LOOP_HZ"));
-    assert!(gcs
-        .wait_for(WAIT, |r| param_value_of(r, "LOOP_HZ"))
-        .is_some());
+    // UDP may lose a datagram when this test's socket is behind on a lockstep
+    // telemetry stream; a ground station retries, and so does this test.
+    let answered = (0..5).any(|_| {
+        gcs.send(param_read_name("LOOP_HZ"));
+        gcs.wait_for(Duration::from_secs(2), |r| param_value_of(r, "LOOP_HZ"))
+            .is_some()
+    });
+    assert!(answered, "no answer to a parameter read after the flood");
     let hb = gcs
         .wait_for(WAIT, heartbeat)
         .expect("heartbeat after the flood");

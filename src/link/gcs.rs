@@ -304,7 +304,9 @@ async fn run(
     let mut buf = vec![0u8; 65_536];
     loop {
         tokio::select! {
-            biased;
+            // Unbiased: a telemetry burst (lockstep runs produce thousands of
+            // messages per wall second) must not starve the inputs, nor a
+            // flood of input the output.
             Some(msg) = reply_rx.recv() => {
                 hub.fan_out(&msg);
                 while let Ok(m) = reply_rx.try_recv() {
@@ -313,9 +315,15 @@ async fn run(
             }
             Some(msg) = out_rx.recv() => {
                 hub.fan_out(&msg);
-                // Drain what is already queued before looking at input again.
-                while let Ok(m) = out_rx.try_recv() {
+                // Answers first, then a bounded batch of what is queued.
+                while let Ok(m) = reply_rx.try_recv() {
                     hub.fan_out(&m);
+                }
+                for _ in 0..64 {
+                    match out_rx.try_recv() {
+                        Ok(m) => hub.fan_out(&m),
+                        Err(_) => break,
+                    }
                 }
             }
             r = udp.recv_from(&mut buf) => {
