@@ -402,7 +402,11 @@ impl Pacer {
         let Some(speedup) = self.speedup else {
             return 0.0;
         };
-        let (start, t0) = *self.origin.get_or_insert((Instant::now(), sim_t_s));
+        let Some((start, t0)) = self.origin else {
+            // The first frame starts the schedule.
+            self.origin = Some((Instant::now(), sim_t_s));
+            return 0.0;
+        };
         let due = start + Duration::from_secs_f64(((sim_t_s - t0) / speedup).max(0.0));
         let now = Instant::now();
         if now < due {
