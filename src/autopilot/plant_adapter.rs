@@ -2,18 +2,14 @@
 //! and the controller's model built from the same airframe file.
 
 use backstep_sitl::{
-    ActuatorCommands, Airframe, AirframeKind, Plant, PlantError, PlantOptions, TrimCondition,
-    TrimPoint,
+    ActuatorCommands, Airframe, Plant, PlantError, PlantOptions, TrimCondition, TrimPoint,
 };
 use std::cell::{Cell, RefCell};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use nalgebra::Matrix3;
-
-use crate::control::table::{Spline, Table};
-use crate::control::{ControllerModel, MomentModel, SurfaceLimits};
+use crate::control::ControllerModel;
 use crate::link::hil::{EffectorCommands, PlantSample};
 use crate::link::plant_link::PlantModel;
 use crate::params::ParamSet;
@@ -213,72 +209,10 @@ pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
     }
 }
 
-/// TEMPORARY shim until `ControllerModel::from_airframe` lands in
-/// `src/control`: the controller's model from the airframe's tables.
+/// The controller's model built from the same airframe file.
+///
+/// # Errors
+/// A table of the airframe that cannot serve the model.
 pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
-    let lon = &af.aero.longitudinal;
-    let lat = &af.aero.lateral;
-    let xl = lon.grid.points_rad().to_vec();
-    let xr = lat.grid.points_rad().to_vec();
-    let t = |x: &Vec<f64>, y: &Vec<f64>| Table::new(x.clone(), y.clone());
-    let zero = Table::constant(0.0);
-    let m = &af.mass;
-    let cy_beta = match (af.kind, &af.ideal) {
-        (AirframeKind::Ideal, Some(i)) => Table::constant(i.cy_beta_per_rad),
-        _ => t(&xr, &lat.cy_beta_per_rad)?,
-    };
-    let surf = |s: &backstep_sitl::ActuatorSpec| SurfaceLimits {
-        min_rad: s.min_rad(),
-        max_rad: s.max_rad(),
-        norm_scale_rad: s.full_scale_rad(),
-    };
-    Ok(ControllerModel {
-        mass_kg: m.mass_kg,
-        s_ref_m2: af.geometry.s_ref_m2,
-        b_ref_m: af.geometry.b_ref_m,
-        c_ref_m: af.geometry.c_ref_m,
-        inertia_kgm2: Matrix3::new(
-            m.ixx_kgm2,
-            0.0,
-            -m.ixz_kgm2,
-            0.0,
-            m.iyy_kgm2,
-            0.0,
-            -m.ixz_kgm2,
-            0.0,
-            m.izz_kgm2,
-        ),
-        z_thrust_m: af.engine.thrust_line_z_m - af.geometry.z_cg_m,
-        g_mps2: m.g_mps2,
-        cl: Spline::new(xl.clone(), lon.cl.clone())?,
-        cy_beta,
-        moments: MomentModel {
-            cm: t(&xl, &lon.cm)?,
-            cm_q: t(&xl, &lon.cm_q)?,
-            cl_beta: t(&xr, &lat.cl_roll_beta_per_rad)?,
-            cl_p: t(&xr, &lat.cl_roll_p)?,
-            cl_r: t(&xr, &lat.cl_roll_r)?,
-            cn_beta: t(&xr, &lat.cn_beta_per_rad)?,
-            cn_p: t(&xr, &lat.cn_p)?,
-            cn_r: t(&xr, &lat.cn_r)?,
-            effectiveness: [
-                [
-                    zero.clone(),
-                    t(&xr, &lat.cl_roll_da_per_rad)?,
-                    t(&xr, &lat.cl_roll_dr_per_rad)?,
-                ],
-                [t(&xl, &lon.cm_de_per_rad)?, zero.clone(), zero.clone()],
-                [
-                    zero,
-                    t(&xr, &lat.cn_da_per_rad)?,
-                    t(&xr, &lat.cn_dr_per_rad)?,
-                ],
-            ],
-        },
-        surfaces: [
-            surf(&af.actuators.elevator),
-            surf(&af.actuators.aileron),
-            surf(&af.actuators.rudder),
-        ],
-    })
+    Ok(ControllerModel::from_airframe(af)?)
 }
