@@ -25,6 +25,8 @@ enum Command {
     Plant(cli::PlantArgs),
     /// The autopilot alone, flying a plant on TCP 4560 and serving MAVLink.
     Autopilot(cli::AutopilotArgs),
+    /// Print the parameter table (Markdown) or every default as a .parm file.
+    Params(backstep::params::cli::ParamsArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -40,6 +42,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Sitl(a)) => cli::sitl(&a),
         Some(Command::Plant(a)) => cli::plant(&a),
         Some(Command::Autopilot(a)) => cli::autopilot(&a),
+        Some(Command::Params(a)) => backstep::params::cli::run(&a),
         None => match Cli::try_parse_from(["backstep", "sitl"]) {
             Ok(Cli {
                 command: Some(Command::Sitl(a)),

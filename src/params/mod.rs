@@ -4,6 +4,7 @@
 //! Every parameter is a MAVLink REAL32; its MAVLink index is its position in
 //! [`specs`], fixed for the life of the program.
 
+pub mod cli;
 pub mod parm;
 pub mod table;
 
