@@ -63,7 +63,7 @@ impl RunStats {
         let n = self.latency_count.load(Ordering::Relaxed);
         let sum = self.latency_sum_ns.load(Ordering::Relaxed);
         let max = self.latency_max_ns.load(Ordering::Relaxed);
-        let mean = if n > 0 { sum / n } else { 0 };
+        let mean = sum.checked_div(n).unwrap_or(0);
         (n, Duration::from_nanos(mean), Duration::from_nanos(max))
     }
 

@@ -613,7 +613,7 @@ impl Router {
             match action {
                 ParamAction::Reply(msgs) => self.reply(msgs),
                 ParamAction::Set(SetOutcome::Accepted { params, reply }) => {
-                    self.accept_params(params, vec![reply]);
+                    self.accept_params(params, vec![*reply]);
                 }
                 ParamAction::Set(SetOutcome::Refused { replies, reason }) => {
                     tracing::warn!("param set refused: {reason}");
@@ -623,48 +623,46 @@ impl Router {
             return;
         }
         match r.msg {
-            Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(sp)) => {
-                if addressed_to_us(sp.target_system, sp.target_component) {
-                    Inbox::put(
-                        &self.inbox.setpoint,
-                        SetpointIn {
-                            data: sp,
-                            received: Instant::now(),
-                        },
-                    );
-                }
+            Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(sp))
+                if addressed_to_us(sp.target_system, sp.target_component) =>
+            {
+                Inbox::put(
+                    &self.inbox.setpoint,
+                    SetpointIn {
+                        data: sp,
+                        received: Instant::now(),
+                    },
+                );
             }
-            Msg::Std(apm::MavMessage::MANUAL_CONTROL(m)) => {
-                if m.target == 0 || m.target == SYSTEM_ID {
-                    Inbox::put(&self.inbox.manual, m);
-                }
+            Msg::Std(apm::MavMessage::MANUAL_CONTROL(m))
+                if m.target == 0 || m.target == SYSTEM_ID =>
+            {
+                Inbox::put(&self.inbox.manual, m);
             }
-            Msg::Std(apm::MavMessage::SET_MODE(m)) => {
-                if m.target_system == SYSTEM_ID {
-                    self.forward(
-                        VehicleRequest::SetMode {
-                            base_mode: m.base_mode.bits(),
-                            custom_mode: m.custom_mode,
-                        },
-                        None,
-                    );
-                }
+            Msg::Std(apm::MavMessage::SET_MODE(m)) if m.target_system == SYSTEM_ID => {
+                self.forward(
+                    VehicleRequest::SetMode {
+                        base_mode: m.base_mode.bits(),
+                        custom_mode: m.custom_mode,
+                    },
+                    None,
+                );
             }
-            Msg::Std(apm::MavMessage::COMMAND_LONG(c)) => {
-                if addressed_to_us(c.target_system, c.target_component) {
-                    let p = [
-                        c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
-                    ];
-                    self.command(c.command, p);
-                }
+            Msg::Std(apm::MavMessage::COMMAND_LONG(c))
+                if addressed_to_us(c.target_system, c.target_component) =>
+            {
+                let p = [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ];
+                self.command(c.command, p);
             }
-            Msg::Std(apm::MavMessage::COMMAND_INT(c)) => {
-                if addressed_to_us(c.target_system, c.target_component) {
-                    let p = [
-                        c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
-                    ];
-                    self.command(c.command, p);
-                }
+            Msg::Std(apm::MavMessage::COMMAND_INT(c))
+                if addressed_to_us(c.target_system, c.target_component) =>
+            {
+                let p = [
+                    c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                ];
+                self.command(c.command, p);
             }
             _ => {}
         }

@@ -53,7 +53,7 @@ pub fn statustext(severity: apm::MavSeverity, text: &str) -> Vec<Msg> {
 pub enum SetOutcome {
     /// Valid: the new set (to persist and apply) and the PARAM_VALUE to send
     /// once that is done.
-    Accepted { params: ParamSet, reply: Msg },
+    Accepted { params: ParamSet, reply: Box<Msg> },
     /// Refused: the replies (PARAM_VALUE with the old value, PARAM_ERROR,
     /// STATUSTEXT). The set is unchanged.
     Refused { replies: Vec<Msg>, reason: String },
@@ -184,7 +184,7 @@ impl ParamServer {
                 match server.param_value(i) {
                     Some(reply) => SetOutcome::Accepted {
                         params: server.params,
-                        reply,
+                        reply: Box::new(reply),
                     },
                     None => SetOutcome::Refused {
                         replies: vec![param_error(
@@ -308,7 +308,7 @@ mod tests {
             panic!("refused")
         };
         assert_eq!(params.get("ALPHA_MAX"), Some(12.0));
-        let Msg::Std(apm::MavMessage::PARAM_VALUE(v)) = reply else {
+        let Msg::Std(apm::MavMessage::PARAM_VALUE(v)) = *reply else {
             panic!("no PARAM_VALUE")
         };
         assert_eq!(v.param_value, 12.0);
