@@ -7,12 +7,13 @@ use crate::airframe::{Airframe, AirframeKind};
 use crate::atmosphere::isa;
 use crate::ideal::{IdealCondition, IdealModel, IdealState};
 use crate::options::{FaultSpec, PlantOptions};
-use crate::rigid_body::{BodyDerivative, BodyState, ForceInputs, PhysicsSwitches, RigidBody};
+use crate::rigid_body::{
+    BodyDerivative, BodyState, ForceInputs, LocalDensity, PhysicsSwitches, RigidBody,
+};
 use crate::sensors::{
     add_bias_and_noise, apply_fault, channel_values, SensorDynamics, SensorSignals,
 };
 use crate::state::{AircraftState, EffectorPositions};
-use crate::table::interp;
 use crate::trim::{trim, trim_body_state, TrimCondition, TrimError, TrimPoint};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -302,10 +303,12 @@ impl Plant {
             Model::SixDof(p) => {
                 let applied = p.delay.push(*cmd);
                 let wind = self.truth.wind_ned_mps;
+                let air = LocalDensity::isa_at(-p.state.position_ned_m.z);
                 let start = ForceInputs {
                     effectors: p.effectors(),
                     thrust_n: p.engine.thrust_n,
                     wind_ned_mps: wind,
+                    air,
                 };
                 let a = &self.af.actuators;
                 let (el_mid, el_end) = p
@@ -322,6 +325,7 @@ impl Plant {
                     },
                     thrust_n: t,
                     wind_ned_mps: wind,
+                    air,
                 };
                 let inputs = [
                     start,
@@ -427,6 +431,7 @@ impl Plant {
                     effectors: p.effectors(),
                     thrust_n: p.engine.thrust_n,
                     wind_ned_mps: self.truth.wind_ned_mps,
+                    air: LocalDensity::isa_at(-p.state.position_ned_m.z),
                 },
             )),
             Model::Ideal(_) => None,
@@ -443,8 +448,7 @@ impl Plant {
                 let c = &p.model.condition;
                 let qbar_s =
                     0.5 * c.density_kgm3 * c.airspeed_mps.powi(2) * self.af.geometry.s_ref_m2;
-                let lon = &self.af.aero.longitudinal;
-                let cl = interp(&lon.cl, lon.grid.locate(p.state.alpha_rad));
+                let cl = self.af.aero.cl(p.state.alpha_rad);
                 let (cx, cz) = body_force_coefficients(cl, 0.0, p.state.alpha_rad);
                 let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
                 Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s)
