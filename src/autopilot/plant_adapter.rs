@@ -2,18 +2,14 @@
 //! and the controller's model built from the same airframe file.
 
 use backstep_sitl::{
-    ActuatorCommands, Airframe, AirframeKind, Plant, PlantError, PlantOptions, TrimCondition,
-    TrimPoint,
+    ActuatorCommands, Airframe, Plant, PlantError, PlantOptions, TrimCondition, TrimPoint,
 };
 use std::cell::{Cell, RefCell};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use nalgebra::Matrix3;
-
-use crate::control::table::{Spline, Table};
-use crate::control::{ControllerModel, MomentModel, SurfaceLimits};
+use crate::control::ControllerModel;
 use crate::link::hil::{EffectorCommands, PlantSample};
 use crate::link::plant_link::PlantModel;
 use crate::params::ParamSet;
@@ -39,15 +35,12 @@ pub fn load_airframe(name_or_path: &str) -> anyhow::Result<Airframe> {
     anyhow::bail!("unknown airframe {name_or_path:?} (built-in: gam, ideal; or a .toml path)")
 }
 
-/// The plant options a parameter set asks for: `base` with every SIM_*
-/// parameter of the table applied.
-pub fn plant_options(params: &ParamSet, base: &PlantOptions) -> PlantOptions {
-    let mut opts = *base;
-    for (_, spec, value) in params.iter() {
-        if spec.name.starts_with("SIM_") {
-            // The table's ranges match the plant's; a refusal keeps the old option.
-            let _ = backstep_sitl::apply_sim_option(&mut opts, spec.name, f64::from(value));
-        }
+/// The plant options a parameter set asks for (its SIM_* values), with the
+/// command line's seed, when given, in place of SIM_SEED.
+pub fn plant_options(params: &ParamSet, seed: Option<u64>) -> PlantOptions {
+    let mut opts = crate::params::plant_options(params);
+    if let Some(s) = seed {
+        opts.seed = s;
     }
     opts
 }
@@ -55,7 +48,7 @@ pub fn plant_options(params: &ParamSet, base: &PlantOptions) -> PlantOptions {
 /// The SITL plant, stepped at its physics rate up to each frame time.
 pub struct SitlPlant {
     plant: Plant,
-    base_options: PlantOptions,
+    seed: Option<u64>,
     /// Time of the vanes' last fresh reading (a dropout holds the frame).
     last_fresh_s: Cell<f64>,
 }
@@ -67,14 +60,14 @@ impl SitlPlant {
     /// Invalid options or no trim at `cond`.
     pub fn new(
         af: Airframe,
-        base_options: PlantOptions,
+        seed: Option<u64>,
         params: &ParamSet,
         cond: &TrimCondition,
     ) -> Result<Self, PlantError> {
-        let opts = plant_options(params, &base_options);
+        let opts = plant_options(params, seed);
         Ok(Self {
             plant: Plant::new(af, opts, cond)?,
-            base_options,
+            seed,
             last_fresh_s: Cell::new(0.0),
         })
     }
@@ -126,7 +119,7 @@ impl PlantModel for SitlPlant {
     }
 
     fn apply_params(&mut self, params: &ParamSet) {
-        let opts = plant_options(params, &self.base_options);
+        let opts = plant_options(params, self.seed);
         if opts != *self.plant.options() {
             if let Err(e) = self.plant.set_options(opts) {
                 tracing::warn!("SIM_* options refused by the plant: {e}");
@@ -213,72 +206,10 @@ pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
     }
 }
 
-/// TEMPORARY shim until `ControllerModel::from_airframe` lands in
-/// `src/control`: the controller's model from the airframe's tables.
+/// The controller's own model of the airframe.
+///
+/// # Errors
+/// The airframe's tables cannot be turned into the model's curves.
 pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
-    let lon = &af.aero.longitudinal;
-    let lat = &af.aero.lateral;
-    let xl = lon.grid.points_rad().to_vec();
-    let xr = lat.grid.points_rad().to_vec();
-    let t = |x: &Vec<f64>, y: &Vec<f64>| Table::new(x.clone(), y.clone());
-    let zero = Table::constant(0.0);
-    let m = &af.mass;
-    let cy_beta = match (af.kind, &af.ideal) {
-        (AirframeKind::Ideal, Some(i)) => Table::constant(i.cy_beta_per_rad),
-        _ => t(&xr, &lat.cy_beta_per_rad)?,
-    };
-    let surf = |s: &backstep_sitl::ActuatorSpec| SurfaceLimits {
-        min_rad: s.min_rad(),
-        max_rad: s.max_rad(),
-        norm_scale_rad: s.full_scale_rad(),
-    };
-    Ok(ControllerModel {
-        mass_kg: m.mass_kg,
-        s_ref_m2: af.geometry.s_ref_m2,
-        b_ref_m: af.geometry.b_ref_m,
-        c_ref_m: af.geometry.c_ref_m,
-        inertia_kgm2: Matrix3::new(
-            m.ixx_kgm2,
-            0.0,
-            -m.ixz_kgm2,
-            0.0,
-            m.iyy_kgm2,
-            0.0,
-            -m.ixz_kgm2,
-            0.0,
-            m.izz_kgm2,
-        ),
-        z_thrust_m: af.engine.thrust_line_z_m - af.geometry.z_cg_m,
-        g_mps2: m.g_mps2,
-        cl: Spline::new(xl.clone(), lon.cl.clone())?,
-        cy_beta,
-        moments: MomentModel {
-            cm: t(&xl, &lon.cm)?,
-            cm_q: t(&xl, &lon.cm_q)?,
-            cl_beta: t(&xr, &lat.cl_roll_beta_per_rad)?,
-            cl_p: t(&xr, &lat.cl_roll_p)?,
-            cl_r: t(&xr, &lat.cl_roll_r)?,
-            cn_beta: t(&xr, &lat.cn_beta_per_rad)?,
-            cn_p: t(&xr, &lat.cn_p)?,
-            cn_r: t(&xr, &lat.cn_r)?,
-            effectiveness: [
-                [
-                    zero.clone(),
-                    t(&xr, &lat.cl_roll_da_per_rad)?,
-                    t(&xr, &lat.cl_roll_dr_per_rad)?,
-                ],
-                [t(&xl, &lon.cm_de_per_rad)?, zero.clone(), zero.clone()],
-                [
-                    zero,
-                    t(&xr, &lat.cn_da_per_rad)?,
-                    t(&xr, &lat.cn_dr_per_rad)?,
-                ],
-            ],
-        },
-        surfaces: [
-            surf(&af.actuators.elevator),
-            surf(&af.actuators.aileron),
-            surf(&af.actuators.rudder),
-        ],
-    })
+    Ok(ControllerModel::from_airframe(af)?)
 }

@@ -10,7 +10,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use anyhow::Context;
-use backstep_sitl::{Airframe, PlantOptions, TrimCondition};
+use backstep_sitl::{Airframe, TrimCondition};
 
 use crate::link::gcs::{self, GcsConfig, GcsLink};
 use crate::link::plant_link::{
@@ -37,16 +37,6 @@ pub fn load_params(path: &Path) -> anyhow::Result<ParamSet> {
     } else {
         Ok(ParamSet::defaults())
     }
-}
-
-/// Base plant options: the plant's defaults with the CLI seed (SIM_*
-/// parameters are applied on top).
-pub fn base_plant_options(seed: Option<u64>) -> PlantOptions {
-    let mut o = PlantOptions::default();
-    if let Some(s) = seed {
-        o.seed = s;
-    }
-    o
 }
 
 fn vehicle_for(af: &Airframe, params: ParamSet, cond: &TrimCondition) -> anyhow::Result<Vehicle> {
@@ -212,8 +202,7 @@ pub fn start_sitl(
 ) -> anyhow::Result<Session> {
     let af = load_airframe(&opts.airframe)?;
     let params = load_params(&opts.parm_path)?;
-    let plant = SitlPlant::new(af.clone(), base_plant_options(seed), &params, &DEFAULT_TRIM)
-        .context("plant")?;
+    let plant = SitlPlant::new(af.clone(), seed, &params, &DEFAULT_TRIM).context("plant")?;
     let plant = TracedPlant::new(plant, trace).context("trace file")?;
     let frame_hz = f64::from(params.get("LOOP_HZ").unwrap_or(400.0));
     let vehicle = vehicle_for(&af, params.clone(), &DEFAULT_TRIM)?;
@@ -262,8 +251,7 @@ pub fn run_plant(
     use std::io::Write;
     let af = load_airframe(&opts.airframe)?;
     let params = load_params(&opts.parm_path)?;
-    let mut plant = SitlPlant::new(af, base_plant_options(opts.seed), &params, &DEFAULT_TRIM)
-        .context("plant")?;
+    let mut plant = SitlPlant::new(af, opts.seed, &params, &DEFAULT_TRIM).context("plant")?;
     let mut trace = match &opts.trace {
         Some(p) => {
             let mut w = std::io::BufWriter::new(std::fs::File::create(p).context("trace file")?);
