@@ -109,7 +109,7 @@ fn garbage_truncated_frames_and_bad_crcs_do_not_disturb_the_loop() {
                 rng ^= rng >> 17;
                 rng ^= rng << 5;
                 // Plenty of start markers, so the decoder keeps trying.
-                if rng % 7 == 0 {
+                if rng.is_multiple_of(7) {
                     0xfd
                 } else {
                     (rng >> 8) as u8
@@ -180,4 +180,53 @@ fn a_setpoint_stream_that_stops_triggers_failsafe() {
     let hb = hb.expect("HEARTBEAT in FAILSAFE after the stream stopped");
     assert_eq!(hb.system_status, apm::MavState::MAV_STATE_CRITICAL);
     assert!(text.is_some(), "a STATUSTEXT says why");
+}
+
+#[test]
+fn a_tcp_client_that_never_reads_stalls_neither_the_loop_nor_other_clients() {
+    let dir = temp_dir("slow");
+    let mut gcs = Gcs::bind();
+    let sitl = start_sitl(&mut gcs, &dir.join("p.parm"), None, None);
+    let tcp = sitl.tcp_addr.expect("tcp server");
+    // Connects, asks for the parameter list over and over, never reads.
+    let mut silent = std::net::TcpStream::connect(tcp).expect("connect");
+    let list = backstep::link::gcs::gcs_frame(
+        &Msg::Std(apm::MavMessage::PARAM_REQUEST_LIST(
+            apm::PARAM_REQUEST_LIST_DATA {
+                target_system: 1,
+                target_component: 1,
+            },
+        )),
+        0,
+    );
+    for _ in 0..50 {
+        use std::io::Write;
+        let _ = silent.write_all(&list);
+    }
+    let s0 = sitl.stats.steps.load(Ordering::Relaxed);
+    std::thread::sleep(Duration::from_millis(1500));
+    let s1 = sitl.stats.steps.load(Ordering::Relaxed);
+    assert!(
+        s1 > s0 + 1000,
+        "loop stalled behind a silent TCP client: {s0} -> {s1}"
+    );
+    // A second TCP client and the UDP client are still served.
+    let other = std::net::TcpStream::connect(tcp).expect("connect 2");
+    other
+        .set_read_timeout(Some(Duration::from_millis(200)))
+        .expect("timeout");
+    let mut reader = mavlink::MavlinkReader::new(other.try_clone().expect("clone"));
+    let deadline = Instant::now() + WAIT;
+    let mut got_hb = false;
+    while Instant::now() < deadline && !got_hb {
+        if let Ok(Some(r)) = dialect::read_one(&mut reader) {
+            got_hb = heartbeat(&r).is_some();
+        }
+    }
+    assert!(got_hb, "second TCP client got no HEARTBEAT");
+    assert!(
+        gcs.wait_for(WAIT, heartbeat).is_some(),
+        "UDP client starved"
+    );
+    drop(silent);
 }
