@@ -35,15 +35,12 @@ pub fn load_airframe(name_or_path: &str) -> anyhow::Result<Airframe> {
     anyhow::bail!("unknown airframe {name_or_path:?} (built-in: gam, ideal; or a .toml path)")
 }
 
-/// The plant options a parameter set asks for: `base` with every SIM_*
-/// parameter of the table applied.
-pub fn plant_options(params: &ParamSet, base: &PlantOptions) -> PlantOptions {
-    let mut opts = *base;
-    for (_, spec, value) in params.iter() {
-        if spec.name.starts_with("SIM_") {
-            // The table's ranges match the plant's; a refusal keeps the old option.
-            let _ = backstep_sitl::apply_sim_option(&mut opts, spec.name, f64::from(value));
-        }
+/// The plant options a parameter set asks for (its SIM_* values), with the
+/// command line's seed, when given, in place of SIM_SEED.
+pub fn plant_options(params: &ParamSet, seed: Option<u64>) -> PlantOptions {
+    let mut opts = crate::params::plant_options(params);
+    if let Some(s) = seed {
+        opts.seed = s;
     }
     opts
 }
@@ -51,7 +48,7 @@ pub fn plant_options(params: &ParamSet, base: &PlantOptions) -> PlantOptions {
 /// The SITL plant, stepped at its physics rate up to each frame time.
 pub struct SitlPlant {
     plant: Plant,
-    base_options: PlantOptions,
+    seed: Option<u64>,
     /// Time of the vanes' last fresh reading (a dropout holds the frame).
     last_fresh_s: Cell<f64>,
 }
@@ -63,14 +60,14 @@ impl SitlPlant {
     /// Invalid options or no trim at `cond`.
     pub fn new(
         af: Airframe,
-        base_options: PlantOptions,
+        seed: Option<u64>,
         params: &ParamSet,
         cond: &TrimCondition,
     ) -> Result<Self, PlantError> {
-        let opts = plant_options(params, &base_options);
+        let opts = plant_options(params, seed);
         Ok(Self {
             plant: Plant::new(af, opts, cond)?,
-            base_options,
+            seed,
             last_fresh_s: Cell::new(0.0),
         })
     }
@@ -122,7 +119,7 @@ impl PlantModel for SitlPlant {
     }
 
     fn apply_params(&mut self, params: &ParamSet) {
-        let opts = plant_options(params, &self.base_options);
+        let opts = plant_options(params, self.seed);
         if opts != *self.plant.options() {
             if let Err(e) = self.plant.set_options(opts) {
                 tracing::warn!("SIM_* options refused by the plant: {e}");
@@ -209,10 +206,10 @@ pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
     }
 }
 
-/// The controller's model built from the same airframe file.
+/// The controller's own model of the airframe.
 ///
 /// # Errors
-/// A table of the airframe that cannot serve the model.
+/// The airframe's tables cannot be turned into the model's curves.
 pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
     Ok(ControllerModel::from_airframe(af)?)
 }
