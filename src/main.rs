@@ -27,6 +27,8 @@ enum Command {
     Autopilot(cli::AutopilotArgs),
     /// Fly maneuver scripts in lockstep, judge them, write logs and plots.
     Fly(backstep::fly::cli::FlyArgs),
+    /// Print the parameter table (Markdown) or every default as a .parm file.
+    Params(backstep::params::cli::ParamsArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +45,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Sitl(a)) => cli::sitl(&a),
         Some(Command::Plant(a)) => cli::plant(&a),
         Some(Command::Autopilot(a)) => cli::autopilot(&a),
+        Some(Command::Params(a)) => backstep::params::cli::run(&a),
         None => match Cli::try_parse_from(["backstep", "sitl"]) {
             Ok(Cli {
                 command: Some(Command::Sitl(a)),

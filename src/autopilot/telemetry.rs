@@ -103,7 +103,8 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             let mut health = present;
             if !v.sensors_ok() {
                 health.remove(
-                    S::MAV_SYS_STATUS_SENSOR_3D_GYRO | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
+                    S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+                        | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
                 );
             }
             let c16 = |x: u64| u16::try_from(x).unwrap_or(u16::MAX);
@@ -176,7 +177,6 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             type_mask: apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
                 | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                 | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
-            ..apm::ATTITUDE_TARGET_DATA::default()
         }),
         36 => {
             let c = &r.commands;
@@ -230,4 +230,3 @@ fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
         )),
     })
 }
-

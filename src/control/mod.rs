@@ -14,6 +14,7 @@
 pub mod allocation;
 pub mod backstepping;
 pub mod frames;
+pub mod from_airframe;
 pub mod model;
 pub mod observer;
 pub mod reference;
@@ -24,6 +25,7 @@ use nalgebra::Vector3;
 
 pub use allocation::{Allocator, DirectInverse};
 pub use backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput, ChannelLawOutput};
+pub use from_airframe::ModelError;
 pub use model::{ControllerModel, FlightCondition, ModelScales, MomentModel, SurfaceLimits};
 pub use observer::{Observer, ObserverGains};
 pub use reference::{Prefilter, PrefilterGains, Reference};
@@ -226,6 +228,8 @@ pub struct Controller {
     ref_alpha: Prefilter,
     ref_beta: Prefilter,
     last_good: ControlOutput,
+    /// (altitude, ISA density) of the last sample
+    density_cache: (f64, f64),
 }
 
 impl Controller {
@@ -240,6 +244,7 @@ impl Controller {
             ref_alpha: Prefilter::new(gains.prefilter, dt),
             ref_beta: Prefilter::new(gains.prefilter, dt),
             last_good: ControlOutput::neutral(),
+            density_cache: (f64::NAN, f64::NAN),
         }
     }
 
@@ -277,6 +282,19 @@ impl Controller {
         self.ref_beta.reset(finite(m.beta_rad));
     }
 
+    /// Put the prefilters at rest on the given references (for a reference
+    /// that is already where it should be, e.g. a study of the error
+    /// dynamics from an offset).
+    pub fn reset_reference(&mut self, alpha_rad: f64, beta_rad: f64) {
+        self.ref_alpha.reset(alpha_rad);
+        self.ref_beta.reset(beta_rad);
+    }
+
+    /// The α and β observers (their gains and discretisations).
+    pub fn observers(&self) -> (&Observer, &Observer) {
+        (&self.obs_alpha, &self.obs_beta)
+    }
+
     /// Observer estimates [α̂, q̂_s, β̂, r̂_s].
     pub fn estimates(&self) -> [f64; 4] {
         [
@@ -300,18 +318,19 @@ impl Controller {
         if let Some(reason) = reason {
             return self.hold(reason);
         }
-        let saved = (
-            self.obs_alpha.clone(),
-            self.obs_beta.clone(),
-            self.ref_alpha.clone(),
-            self.ref_beta.clone(),
-        );
-        let out = self.compute(m, sp);
+        let (out, commit) = self.compute(m, sp);
         if out.all_finite() {
+            // advance the observers with the applied (saturated) inputs and
+            // the prefilters with the held commands — only after a good step
+            self.obs_alpha
+                .update(commit.alpha_rad, commit.f_alpha, commit.u_alpha);
+            self.obs_beta
+                .update(commit.beta_rad, commit.f_beta, commit.u_beta);
+            self.ref_alpha.advance(sp.alpha_rad);
+            self.ref_beta.advance(sp.beta_rad);
             self.last_good = out.clone();
             out
         } else {
-            (self.obs_alpha, self.obs_beta, self.ref_alpha, self.ref_beta) = saved;
             self.hold("non-finite result".to_string())
         }
     }
@@ -322,12 +341,14 @@ impl Controller {
         out
     }
 
-    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
+    /// The command for this sample and the observers' inputs; the observers
+    /// and prefilters are not advanced here.
+    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> (ControlOutput, StateUpdate) {
         let g = self.gains;
         let omega_body = Vector3::from(m.omega_body_radps);
         let omega_stab = frames::body_to_stab_rates(m.alpha_rad, &omega_body);
         let ps = omega_stab.x;
-        let rho = air_density_kgm3(m.altitude_m);
+        let rho = self.density_kgm3(m.altitude_m);
         let fc = FlightCondition {
             alpha_rad: m.alpha_rad,
             beta_rad: m.beta_rad,
@@ -391,15 +412,9 @@ impl Controller {
         let omega_dot_body = frames::body_accel_from_stab(m.alpha_rad, alpha_dot, &omega_stab, &u);
         let required =
             allocation::required_moment(&self.model.inertia_kgm2, &omega_body, &omega_dot_body);
-        let aero = Vector3::from(
-            self.model
-                .moment_at_zero_deflection(&fc, &m.omega_body_radps),
-        );
-        let (surfaces_rad, clamped) = DirectInverse.allocate(
-            &(required - aero),
-            &self.model.effectiveness(&fc),
-            &self.model.surfaces,
-        );
+        let (aero, effectiveness) = self.model.moments(&fc, &m.omega_body_radps);
+        let (surfaces_rad, clamped) =
+            DirectInverse.allocate(&(required - aero), &effectiveness, &self.model.surfaces);
         let surfaces_norm = [0, 1, 2]
             .map(|i| (surfaces_rad[i] / self.model.surfaces[i].norm_scale_rad).clamp(-1.0, 1.0));
 
@@ -435,14 +450,15 @@ impl Controller {
             u_ps: u1,
         };
 
-        // advance the observers with the applied (saturated) inputs, and the
-        // prefilters with the held commands
-        self.obs_alpha.update(m.alpha_rad, fa, u2);
-        self.obs_beta.update(m.beta_rad, fb, v_beta);
-        self.ref_alpha.advance(sp.alpha_rad);
-        self.ref_beta.advance(sp.beta_rad);
-
-        ControlOutput {
+        let commit = StateUpdate {
+            alpha_rad: m.alpha_rad,
+            f_alpha: fa,
+            u_alpha: u2,
+            beta_rad: m.beta_rad,
+            f_beta: fb,
+            u_beta: v_beta,
+        };
+        let out = ControlOutput {
             u_stab_radps2: [u1, u2, u3],
             surfaces_rad,
             surfaces_norm,
@@ -450,13 +466,27 @@ impl Controller {
             surfaces_clamped: clamped,
             status: ControlStatus::Ok,
             telemetry,
+        };
+        (out, commit)
+    }
+
+    /// ISA density at the measured altitude, recomputed only when it changes.
+    fn density_kgm3(&mut self, altitude_m: f64) -> f64 {
+        if altitude_m != self.density_cache.0 {
+            self.density_cache = (altitude_m, backstep_sitl::isa(altitude_m).density_kgm3);
         }
+        self.density_cache.1
     }
 }
 
-/// ISA troposphere density (the air-data computer's model).
-fn air_density_kgm3(altitude_m: f64) -> f64 {
-    let t = 288.15 - 0.0065 * altitude_m;
-    let p = 101_325.0 * (t / 288.15).powf(9.81 / (287.0 * 0.0065));
-    p / (287.0 * t)
+/// The observers' inputs of one sample, applied once the output is known to
+/// be good.
+#[derive(Debug, Clone, Copy)]
+struct StateUpdate {
+    alpha_rad: f64,
+    f_alpha: f64,
+    u_alpha: f64,
+    beta_rad: f64,
+    f_beta: f64,
+    u_beta: f64,
 }
