@@ -14,7 +14,8 @@ fn script(name: &str) -> PathBuf {
 
 /// Fly a script and assert its verdict is the one it expects.
 fn flies_as_expected(name: &str) -> backstep::fly::report::Outcome {
-    let (outcome, _, _) = fly_file(&script(name), None, Outputs::NONE, &mut |_| {}).expect("script flies");
+    let (outcome, _, _) =
+        fly_file(&script(name), None, Outputs::NONE, &mut |_| {}).expect("script flies");
     assert!(
         outcome.as_expected(),
         "{name}: expected to {:?}, got:\n{}",
@@ -38,7 +39,11 @@ fn paper_at_400_hz_fails_and_says_it_diverged() {
     let o = flies_as_expected("paper-400hz.toml");
     assert_eq!(o.expect, Expect::Fail);
     let d = o.divergence.expect("the seed's gains diverge at 400 Hz");
-    assert!(d.t_s < 1.0, "diverges within the first second, not at {}", d.t_s);
+    assert!(
+        d.t_s < 1.0,
+        "diverges within the first second, not at {}",
+        d.t_s
+    );
     assert!(d.what.contains("u2"), "{}", d.what);
 }
 
@@ -85,14 +90,22 @@ fn every_shipped_script_has_a_test_here() {
         .filter(|n| n.ends_with(".toml"))
         .collect();
     shipped.sort();
-    assert_eq!(shipped, tested, "a new script needs its test in tests/fly_scripts.rs");
+    assert_eq!(
+        shipped, tested,
+        "a new script needs its test in tests/fly_scripts.rs"
+    );
 }
 
 #[test]
 fn a_flight_writes_csv_summary_tlog_and_plots() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (outcome, setup, flight) =
-        fly_file(&script("roll-doublet.toml"), Some(dir.path()), Outputs::ALL, &mut |_| {}).expect("flies");
+    let (outcome, setup, flight) = fly_file(
+        &script("roll-doublet.toml"),
+        Some(dir.path()),
+        Outputs::ALL,
+        &mut |_| {},
+    )
+    .expect("flies");
 
     let csv = std::fs::read_to_string(dir.path().join("run.csv")).expect("run.csv");
     let mut lines = csv.lines();
@@ -114,19 +127,30 @@ fn a_flight_writes_csv_summary_tlog_and_plots() {
     ] {
         assert!(header.contains(&col), "column {col} missing");
     }
-    assert_eq!(lines.count(), flight.records.len(), "one row per control step");
+    assert_eq!(
+        lines.count(),
+        flight.records.len(),
+        "one row per control step"
+    );
 
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).expect("summary"))
-            .expect("valid JSON");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("summary.json")).expect("summary"),
+    )
+    .expect("valid JSON");
     assert_eq!(summary["pass"], serde_json::json!(outcome.passed()));
     assert_eq!(
         summary["criteria"].as_array().map(Vec::len),
         Some(setup.script.criteria.len())
     );
     let params = summary["parameters"].as_object().expect("parameters");
-    assert_eq!(params.len(), setup.params.len(), "every parameter value is listed");
-    assert!(summary["speed"]["x_real_time"].as_f64().is_some_and(|x| x > 1.0));
+    assert_eq!(
+        params.len(),
+        setup.params.len(),
+        "every parameter value is listed"
+    );
+    assert!(summary["speed"]["x_real_time"]
+        .as_f64()
+        .is_some_and(|x| x > 1.0));
 
     // .tlog: 8-byte big-endian µs timestamp, then a MAVLink 2 frame (0xFD)
     let tlog = std::fs::read(dir.path().join("telemetry.tlog")).expect("tlog");

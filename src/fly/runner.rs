@@ -96,12 +96,10 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
         }
     };
 
-    let mut o = PlantOptions {
-        physics_hz: script
-            .physics_hz
-            .unwrap_or(loop_hz.max(PlantOptions::default().physics_hz)),
-        ..PlantOptions::default()
-    };
+    // the parameter set's SIM_* values (file, inline overrides), then the
+    // script's [rates] and [plant] tables on top
+    let mut o = crate::params::plant_options(&params);
+    o.physics_hz = script.physics_hz.unwrap_or(o.physics_hz.max(loop_hz));
     if o.physics_hz < loop_hz {
         return Err(bad(
             "rates.physics_hz",
@@ -162,7 +160,9 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
     // that summary.json lists what the plant really used
     for (_, spec, _) in ParamSet::defaults().iter() {
         if let Some(v) = backstep_sitl::sim_option_value(&o, spec.name) {
-            let _ = params.set(spec.name, v as f32);
+            params
+                .set(spec.name, v as f32)
+                .map_err(|e| bad("plant", e.to_string()))?;
         }
     }
     let trim = TrimCondition {
