@@ -81,14 +81,14 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> FlyError + '_ {
     }
 }
 
-/// Read and validate a script.
+/// Read and validate a script; `cli` parameter values apply last.
 ///
 /// # Errors
 /// The file cannot be read or the script is invalid (with line and field).
-pub fn load(path: &Path) -> Result<Setup, FlyError> {
+pub fn load(path: &Path, cli: &[(String, f32)]) -> Result<Setup, FlyError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
     let s = script::parse(&text, &path.display().to_string())?;
-    Ok(runner::setup(s)?)
+    Ok(runner::setup(s, cli)?)
 }
 
 /// Fly one script and write what `outputs` asks for under `dir`.
@@ -102,7 +102,7 @@ pub fn fly_file(
     outputs: Outputs,
     progress: &mut dyn FnMut(f64),
 ) -> Result<(Outcome, Setup, Flight), FlyError> {
-    let setup = load(path)?;
+    let setup = load(path, &[])?;
     let flight = runner::fly(&setup, outputs.tlog, progress)?;
     let outcome = Outcome::judge(&setup, &flight);
     if let Some(dir) = dir {
@@ -152,34 +152,29 @@ pub fn write_outputs(
     Ok(())
 }
 
-/// Apply `NAME=VALUE` overrides from the command line.
+/// Parse `NAME=VALUE` pairs from the command line.
 ///
 /// # Errors
-/// A malformed pair, an unknown name or a value out of range.
-pub fn override_params(mut setup: Setup, set: &[String]) -> Result<Setup, FlyError> {
-    for kv in set {
-        let bad = |message: String| runner::SetupError::Script {
-            file: "--set".to_string(),
-            line: 0,
-            field: kv.clone(),
-            message,
-        };
-        let (name, value) = kv
-            .split_once('=')
-            .ok_or_else(|| bad("expected NAME=VALUE".to_string()))?;
-        let v: f32 = value
-            .trim()
-            .parse()
-            .map_err(|_| bad(format!("`{value}` is not a number")))?;
-        setup
-            .params
-            .set(name.trim(), v)
-            .map_err(|e| bad(e.to_string()))?;
-        if name.trim() == "LOOP_HZ" {
-            setup.loop_hz = f64::from(v);
-        }
-    }
-    Ok(setup)
+/// A malformed pair or a value that is not a number.
+pub fn parse_sets(set: &[String]) -> Result<Vec<(String, f32)>, FlyError> {
+    set.iter()
+        .map(|kv| {
+            let bad = |message: String| runner::SetupError::Script {
+                file: "--set".to_string(),
+                line: 0,
+                field: kv.clone(),
+                message,
+            };
+            let (name, value) = kv
+                .split_once('=')
+                .ok_or_else(|| bad("expected NAME=VALUE".to_string()))?;
+            let v: f32 = value
+                .trim()
+                .parse()
+                .map_err(|_| bad(format!("`{value}` is not a number")))?;
+            Ok((name.trim().to_string(), v))
+        })
+        .collect()
 }
 
 /// A progress line on stderr, only when stderr is a terminal, at most every
@@ -245,7 +240,7 @@ pub fn run(args: FlyArgs) -> ExitCode {
     let mut bad_input = false;
     for path in &args.files {
         let mut progress = Progress::new();
-        let setup = match load(path).and_then(|s| override_params(s, &args.set)) {
+        let setup = match parse_sets(&args.set).and_then(|cli| load(path, &cli)) {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -53,11 +53,14 @@ pub struct Setup {
 }
 
 /// Resolve a script's files (relative to the script's folder) and options.
+/// Parameters come from, in order: the table defaults, the script's `.parm`
+/// file, its `[param_overrides]`, its `[rates]` and `[plant]` tables, and
+/// last `cli` (name, value) pairs, e.g. `backstep fly --set` for sweeps.
 ///
 /// # Errors
 /// A parameter file or airframe that cannot be read, a bad combination of
-/// rates, a plant option out of range.
-pub fn setup(script: Script) -> Result<Setup, SetupError> {
+/// rates, a plant option or parameter out of range.
+pub fn setup(script: Script, cli: &[(String, f32)]) -> Result<Setup, SetupError> {
     let dir = Path::new(&script.file)
         .parent()
         .map(Path::to_path_buf)
@@ -86,7 +89,7 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
             .set("LOOP_HZ", hz as f32)
             .map_err(|e| bad("rates.loop_hz", e.to_string()))?;
     }
-    let loop_hz = f64::from(params.req("LOOP_HZ"));
+    let mut loop_hz = f64::from(params.req("LOOP_HZ"));
 
     let airframe = match Airframe::builtin(&script.airframe) {
         Some(af) => af,
@@ -100,7 +103,7 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
     // script's [rates] and [plant] tables on top
     let mut o = crate::params::plant_options(&params);
     o.physics_hz = script.physics_hz.unwrap_or(o.physics_hz.max(loop_hz));
-    if o.physics_hz < loop_hz {
+    if o.physics_hz < loop_hz && cli.is_empty() {
         return Err(bad(
             "rates.physics_hz",
             format!(
@@ -169,6 +172,27 @@ pub fn setup(script: Script) -> Result<Setup, SetupError> {
         mach: script.trim.mach,
         altitude_m: script.trim.altitude_m,
     };
+    if !cli.is_empty() {
+        for (name, value) in cli {
+            params.set(name, *value).map_err(|e| SetupError::Script {
+                file: "--set".to_string(),
+                line: 0,
+                field: name.clone(),
+                message: e.to_string(),
+            })?;
+        }
+        o = crate::params::plant_options(&params);
+        loop_hz = f64::from(params.req("LOOP_HZ"));
+        if o.physics_hz < loop_hz {
+            return Err(bad(
+                "SIM_PHYS_HZ",
+                format!(
+                    "physics rate {} Hz is below the loop rate {loop_hz} Hz",
+                    o.physics_hz
+                ),
+            ));
+        }
+    }
     Ok(Setup {
         params,
         params_file,
