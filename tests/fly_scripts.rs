@@ -190,8 +190,7 @@ fn a_bad_script_names_file_line_and_field() {
     )
     .expect("write");
     let err = fly_file(&p, None, Outputs::NONE, &mut |_| {})
-        .err()
-        .expect("refused")
+        .expect_err("refused")
         .to_string();
     assert!(err.contains("bad.toml:11: segment[0].duration_s"), "{err}");
 }
