@@ -18,7 +18,7 @@ pub struct FlyArgs {
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Output folder; each script writes to DIR/<script name>/
-    #[arg(long, default_value = "fly-out")]
+    #[arg(long, default_value = "target/fly")]
     pub out: PathBuf,
     /// Skip the PNG plots
     #[arg(long)]
