@@ -12,7 +12,9 @@ use clap::Args;
 
 use crate::link::plant_link::{PlantServeConfig, DEFAULT_PLANT_PORT};
 
-use super::runner::RunConfig;
+use crate::link::gcs::LinkStats;
+
+use super::runner::{RunConfig, StatusSnapshot};
 use super::session::{self, AutopilotOptions, PlantProcessOptions, Session};
 
 /// Pacing shared by the commands.
@@ -170,26 +172,35 @@ fn print_connect_help(s: &Session, args: &VehicleArgs) {
     );
 }
 
+/// The live status line: time, mode, α, β, p_s, airspeed, height and the
+/// link state (ground stations heard from in the last few seconds, frames
+/// in/out, drops).
+pub fn status_line(s: &StatusSnapshot, link: &LinkStats) -> String {
+    format!(
+        " t {:8.2} s  {:8}{}  α {:6.2}°  β {:6.2}°  p_s {:7.2}°/s  V {:6.1} m/s  h {:7.1} m  link {} GCS ({} in/{} out, {} dropped)  overruns {}",
+        s.time_s,
+        s.mode.unwrap_or("-"),
+        if s.armed { "" } else { " (disarmed)" },
+        s.alpha_deg,
+        s.beta_deg,
+        s.ps_dps,
+        s.airspeed_mps,
+        s.altitude_m,
+        link.gcs_seen(),
+        link.frames_in.load(Ordering::Relaxed),
+        link.frames_out.load(Ordering::Relaxed),
+        link.dropped_out.load(Ordering::Relaxed),
+        s.overruns
+    )
+}
+
 fn supervise(session: Session, stop: &AtomicBool) -> anyhow::Result<()> {
     let tty = std::io::stderr().is_terminal();
     while !session.is_finished() && !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(250));
         if tty {
             let s = session.stats.snapshot();
-            eprint!(
-                "\r t {:8.2} s  {:8}{}  α {:6.2}°  β {:6.2}°  p_s {:7.2}°/s  V {:6.1} m/s  h {:7.1} m  link {} in/{} out  overruns {}   ",
-                s.time_s,
-                s.mode.unwrap_or("-"),
-                if s.armed { "" } else { " (disarmed)" },
-                s.alpha_deg,
-                s.beta_deg,
-                s.ps_dps,
-                s.airspeed_mps,
-                s.altitude_m,
-                session.link_stats.frames_in.load(Ordering::Relaxed),
-                session.link_stats.frames_out.load(Ordering::Relaxed),
-                s.overruns
-            );
+            eprint!("\r{}   ", status_line(&s, &session.link_stats));
         }
     }
     if tty {
@@ -282,4 +293,38 @@ pub fn plant(args: &PlantArgs) -> anyhow::Result<()> {
         }
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod status_tests {
+    use super::*;
+
+    #[test]
+    fn status_line_shows_mode_angles_and_link_state() {
+        let s = StatusSnapshot {
+            time_s: 1.5,
+            mode: Some("AERO"),
+            armed: true,
+            alpha_deg: 4.25,
+            beta_deg: -0.5,
+            ps_dps: 12.0,
+            ..StatusSnapshot::default()
+        };
+        let link = LinkStats::default();
+        link.gcs_seen.store(2, Ordering::Relaxed);
+        link.frames_in.store(17, Ordering::Relaxed);
+        let line = status_line(&s, &link);
+        for part in [
+            "AERO",
+            "α   4.25°",
+            "β  -0.50°",
+            "p_s   12.00°/s",
+            "link 2 GCS",
+            "17 in",
+        ] {
+            assert!(line.contains(part), "{part:?} missing from {line:?}");
+        }
+        link.gcs_seen.store(0, Ordering::Relaxed);
+        assert!(status_line(&s, &link).contains("link 0 GCS"));
+    }
 }

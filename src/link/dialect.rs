@@ -41,6 +41,167 @@ pub enum Msg {
     Std(apm::MavMessage),
     /// A project message.
     Bs(backstep::MavMessage),
+    /// A standard message the typed set cannot hold: in, a COMMAND_LONG /
+    /// COMMAND_INT / PARAM_SET with an enum value the crate does not know
+    /// (a command id outside `MavCmd`, say); out, a COMMAND_ACK for such a
+    /// command. See [`RawFrame`].
+    Raw(RawFrame),
+}
+
+/// A CRC-valid frame kept as bytes: the message id and the payload,
+/// zero-padded to the message's full length (MAVLink 2 truncates trailing
+/// zeros). Encoded with the standard message's CRC_EXTRA.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawFrame {
+    pub message_id: u32,
+    pub payload: Vec<u8>,
+}
+
+/// COMMAND_INT (id 75): full payload length.
+const COMMAND_INT_LEN: usize = 35;
+/// COMMAND_LONG (id 76): full payload length.
+const COMMAND_LONG_LEN: usize = 33;
+/// PARAM_SET (id 23): full payload length.
+const PARAM_SET_LEN: usize = 23;
+/// COMMAND_ACK (id 77): full payload length (with the MAVLink 2 extensions).
+const COMMAND_ACK_LEN: usize = 10;
+
+/// Ids whose payload is kept raw when the typed decode fails.
+const RAW_FALLBACK_IDS: [(u32, usize); 3] = [
+    (75, COMMAND_INT_LEN),
+    (76, COMMAND_LONG_LEN),
+    (23, PARAM_SET_LEN),
+];
+
+impl RawFrame {
+    /// The frame for `message_id` from a received payload (zero-padded).
+    pub fn padded(message_id: u32, payload: &[u8]) -> Option<RawFrame> {
+        let (_, len) = RAW_FALLBACK_IDS
+            .iter()
+            .chain([(77, COMMAND_ACK_LEN)].iter())
+            .find(|(id, _)| *id == message_id)?;
+        let mut p = vec![0u8; *len];
+        let n = payload.len().min(*len);
+        p[..n].copy_from_slice(&payload[..n]);
+        Some(RawFrame {
+            message_id,
+            payload: p,
+        })
+    }
+
+    fn u8_at(&self, i: usize) -> u8 {
+        self.payload.get(i).copied().unwrap_or(0)
+    }
+
+    fn u16_at(&self, i: usize) -> u16 {
+        u16::from_le_bytes([self.u8_at(i), self.u8_at(i + 1)])
+    }
+
+    fn u32_at(&self, i: usize) -> u32 {
+        u32::from_le_bytes([
+            self.u8_at(i),
+            self.u8_at(i + 1),
+            self.u8_at(i + 2),
+            self.u8_at(i + 3),
+        ])
+    }
+
+    fn f32_at(&self, i: usize) -> f32 {
+        f32::from_bits(self.u32_at(i))
+    }
+}
+
+/// A COMMAND_LONG or COMMAND_INT read from its bytes (any command id).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawCommand {
+    /// The command id as sent (possibly not in `MavCmd`).
+    pub command: u16,
+    pub target_system: u8,
+    pub target_component: u8,
+    /// param1..param7 (COMMAND_INT: x and y as f32).
+    pub params: [f32; 7],
+}
+
+impl RawCommand {
+    /// COMMAND_LONG: param1..7 f32 at 0..28, command u16 at 28, target
+    /// system 30, component 31, confirmation 32. COMMAND_INT: param1..4 at
+    /// 0..16, x i32 16, y i32 20, z f32 24, command u16 28, target system 30,
+    /// component 31, frame 32, current 33, autocontinue 34.
+    pub fn from_frame(f: &RawFrame) -> Option<RawCommand> {
+        let mut params = [0f32; 7];
+        match f.message_id {
+            76 => {
+                for (i, p) in params.iter_mut().enumerate() {
+                    *p = f.f32_at(4 * i);
+                }
+            }
+            75 => {
+                for (i, p) in params.iter_mut().take(4).enumerate() {
+                    *p = f.f32_at(4 * i);
+                }
+                params[4] = f.u32_at(16) as i32 as f32;
+                params[5] = f.u32_at(20) as i32 as f32;
+                params[6] = f.f32_at(24);
+            }
+            _ => return None,
+        }
+        Some(RawCommand {
+            command: f.u16_at(28),
+            target_system: f.u8_at(30),
+            target_component: f.u8_at(31),
+            params,
+        })
+    }
+}
+
+/// A PARAM_SET read from its bytes (any `param_type` byte): value f32 at 0,
+/// target system 4, component 5, param_id 6..22, param_type 22.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawParamSet {
+    pub param_value: f32,
+    pub target_system: u8,
+    pub target_component: u8,
+    pub param_id: mavlink::types::CharArray<16>,
+    pub param_type: u8,
+}
+
+impl RawParamSet {
+    pub fn from_frame(f: &RawFrame) -> Option<RawParamSet> {
+        if f.message_id != 23 {
+            return None;
+        }
+        let mut id = [0u8; 16];
+        for (i, b) in id.iter_mut().enumerate() {
+            *b = f.u8_at(6 + i);
+        }
+        Some(RawParamSet {
+            param_value: f.f32_at(0),
+            target_system: f.u8_at(4),
+            target_component: f.u8_at(5),
+            param_id: mavlink::types::CharArray::new(id),
+            param_type: f.u8_at(22),
+        })
+    }
+}
+
+/// COMMAND_ACK for a command id that `MavCmd` may not hold (encoded from
+/// bytes: command u16, result u8, progress u8, result_param2 i32, target
+/// system u8, target component u8).
+pub fn command_ack_raw(
+    command: u16,
+    result: apm::MavResult,
+    target_system: u8,
+    target_component: u8,
+) -> Msg {
+    let mut payload = vec![0u8; COMMAND_ACK_LEN];
+    payload[0..2].copy_from_slice(&command.to_le_bytes());
+    payload[2] = result as u8;
+    payload[8] = target_system;
+    payload[9] = target_component;
+    Msg::Raw(RawFrame {
+        message_id: 77,
+        payload,
+    })
 }
 
 impl From<apm::MavMessage> for Msg {
@@ -61,6 +222,7 @@ impl Msg {
         match self {
             Msg::Std(m) => m.message_id(),
             Msg::Bs(m) => m.message_id(),
+            Msg::Raw(f) => f.message_id,
         }
     }
 
@@ -69,6 +231,13 @@ impl Msg {
         match self {
             Msg::Std(m) => m.message_name(),
             Msg::Bs(m) => m.message_name(),
+            Msg::Raw(f) => match f.message_id {
+                23 => "PARAM_SET",
+                75 => "COMMAND_INT",
+                76 => "COMMAND_LONG",
+                77 => "COMMAND_ACK",
+                _ => "RAW",
+            },
         }
     }
 }
@@ -125,6 +294,19 @@ impl Dialect for LinkDialect {
         Ok(match message {
             Msg::Std(m) => m.ser(version, payload),
             Msg::Bs(m) => m.ser(version, payload),
+            Msg::Raw(f) => {
+                let n = f.payload.len().min(payload.len());
+                payload[..n].copy_from_slice(&f.payload[..n]);
+                match version {
+                    // MAVLink 2 drops trailing zeros (at least one byte stays).
+                    MavlinkVersion::V2 => payload[..n]
+                        .iter()
+                        .rposition(|&b| b != 0)
+                        .map_or(1, |i| i + 1)
+                        .min(n),
+                    MavlinkVersion::V1 => n,
+                }
+            }
         })
     }
 }
@@ -156,6 +338,16 @@ pub fn encode_v2_from(msg: &Msg, sequence: u8, system_id: u8, component_id: u8) 
     match msg {
         Msg::Std(m) => raw.serialize_message(header, m),
         Msg::Bs(m) => raw.serialize_message(header, m),
+        Msg::Raw(_) => {
+            // Header, payload and CRC (with the standard message's CRC_EXTRA)
+            // by the crate's framing; an id without a CRC_EXTRA is not sent.
+            if raw
+                .serialize_message_with_dialect(header, &LinkDialect, msg)
+                .is_err()
+            {
+                return Vec::new();
+            }
+        }
     }
     raw.raw_bytes().to_vec()
 }
@@ -208,9 +400,16 @@ pub async fn read_one_async<R: tokio::io::AsyncRead + Unpin>(
 
 fn parse_raw(raw: &mavlink::MAVLinkMessageRaw) -> Option<Received> {
     let version = raw.version();
-    let msg = LinkDialect
-        .decode(version, raw.message_id(), raw.payload())
-        .ok()?;
+    let id = raw.message_id();
+    let msg = match LinkDialect.decode(version, id, raw.payload()) {
+        Ok(m) => m,
+        // An enum value the crate does not know (e.g. a command id outside
+        // MavCmd): keep the bytes so that it can still be answered.
+        Err(_) if RAW_FALLBACK_IDS.iter().any(|(i, _)| *i == id) => {
+            Msg::Raw(RawFrame::padded(id, raw.payload())?)
+        }
+        Err(_) => return None,
+    };
     Some(Received {
         header: MavHeader {
             system_id: raw.system_id(),
@@ -300,5 +499,112 @@ mod tests {
         assert_eq!(char_array_str(&a).as_deref(), Some("ABCDEFGHIJKLMNOP"));
         let b: mavlink::types::CharArray<16> = char_array("LOOP_HZ");
         assert_eq!(char_array_str(&b).as_deref(), Some("LOOP_HZ"));
+    }
+
+    #[test]
+    fn raw_command_ack_is_the_typed_frame_and_parses_with_the_crate() {
+        // For a command id MavCmd holds, the hand-made payload framed with
+        // the CRC_EXTRA is byte for byte the crate's own COMMAND_ACK.
+        let takeoff = apm::MavCmd::MAV_CMD_NAV_TAKEOFF;
+        let typed = Msg::Std(apm::MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+            command: takeoff,
+            result: apm::MavResult::MAV_RESULT_UNSUPPORTED,
+            target_system: 255,
+            target_component: 190,
+            ..apm::COMMAND_ACK_DATA::default()
+        }));
+        let raw = command_ack_raw(
+            takeoff as u16,
+            apm::MavResult::MAV_RESULT_UNSUPPORTED,
+            255,
+            190,
+        );
+        assert_eq!(encode_v2(&raw, 9), encode_v2(&typed, 9));
+        // Trailing zeros are truncated as MAVLink 2 requires.
+        let short = command_ack_raw(takeoff as u16, apm::MavResult::MAV_RESULT_ACCEPTED, 0, 0);
+        assert_eq!(encode_v2(&short, 0)[1], 1, "payload length");
+        let (frames, _) = decode_datagram(&encode_v2(&short, 0));
+        assert!(matches!(
+            &frames[0].msg,
+            Msg::Std(apm::MavMessage::COMMAND_ACK(a)) if a.command == takeoff
+        ));
+
+        // An id outside MavCmd: the crate's reader accepts the frame (CRC
+        // with COMMAND_ACK's CRC_EXTRA) and the payload holds the id.
+        let unknown = 39_999u16;
+        assert!(<apm::MavCmd as num_traits::FromPrimitive>::from_u16(unknown).is_none());
+        let bytes = encode_v2(
+            &command_ack_raw(unknown, apm::MavResult::MAV_RESULT_UNSUPPORTED, 255, 190),
+            3,
+        );
+        let mut reader = MavlinkReader::new(&bytes[..]);
+        let frame = reader
+            .read_any_raw_message_with_dialect(&LinkDialect)
+            .expect("CRC-valid frame");
+        assert_eq!(frame.message_id(), 77);
+        assert_eq!(frame.sequence(), 3);
+        let p = frame.payload();
+        assert_eq!(u16::from_le_bytes([p[0], p[1]]), unknown);
+        assert_eq!(p[2], apm::MavResult::MAV_RESULT_UNSUPPORTED as u8);
+        assert_eq!((p[8], p[9]), (255, 190));
+    }
+
+    #[test]
+    fn unknown_commands_and_param_types_decode_as_raw_frames() {
+        // A COMMAND_LONG with command 39999 (zero tail truncated on the wire).
+        let mut p = vec![0u8; COMMAND_LONG_LEN];
+        p[0..4].copy_from_slice(&2.5f32.to_le_bytes());
+        p[24..28].copy_from_slice(&7.0f32.to_le_bytes());
+        p[28..30].copy_from_slice(&39_999u16.to_le_bytes());
+        p[30] = 1;
+        let bytes = encode_v2_from(
+            &Msg::Raw(RawFrame {
+                message_id: 76,
+                payload: p,
+            }),
+            0,
+            255,
+            190,
+        );
+        assert_eq!(bytes[1], 31, "truncated payload on the wire");
+        let (frames, _) = decode_datagram(&bytes);
+        let Msg::Raw(f) = &frames[0].msg else {
+            panic!("not raw: {:?}", frames[0].msg)
+        };
+        assert_eq!(f.payload.len(), COMMAND_LONG_LEN, "zero-padded");
+        let c = RawCommand::from_frame(f).expect("a command");
+        assert_eq!(
+            (c.command, c.target_system, c.target_component),
+            (39_999, 1, 0)
+        );
+        assert_eq!(c.params, [2.5, 0.0, 0.0, 0.0, 0.0, 0.0, 7.0]);
+
+        // COMMAND_INT: x, y as integers, command at 28.
+        let mut p = vec![0u8; COMMAND_INT_LEN];
+        p[16..20].copy_from_slice(&(-5i32).to_le_bytes());
+        p[24..28].copy_from_slice(&3.0f32.to_le_bytes());
+        p[28..30].copy_from_slice(&40_001u16.to_le_bytes());
+        p[31] = 1;
+        let (frames, _) = decode_datagram(&encode_v2(
+            &Msg::Raw(RawFrame {
+                message_id: 75,
+                payload: p,
+            }),
+            0,
+        ));
+        let Msg::Raw(f) = &frames[0].msg else {
+            panic!("not raw")
+        };
+        let c = RawCommand::from_frame(f).expect("a command");
+        assert_eq!((c.command, c.target_component), (40_001, 1));
+        assert_eq!(c.params[4], -5.0);
+        assert_eq!(c.params[6], 3.0);
+
+        // A known COMMAND_LONG still decodes typed.
+        let typed = Msg::Std(apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            command: apm::MavCmd::MAV_CMD_NAV_TAKEOFF,
+            ..apm::COMMAND_LONG_DATA::default()
+        }));
+        assert_eq!(decode_datagram(&encode_v2(&typed, 0)).0[0].msg, typed);
     }
 }

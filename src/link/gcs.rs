@@ -9,17 +9,20 @@
 //! bounded queue. A slow TCP client has its own bounded queue and loses
 //! messages (counted) instead of stalling the others; a dead one is dropped.
 
+use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{mpsc as std_mpsc, Arc, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use tokio::io::AsyncWriteExt;
 use tokio::net::{TcpListener, UdpSocket};
 use tokio::sync::{mpsc, oneshot};
 
-use super::dialect::{self, apm, backstep, decode_datagram, Msg, Received, SYSTEM_ID};
+use super::dialect::{
+    self, apm, backstep, command_ack_raw, decode_datagram, Msg, RawCommand, Received, SYSTEM_ID,
+};
 use super::param_server::{addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome};
 use crate::params::{self, ParamSet};
 
@@ -106,6 +109,24 @@ pub struct LinkStats {
     pub bad_datagrams: AtomicU64,
     /// messages dropped because a queue was full (slow client / burst)
     pub dropped_out: AtomicU64,
+    /// ground stations (UDP peers, TCP clients) heard from within
+    /// [`GCS_SEEN_WINDOW`]
+    pub gcs_seen: AtomicU64,
+}
+
+/// How long a ground station counts as present after its last valid frame.
+pub const GCS_SEEN_WINDOW: Duration = Duration::from_secs(3);
+
+/// A PARAM_REQUEST_LIST this soon after the last one is already answered by
+/// the list just queued (every GCS gets every message): a burst of them
+/// must not flood the answer queue and crowd out other replies.
+const LIST_COALESCE: Duration = Duration::from_millis(250);
+
+impl LinkStats {
+    /// Ground stations heard from within [`GCS_SEEN_WINDOW`].
+    pub fn gcs_seen(&self) -> u64 {
+        self.gcs_seen.load(Ordering::Relaxed)
+    }
 }
 
 /// The control loop's end of the link.
@@ -206,6 +227,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         clients: Vec::new(),
         seq: 0,
         stats: stats.clone(),
+        seen: HashMap::new(),
     };
     let router = Router {
         server: Arc::new(Mutex::new(ParamServer::new(params))),
@@ -214,6 +236,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         out: reply_tx.clone(),
         parm_path: cfg.parm_path.clone(),
         persist: None,
+        last_list: None,
     };
     let thread = std::thread::Builder::new()
         .name("gcs-link".into())
@@ -249,12 +272,21 @@ struct Client {
     tx: mpsc::Sender<Arc<[u8]>>,
 }
 
+/// Who sent a frame: a UDP peer or a TCP client (by connection number).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum Source {
+    Udp(SocketAddr),
+    Tcp(u64),
+}
+
 struct Hub {
     udp: Arc<UdpSocket>,
     peers: Vec<SocketAddr>,
     clients: Vec<Client>,
     seq: u8,
     stats: Arc<LinkStats>,
+    /// Last valid frame per source (the link state on the status line).
+    seen: HashMap<Source, Instant>,
 }
 
 impl Hub {
@@ -279,6 +311,21 @@ impl Hub {
         });
     }
 
+    /// Records a valid frame from `src` and refreshes [`LinkStats::gcs_seen`].
+    fn heard(&mut self, src: Source) {
+        self.seen.insert(src, Instant::now());
+        self.refresh_seen();
+    }
+
+    fn refresh_seen(&mut self) {
+        let now = Instant::now();
+        self.seen
+            .retain(|_, t| now.saturating_duration_since(*t) <= GCS_SEEN_WINDOW);
+        self.stats
+            .gcs_seen
+            .store(self.seen.len() as u64, Ordering::Relaxed);
+    }
+
     fn learn_peer(&mut self, peer: SocketAddr) {
         if !self.peers.contains(&peer) {
             if self.peers.len() >= MAX_UDP_PEERS {
@@ -296,7 +343,10 @@ async fn run(
     mut out_rx: mpsc::Receiver<Msg>,
     mut reply_rx: mpsc::Receiver<Msg>,
 ) {
-    let (client_in_tx, mut client_in_rx) = mpsc::channel::<Received>(1024);
+    let (client_in_tx, mut client_in_rx) = mpsc::channel::<(u64, Received)>(1024);
+    let mut next_client = 0u64;
+    let mut tick = tokio::time::interval(Duration::from_millis(500));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let (persist_tx, persist_rx) = mpsc::channel::<PersistJob>(256);
     router.persist = Some(persist_tx);
     tokio::spawn(persister(persist_rx, router.clone_handles()));
@@ -335,6 +385,7 @@ async fn run(
                         hub.stats.bad_datagrams.fetch_add(1, Ordering::Relaxed);
                     } else {
                         hub.learn_peer(peer);
+                        hub.heard(Source::Udp(peer));
                     }
                     for f in frames {
                         hub.stats.frames_in.fetch_add(1, Ordering::Relaxed);
@@ -342,17 +393,21 @@ async fn run(
                     }
                 }
             }
-            Some(r) = client_in_rx.recv() => {
+            Some((client, r)) = client_in_rx.recv() => {
                 hub.stats.frames_in.fetch_add(1, Ordering::Relaxed);
+                hub.heard(Source::Tcp(client));
                 router.route(r);
             }
             a = accept(tcp.as_ref()) => {
                 if let Some(stream) = a {
                     let (tx, rx) = mpsc::channel(CLIENT_QUEUE);
                     hub.clients.push(Client { tx });
-                    tokio::spawn(serve_client(stream, rx, client_in_tx.clone()));
+                    let id = next_client;
+                    next_client += 1;
+                    tokio::spawn(serve_client(stream, id, rx, client_in_tx.clone()));
                 }
             }
+            _ = tick.tick() => hub.refresh_seen(),
         }
     }
 }
@@ -366,8 +421,9 @@ async fn accept(l: Option<&TcpListener>) -> Option<tokio::net::TcpStream> {
 
 async fn serve_client(
     stream: tokio::net::TcpStream,
+    id: u64,
     mut rx: mpsc::Receiver<Arc<[u8]>>,
-    to_router: mpsc::Sender<Received>,
+    to_router: mpsc::Sender<(u64, Received)>,
 ) {
     let _ = stream.set_nodelay(true);
     let (read_half, mut write_half) = stream.into_split();
@@ -382,7 +438,7 @@ async fn serve_client(
     loop {
         match dialect::read_one_async(&mut reader).await {
             Ok(Some(r)) => {
-                if to_router.send(r).await.is_err() {
+                if to_router.send((id, r)).await.is_err() {
                     break;
                 }
             }
@@ -572,6 +628,8 @@ struct Router {
     out: mpsc::Sender<Msg>,
     parm_path: Option<PathBuf>,
     persist: Option<mpsc::Sender<PersistJob>>,
+    /// When the last PARAM_REQUEST_LIST was answered (see [`LIST_COALESCE`]).
+    last_list: Option<Instant>,
 }
 
 impl Router {
@@ -605,9 +663,25 @@ impl Router {
 
     #[allow(deprecated)] // SET_MODE: MAVProxy still sends it
     fn route(&mut self, r: Received) {
+        let sender = (
+            u8::try_from(r.header.system_id).unwrap_or(0),
+            r.header.component_id,
+        );
+        if let Msg::Std(apm::MavMessage::PARAM_REQUEST_LIST(l)) = &r.msg {
+            if addressed_to_us(l.target_system, l.target_component) {
+                let now = Instant::now();
+                if self
+                    .last_list
+                    .is_some_and(|t| now.saturating_duration_since(t) < LIST_COALESCE)
+                {
+                    return;
+                }
+                self.last_list = Some(now);
+            }
+        }
         let action = match self.server.lock() {
-            Ok(s) => s.handle(&r.msg),
-            Err(p) => p.into_inner().handle(&r.msg),
+            Ok(s) => s.handle_from(&r.msg, sender),
+            Err(p) => p.into_inner().handle_from(&r.msg, sender),
         };
         if let Some(action) = action {
             match action {
@@ -663,6 +737,26 @@ impl Router {
                     c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
                 ];
                 self.command(c.command, p);
+            }
+            Msg::Raw(f) => {
+                // A COMMAND_LONG / COMMAND_INT the typed decode refused: a
+                // command id outside MavCmd (or, COMMAND_INT, an unknown
+                // frame). Answered with the id as sent; one for another
+                // system or component is not ours to answer.
+                let Some(c) = RawCommand::from_frame(&f) else {
+                    return;
+                };
+                if !addressed_to_us(c.target_system, c.target_component) {
+                    return;
+                }
+                let known = <apm::MavCmd as num_traits::FromPrimitive>::from_u16(c.command);
+                let result = if known.is_some() {
+                    apm::MavResult::MAV_RESULT_DENIED
+                } else {
+                    apm::MavResult::MAV_RESULT_UNSUPPORTED
+                };
+                tracing::debug!("command {} answered {result:?}", c.command);
+                self.reply(vec![command_ack_raw(c.command, result, sender.0, sender.1)]);
             }
             _ => {}
         }

@@ -9,7 +9,7 @@
 //!   persists, applies, then sends the PARAM_VALUE); refused → PARAM_VALUE with
 //!   the unchanged value (when the name exists), PARAM_ERROR and a STATUSTEXT.
 
-use super::dialect::{apm, char_array, char_array_str, Msg, COMPONENT_ID, SYSTEM_ID};
+use super::dialect::{apm, char_array, char_array_str, Msg, RawParamSet, COMPONENT_ID, SYSTEM_ID};
 use crate::params::{self, ParamError, ParamSet};
 
 /// Whether a message addressed (`target_system`, `target_component`) is for us.
@@ -111,9 +111,33 @@ impl ParamServer {
     }
 
     /// Handles a parameter message; `None` for other messages or ones not
-    /// addressed to us.
+    /// addressed to us. PARAM_ERRORs are addressed to no one in particular;
+    /// see [`ParamServer::handle_from`].
     pub fn handle(&self, msg: &Msg) -> Option<ParamAction> {
-        let Msg::Std(m) = msg else { return None };
+        self.handle_from(msg, (0, 0))
+    }
+
+    /// [`ParamServer::handle`] for a message from `sender` (system,
+    /// component), to whom PARAM_ERRORs are addressed.
+    pub fn handle_from(&self, msg: &Msg, sender: (u8, u8)) -> Option<ParamAction> {
+        let m = match msg {
+            Msg::Std(m) => m,
+            // A PARAM_SET whose param_type byte is no MAV_PARAM_TYPE at all.
+            Msg::Raw(f) => {
+                let s = RawParamSet::from_frame(f)?;
+                if !addressed_to_us(s.target_system, s.target_component) {
+                    return None;
+                }
+                let name = char_array_str(&s.param_id).unwrap_or_default();
+                return Some(ParamAction::Set(self.refuse(
+                    &name,
+                    format!("{name}: type {} is not REAL32", s.param_type),
+                    apm::MavParamError::MAV_PARAM_ERROR_TYPE_UNSUPPORTED,
+                    sender,
+                )));
+            }
+            Msg::Bs(_) => return None,
+        };
         match m {
             apm::MavMessage::PARAM_REQUEST_LIST(r)
                 if addressed_to_us(r.target_system, r.target_component) =>
@@ -123,18 +147,18 @@ impl ParamServer {
             apm::MavMessage::PARAM_REQUEST_READ(r)
                 if addressed_to_us(r.target_system, r.target_component) =>
             {
-                Some(ParamAction::Reply(self.read(r)))
+                Some(ParamAction::Reply(self.read(r, sender)))
             }
             apm::MavMessage::PARAM_SET(s)
                 if addressed_to_us(s.target_system, s.target_component) =>
             {
-                Some(ParamAction::Set(self.set(s)))
+                Some(ParamAction::Set(self.set(s, sender)))
             }
             _ => None,
         }
     }
 
-    fn read(&self, r: &apm::PARAM_REQUEST_READ_DATA) -> Vec<Msg> {
+    fn read(&self, r: &apm::PARAM_REQUEST_READ_DATA, sender: (u8, u8)) -> Vec<Msg> {
         let name = char_array_str(&r.param_id).unwrap_or_default();
         let index = if r.param_index >= 0 {
             Some(r.param_index as usize).filter(|&i| i < self.params.len())
@@ -153,6 +177,7 @@ impl ParamServer {
                     r.param_index,
                     &name,
                     apm::MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                    sender,
                 )];
                 out.extend(statustext(
                     apm::MavSeverity::MAV_SEVERITY_WARNING,
@@ -163,7 +188,7 @@ impl ParamServer {
         }
     }
 
-    fn set(&self, s: &apm::PARAM_SET_DATA) -> SetOutcome {
+    fn set(&self, s: &apm::PARAM_SET_DATA, sender: (u8, u8)) -> SetOutcome {
         let name = char_array_str(&s.param_id).unwrap_or_default();
         let index = params::index_of(&name);
         let checked = if index.is_some() && s.param_type != apm::MavParamType::MAV_PARAM_TYPE_REAL32
@@ -191,25 +216,37 @@ impl ParamServer {
                             -1,
                             &name,
                             apm::MavParamError::MAV_PARAM_ERROR_READ_FAIL,
+                            sender,
                         )],
                         reason: format!("{name}: index {i} outside the table"),
                     },
                 }
             }
-            Err((reason, code)) => {
-                let mut replies = Vec::new();
-                if let Some(v) = index.and_then(|i| self.param_value(i)) {
-                    replies.push(v);
-                }
-                let idx = index.map_or(-1, |i| i16::try_from(i).unwrap_or(-1));
-                replies.push(param_error(idx, &name, code));
-                replies.extend(statustext(
-                    apm::MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("param set refused: {reason}"),
-                ));
-                SetOutcome::Refused { replies, reason }
-            }
+            Err((reason, code)) => self.refuse(&name, reason, code, sender),
         }
+    }
+
+    /// A refused PARAM_SET: the unchanged PARAM_VALUE (when the name
+    /// exists), PARAM_ERROR and a STATUSTEXT.
+    fn refuse(
+        &self,
+        name: &str,
+        reason: String,
+        code: apm::MavParamError,
+        sender: (u8, u8),
+    ) -> SetOutcome {
+        let index = params::index_of(name);
+        let mut replies = Vec::new();
+        if let Some(v) = index.and_then(|i| self.param_value(i)) {
+            replies.push(v);
+        }
+        let idx = index.map_or(-1, |i| i16::try_from(i).unwrap_or(-1));
+        replies.push(param_error(idx, name, code, sender));
+        replies.extend(statustext(
+            apm::MavSeverity::MAV_SEVERITY_WARNING,
+            &format!("param set refused: {reason}"),
+        ));
+        SetOutcome::Refused { replies, reason }
     }
 }
 
@@ -226,11 +263,11 @@ fn error_code(e: &ParamError) -> apm::MavParamError {
     }
 }
 
-fn param_error(index: i16, name: &str, error: apm::MavParamError) -> Msg {
+fn param_error(index: i16, name: &str, error: apm::MavParamError, to: (u8, u8)) -> Msg {
     Msg::Std(apm::MavMessage::PARAM_ERROR(apm::PARAM_ERROR_DATA {
         param_index: index,
-        target_system: 0,
-        target_component: 0,
+        target_system: to.0,
+        target_component: to.1,
         param_id: char_array(name),
         error,
     }))

@@ -132,3 +132,84 @@ def test_tcp_client_sees_the_same_vehicle(sitl_speedup):
         assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
     finally:
         tcp.close()
+
+
+UNKNOWN_CMD = 39999  # in no dialect the mavlink crate builds
+
+
+def test_unknown_command_id_gets_unsupported_ack_and_foreign_commands_none(sitl_speedup):
+    sitl, conn = sitl_speedup
+    assert conn.wait_heartbeat(timeout=WAIT_S) is not None
+    # pymavlink decodes COMMAND_ACK with the raw id the vehicle echoes.
+    conn.mav.command_long_send(1, 1, UNKNOWN_CMD, 0, 1, 2, 3, 4, 5, 6, 7)
+    ack = recv(conn, "COMMAND_ACK", cond=lambda m: m.command == UNKNOWN_CMD)
+    assert ack is not None, "no COMMAND_ACK for an unknown command id"
+    assert ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+    assert (ack.target_system, ack.target_component) == (255, 190)
+    assert ack.get_header().srcSystem == 1 and ack.get_header().srcComponent == 1
+
+    conn.mav.command_int_send(1, 0, 0, UNKNOWN_CMD + 1, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    ack = recv(conn, "COMMAND_ACK", cond=lambda m: m.command == UNKNOWN_CMD + 1)
+    assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+
+    # For another system / component: ignored.
+    conn.mav.command_long_send(2, 1, UNKNOWN_CMD + 2, 0, 0, 0, 0, 0, 0, 0, 0)
+    conn.mav.command_long_send(1, 5, UNKNOWN_CMD + 2, 0, 0, 0, 0, 0, 0, 0, 0)
+    conn.mav.command_long_send(2, 1, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 0)
+    stray = recv(
+        conn, "COMMAND_ACK", timeout=1.0,
+        cond=lambda m: m.command in (UNKNOWN_CMD + 2, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF),
+    )
+    assert stray is None, f"answered a command for someone else: {stray}"
+
+
+def test_param_corners(sitl_speedup):
+    sitl, conn = sitl_speedup
+    assert conn.wait_heartbeat(timeout=WAIT_S) is not None
+    # Read of an unknown name: PARAM_ERROR and no PARAM_VALUE.
+    conn.mav.param_request_read_send(1, 1, b"NO_SUCH_PARAM", -1)
+    err = recv(conn, "PARAM_ERROR", cond=lambda m: m.param_id == "NO_SUCH_PARAM")
+    assert err is not None and err.error == mavutil.mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST
+    assert recv(conn, "PARAM_VALUE", timeout=0.5, cond=lambda m: m.param_id == "NO_SUCH_PARAM") is None
+
+    # INT32 for a REAL32 parameter: refused, value unchanged.
+    conn.param_fetch_one("ALPHA_MAX")
+    pv = recv(conn, "PARAM_VALUE", cond=lambda m: m.param_id == "ALPHA_MAX")
+    assert pv is not None
+    old = pv.param_value
+    conn.mav.param_set_send(1, 1, b"ALPHA_MAX", old + 1.0, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+    err = recv(conn, "PARAM_ERROR", cond=lambda m: m.param_id == "ALPHA_MAX")
+    # MAV_PARAM_ERROR_TYPE_MISMATCH = 7 in current common.xml (the mavlink
+    # crate's); pymavlink 2.4.50's common.xml names only 0..5.
+    assert err is not None and err.error == getattr(mavutil.mavlink, "MAV_PARAM_ERROR_TYPE_MISMATCH", 7)
+    conn.param_fetch_one("ALPHA_MAX")
+    pv = recv(conn, "PARAM_VALUE", cond=lambda m: m.param_id == "ALPHA_MAX")
+    assert pv is not None and pv.param_value == old
+
+    # A 16-char name (no NUL on the wire) is taken whole.
+    conn.mav.param_set_send(1, 1, b"FS_SENS_TIMEOUTX", 1.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    err = recv(conn, "PARAM_ERROR", cond=lambda m: m.param_id == "FS_SENS_TIMEOUTX")
+    assert err is not None and err.error == mavutil.mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST
+
+
+def test_mavlink1_client_is_answered(sitl_speedup):
+    sitl, conn = sitl_speedup
+    v1 = mavutil.mavlink_connection(f"udpout:127.0.0.1:{sitl.udp_port}", source_system=253, source_component=190)
+    try:
+        v1.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, force_mavlink1=True)
+        hb = recv(v1, "HEARTBEAT", cond=lambda m: m.get_srcSystem() == 1)
+        assert hb is not None, "a MAVLink 1 client got no HEARTBEAT"
+        v1.mav.param_request_list_send(1, 1, force_mavlink1=True)
+        seen = set()
+        count = None
+        deadline = time.time() + WAIT_S
+        while time.time() < deadline and (count is None or len(seen) < count):
+            m = v1.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.2)
+            if m is not None:
+                count = m.param_count
+                seen.add(m.param_index)
+        assert count is not None and seen == set(range(count))
+        # Answers stay MAVLink 2.
+        assert isinstance(hb.get_msgbuf(), (bytes, bytearray)) and hb.get_msgbuf()[0] == 0xFD
+    finally:
+        v1.close()

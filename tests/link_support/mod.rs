@@ -180,3 +180,69 @@ pub fn start_sitl(
     gcs.vehicle = s.udp_addr;
     s
 }
+
+/// Every CRC-valid frame received within `timeout`, as the crate's own
+/// reader sees it (no typed decode: a COMMAND_ACK for a command id outside
+/// `MavCmd` is still seen), until `f` returns Some.
+pub fn wait_raw<T>(
+    gcs: &Gcs,
+    timeout: Duration,
+    mut f: impl FnMut(&mavlink::MAVLinkMessageRaw) -> Option<T>,
+) -> Option<T> {
+    let deadline = Instant::now() + timeout;
+    let mut buf = [0u8; 65536];
+    while Instant::now() < deadline {
+        if let Ok((n, _)) = gcs.sock.recv_from(&mut buf) {
+            let mut reader = mavlink::MavlinkReader::new(&buf[..n]);
+            while let Ok(raw) = reader.read_any_raw_message_with_dialect(&dialect::LinkDialect) {
+                if let Some(v) = f(&raw) {
+                    return Some(v);
+                }
+            }
+        }
+    }
+    None
+}
+
+/// A COMMAND_LONG payload with any command id (bytes as on the wire).
+pub fn command_long_raw(command: u16, target_system: u8, target_component: u8, p1: f32) -> Msg {
+    let mut payload = vec![0u8; 33];
+    payload[0..4].copy_from_slice(&p1.to_le_bytes());
+    payload[28..30].copy_from_slice(&command.to_le_bytes());
+    payload[30] = target_system;
+    payload[31] = target_component;
+    Msg::Raw(dialect::RawFrame {
+        message_id: 76,
+        payload,
+    })
+}
+
+/// A COMMAND_INT payload with any command id and frame byte.
+pub fn command_int_raw(command: u16, target_system: u8, target_component: u8, frame: u8) -> Msg {
+    let mut payload = vec![0u8; 35];
+    payload[16..20].copy_from_slice(&473_977_420i32.to_le_bytes());
+    payload[28..30].copy_from_slice(&command.to_le_bytes());
+    payload[30] = target_system;
+    payload[31] = target_component;
+    payload[32] = frame;
+    Msg::Raw(dialect::RawFrame {
+        message_id: 75,
+        payload,
+    })
+}
+
+/// A PARAM_SET payload with any `param_type` byte.
+pub fn param_set_raw(name: &str, value: f32, param_type: u8) -> Msg {
+    let mut payload = vec![0u8; 23];
+    payload[0..4].copy_from_slice(&value.to_le_bytes());
+    payload[4] = 1;
+    payload[5] = 1;
+    for (d, s) in payload[6..22].iter_mut().zip(name.bytes()) {
+        *d = s;
+    }
+    payload[22] = param_type;
+    Msg::Raw(dialect::RawFrame {
+        message_id: 23,
+        payload,
+    })
+}
