@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerate docs/results.md and its figures: fly every shipped maneuver
+# Regenerate the README's Results section and its figures (docs/img/): fly every shipped maneuver
 # script (tests/maneuvers/*.toml) through `backstep fly`, check that each
 # verdict is the one its script expects, and copy the paper-reproduction
 # plots into docs/img/.
@@ -42,8 +42,6 @@ cp "$OUT/alpha-steps/references.png" docs/img/alpha-steps-references.png
 speed() { python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['speed']['x_real_time']))" "$OUT/$1/summary.json"; }
 {
   cat <<MD
-## Results
-
 Every shipped maneuver script flown by \`backstep fly\` (in-process lockstep,
 the autopilot's own vehicle logic driving the SITL plant). Regenerate this
 section, its table and its figures with \`bash scripts/results.sh\`.
@@ -62,9 +60,9 @@ c_α 75, c_β 50, c_ps 25, κ 1, γ 1, ε 0.001) at 10 kHz: smooth α steps, a p
 doublet, β_ref = 0. Tracking and estimation errors stay below 0.01° — the
 seed's "perfect tracking" holds on the model it was designed for.
 
-![paper: references and responses](img/paper-references.png)
-![paper: states and estimates](img/paper-estimates.png)
-![paper: control signals](img/paper-controls.png)
+![paper: references and responses](docs/img/paper-references.png)
+![paper: states and estimates](docs/img/paper-estimates.png)
+![paper: control signals](docs/img/paper-controls.png)
 
 ### Why \`paper-400hz.toml\` fails
 
@@ -79,9 +77,9 @@ within a tenth of a degree — and the runner stops the flight and reports the
 divergence once u2 has been pinned at its limit for 0.5 s. The limit is the
 sampling, not the observer: the exact (ZOH) observer discretisation is stable
 at 400 Hz. Flying the realistic plant at 400 Hz needs the retuned gains of
-\`params/default.parm\` (docs/tuning.md).
+\`params/default.parm\` ([docs/tuning.md](docs/tuning.md)).
 
-![paper at 400 Hz: u2 chatters between its limits](img/paper-400hz-controls.png)
+![paper at 400 Hz: u2 chatters between its limits](docs/img/paper-400hz-controls.png)
 
 ### The realistic plant
 
@@ -94,7 +92,7 @@ sideslip during rolls ≤ 6°) plus α rise time ≤ 0.6 s and overshoot ≤ 10 
 \`failsafe\` stops the setpoint stream mid-maneuver and checks that the
 autopilot holds trim α with the wings level.
 
-![alpha-steps](img/alpha-steps-references.png)
+![alpha-steps](docs/img/alpha-steps-references.png)
 
 ### All scripts
 
@@ -104,5 +102,17 @@ writing the outputs.
 
 MD
   cat "$OUT/table.md"
-} > docs/results.md
-echo "results.sh: wrote docs/results.md and docs/img/"
+} > "$OUT/results.md"
+
+# splice it into README.md between the results markers
+python3 - "$OUT/results.md" <<'PY'
+import pathlib, sys
+section = pathlib.Path(sys.argv[1]).read_text()
+readme = pathlib.Path("README.md")
+text = readme.read_text()
+begin, end = "<!-- results:begin -->\n", "<!-- results:end -->"
+a = text.index(begin) + len(begin)
+b = text.index(end)
+readme.write_text(text[:a] + section + text[b:])
+PY
+echo "results.sh: wrote the Results section of README.md and docs/img/"

@@ -155,13 +155,14 @@ pub fn overview_markdown(outcomes: &[Outcome]) -> String {
         if let Some(d) = &o.divergence {
             s.push_str(&format!(
                 "| {head} | **diverged** at {:.3} s | {} | — | FAIL |\n",
-                d.t_s, d.what
+                d.t_s,
+                md_cell(&d.what)
             ));
         }
         for r in &o.results {
             s.push_str(&format!(
                 "| {head} | {} | {} {} | {} | {} |\n",
-                r.name,
+                md_cell(&r.name),
                 fmt_value(r.measured),
                 r.unit,
                 fmt_value(r.max),
@@ -180,6 +181,11 @@ pub fn overview_markdown(outcomes: &[Outcome]) -> String {
         ));
     }
     s
+}
+
+/// Text for a Markdown table cell: a `|` (as in |α − r|) would end the cell.
+fn md_cell(text: &str) -> String {
+    text.replace('|', "\\|")
 }
 
 fn finite_or_null(v: f64) -> Value {
