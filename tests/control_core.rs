@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use backstep::control::{
     Allocator, ControlStatus, Controller, ControllerModel, DirectInverse, FlightCondition,
-    Measurements, Setpoint,
+    FlightData, Measurements, Setpoint,
 };
 use backstep::params::{gains, ParamSet};
 use backstep_sitl::{aero, isa, AeroInput, Airframe};
@@ -54,7 +54,7 @@ fn allocated_deflections_reproduce_the_required_moment() {
     const REL_TOL: f64 = 1e-9;
     for (alpha_deg, beta_deg) in [(2.5, 0.0), (8.0, 2.0), (15.0, -3.0), (22.0, 1.0)] {
         let v = 168.2;
-        let fc = FlightCondition {
+        let fc = FlightCondition::from(FlightData {
             alpha_rad: alpha_deg * DEG,
             beta_rad: beta_deg * DEG,
             ps_radps: 0.3,
@@ -63,7 +63,7 @@ fn allocated_deflections_reproduce_the_required_moment() {
             pitch_rad: 0.05,
             thrust_n: 10_300.0,
             qbar_pa: 0.5 * isa(1000.0).density_kgm3 * v * v,
-        };
+        });
         let w = [0.3, -0.05, 0.02];
         let required = Vector3::new(2.0e4, -3.0e4, 5.0e3);
         let (aero0, effectiveness) = model.moments(&fc, &w);

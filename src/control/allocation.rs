@@ -34,10 +34,8 @@ impl Allocator for DirectInverse {
         effectiveness: &Matrix3<f64>,
         limits: &[SurfaceLimits; 3],
     ) -> ([f64; 3], bool) {
-        let delta = effectiveness
-            .lu()
-            .solve(moment_nm)
-            .unwrap_or_else(Vector3::zeros);
+        // a singular matrix commands nothing rather than something arbitrary
+        let delta = solve3(effectiveness, moment_nm).unwrap_or_else(Vector3::zeros);
         let mut out = [0.0; 3];
         let mut clamped = false;
         for i in 0..3 {
@@ -47,6 +45,25 @@ impl Allocator for DirectInverse {
         }
         (out, clamped)
     }
+}
+
+/// B x = m by Cramer's rule (the 3×3 is solved every step: closed form, no
+/// pivoting loop). `None` when B is singular to working precision.
+#[inline]
+pub fn solve3(b: &Matrix3<f64>, m: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let c0 = b.column(0).into_owned();
+    let c1 = b.column(1).into_owned();
+    let c2 = b.column(2).into_owned();
+    let det = c0.dot(&c1.cross(&c2));
+    let scale = b.abs().max();
+    if !det.is_finite() || det.abs() <= f64::EPSILON * scale * scale * scale {
+        return None;
+    }
+    Some(Vector3::new(
+        m.dot(&c1.cross(&c2)) / det,
+        c0.dot(&m.cross(&c2)) / det,
+        c0.dot(&c1.cross(m)) / det,
+    ))
 }
 
 /// M = I ω̇ + ω × I ω (Euler's equations, body axes).
@@ -89,6 +106,20 @@ mod tests {
         let (d, clamped) = DirectInverse.allocate(&m, &b, &limits());
         assert!(clamped);
         assert_eq!(d, [0.5, 0.0, -0.5]);
+    }
+
+    #[test]
+    fn cramer_matches_a_general_inverse() {
+        let b = Matrix3::new(2.0, -1.0, 0.5, 0.3, 4.0, -2.0, 1.0, 0.2, 3.0);
+        let m = Vector3::new(1.0, -2.0, 0.5);
+        let x = solve3(&b, &m).unwrap();
+        let y = b.try_inverse().unwrap() * m;
+        assert!((x - y).norm() < 1e-14);
+        assert!(solve3(
+            &Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 1.0),
+            &m
+        )
+        .is_none());
     }
 
     #[test]

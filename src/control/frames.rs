@@ -7,6 +7,13 @@ use nalgebra::{Matrix3, Vector3};
 #[inline]
 pub fn stab_to_body(alpha_rad: f64) -> Matrix3<f64> {
     let (s, c) = alpha_rad.sin_cos();
+    stab_to_body_sc(s, c)
+}
+
+/// R_bs from sin α, cos α.
+#[inline]
+pub fn stab_to_body_sc(sin_alpha: f64, cos_alpha: f64) -> Matrix3<f64> {
+    let (s, c) = (sin_alpha, cos_alpha);
     Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 }
 
@@ -29,8 +36,21 @@ pub fn body_accel_from_stab(
     omega_dot_stab: &Vector3<f64>,
 ) -> Vector3<f64> {
     let (s, c) = alpha_rad.sin_cos();
+    body_accel_from_stab_sc(s, c, alpha_dot_radps, omega_stab, omega_dot_stab)
+}
+
+/// [`body_accel_from_stab`] from sin α, cos α.
+#[inline]
+pub fn body_accel_from_stab_sc(
+    sin_alpha: f64,
+    cos_alpha: f64,
+    alpha_dot_radps: f64,
+    omega_stab: &Vector3<f64>,
+    omega_dot_stab: &Vector3<f64>,
+) -> Vector3<f64> {
+    let (s, c) = (sin_alpha, cos_alpha);
     let dr = Matrix3::new(-s, 0.0, -c, 0.0, 0.0, 0.0, c, 0.0, -s) * alpha_dot_radps;
-    stab_to_body(alpha_rad) * omega_dot_stab + dr * omega_stab
+    stab_to_body_sc(s, c) * omega_dot_stab + dr * omega_stab
 }
 
 #[cfg(test)]

@@ -26,7 +26,9 @@ use nalgebra::Vector3;
 pub use allocation::{Allocator, DirectInverse};
 pub use backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput, ChannelLawOutput};
 pub use from_airframe::ModelError;
-pub use model::{ControllerModel, FlightCondition, ModelScales, MomentModel, SurfaceLimits};
+pub use model::{
+    ControllerModel, FlightCondition, FlightData, ModelScales, MomentModel, SinCos, SurfaceLimits,
+};
 pub use observer::{Observer, ObserverGains};
 pub use reference::{Prefilter, PrefilterGains, Reference};
 
@@ -346,10 +348,12 @@ impl Controller {
     fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> (ControlOutput, StateUpdate) {
         let g = self.gains;
         let omega_body = Vector3::from(m.omega_body_radps);
-        let omega_stab = frames::body_to_stab_rates(m.alpha_rad, &omega_body);
+        let alpha_sc = SinCos::of(m.alpha_rad);
+        let omega_stab =
+            frames::stab_to_body_sc(alpha_sc.sin, alpha_sc.cos).transpose() * omega_body;
         let ps = omega_stab.x;
         let rho = self.density_kgm3(m.altitude_m);
-        let fc = FlightCondition {
+        let fc = FlightCondition::from(FlightData {
             alpha_rad: m.alpha_rad,
             beta_rad: m.beta_rad,
             ps_radps: ps,
@@ -358,12 +362,12 @@ impl Controller {
             pitch_rad: m.pitch_rad,
             thrust_n: m.thrust_n,
             qbar_pa: 0.5 * rho * m.airspeed_mps * m.airspeed_mps,
-        };
+        });
         let k02 = g.observer.k02();
         let sat = |v: f64, lim: f64| v.clamp(-lim, lim);
 
         // α channel: η = [α, q_s], u = u2
-        let (fa, fa_p) = self.model.f_alpha(&fc, m.alpha_rad);
+        let (fa, fa_p) = self.model.f_alpha(&fc);
         let ra = self.ref_alpha.current(sp.alpha_rad);
         let la = channel_law(
             &ChannelGains {
@@ -383,7 +387,7 @@ impl Controller {
         let u2 = sat(la.u, g.u_max_radps2[1]);
 
         // β channel: η = [β, −r_s], u = −u3
-        let (fb, fb_p) = self.model.f_beta(&fc, m.beta_rad);
+        let (fb, fb_p) = self.model.f_beta(&fc);
         let rb = self.ref_beta.current(sp.beta_rad);
         let lb = channel_law(
             &ChannelGains {

@@ -68,7 +68,23 @@ impl MomentModel {
     }
 }
 
-/// Everything f_α, f_β need besides the channel's own state.
+/// Sine and cosine of one angle, computed once per step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SinCos {
+    pub sin: f64,
+    pub cos: f64,
+}
+
+impl SinCos {
+    #[inline]
+    pub fn of(angle_rad: f64) -> Self {
+        let (sin, cos) = angle_rad.sin_cos();
+        Self { sin, cos }
+    }
+}
+
+/// Everything f_α, f_β and the moment model need at one sample, with the
+/// sines and cosines of α, β, θ and φ evaluated once.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightCondition {
     pub alpha_rad: f64,
@@ -79,6 +95,43 @@ pub struct FlightCondition {
     pub pitch_rad: f64,
     pub thrust_n: f64,
     pub qbar_pa: f64,
+    pub alpha: SinCos,
+    pub beta: SinCos,
+    pub roll: SinCos,
+    pub pitch: SinCos,
+}
+
+/// The measured part of a [`FlightCondition`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightData {
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub ps_radps: f64,
+    pub airspeed_mps: f64,
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub thrust_n: f64,
+    pub qbar_pa: f64,
+}
+
+impl From<FlightData> for FlightCondition {
+    #[inline]
+    fn from(d: FlightData) -> Self {
+        Self {
+            alpha_rad: d.alpha_rad,
+            beta_rad: d.beta_rad,
+            ps_radps: d.ps_radps,
+            airspeed_mps: d.airspeed_mps,
+            roll_rad: d.roll_rad,
+            pitch_rad: d.pitch_rad,
+            thrust_n: d.thrust_n,
+            qbar_pa: d.qbar_pa,
+            alpha: SinCos::of(d.alpha_rad),
+            beta: SinCos::of(d.beta_rad),
+            roll: SinCos::of(d.roll_rad),
+            pitch: SinCos::of(d.pitch_rad),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -114,37 +167,37 @@ impl ControllerModel {
     }
 
     /// f_α = −p_s tan β + (−L(α) − F_T sin α + m g1)/(m V_T cos β) and
-    /// ∂f_α/∂α (seed eq. 6 with g1, not the printed g2).
+    /// ∂f_α/∂α at the condition's α (seed eq. 6 with g1, not the printed g2).
     #[inline]
-    pub fn f_alpha(&self, fc: &FlightCondition, alpha_rad: f64) -> (f64, f64) {
-        let (cl, dcl) = self.cl.eval(alpha_rad);
-        let (sa, ca) = alpha_rad.sin_cos();
-        let (st, ct) = fc.pitch_rad.sin_cos();
-        let cp = fc.roll_rad.cos();
+    pub fn f_alpha(&self, fc: &FlightCondition) -> (f64, f64) {
+        let (cl, dcl) = self.cl.eval(fc.alpha_rad);
+        let (sa, ca) = (fc.alpha.sin, fc.alpha.cos);
+        let (sb, cb) = (fc.beta.sin, fc.beta.cos);
+        let (st, ct) = (fc.pitch.sin, fc.pitch.cos);
+        let cp = fc.roll.cos;
         let g1 = self.g_mps2 * (ca * ct * cp + sa * st);
         let dg1 = self.g_mps2 * (-sa * ct * cp + ca * st);
         let qs = fc.qbar_pa * self.s_ref_m2;
-        let den = self.mass_kg * fc.airspeed_mps * fc.beta_rad.cos();
-        let f = -fc.ps_radps * fc.beta_rad.tan()
-            + (-qs * cl - fc.thrust_n * sa + self.mass_kg * g1) / den;
+        let den = self.mass_kg * fc.airspeed_mps * cb;
+        let f = -fc.ps_radps * sb / cb + (-qs * cl - fc.thrust_n * sa + self.mass_kg * g1) / den;
         let df = (-qs * dcl - fc.thrust_n * ca + self.mass_kg * dg1) / den;
         (f, df)
     }
 
-    /// f_β = (Y(β) − F_T cos α sin β + m g2)/(m V_T) and ∂f_β/∂β (seed eq. 8
-    /// with g2, not the printed g3).
+    /// f_β = (Y(β) − F_T cos α sin β + m g2)/(m V_T) and ∂f_β/∂β at the
+    /// condition's β (seed eq. 8 with g2, not the printed g3).
     #[inline]
-    pub fn f_beta(&self, fc: &FlightCondition, beta_rad: f64) -> (f64, f64) {
+    pub fn f_beta(&self, fc: &FlightCondition) -> (f64, f64) {
         let cyb = self.cy_beta.eval(fc.alpha_rad);
-        let (sb, cb) = beta_rad.sin_cos();
-        let (sa, ca) = fc.alpha_rad.sin_cos();
-        let (st, ct) = fc.pitch_rad.sin_cos();
-        let (sp, cp) = fc.roll_rad.sin_cos();
+        let (sb, cb) = (fc.beta.sin, fc.beta.cos);
+        let (sa, ca) = (fc.alpha.sin, fc.alpha.cos);
+        let (st, ct) = (fc.pitch.sin, fc.pitch.cos);
+        let (sp, cp) = (fc.roll.sin, fc.roll.cos);
         let g2 = self.g_mps2 * (cb * ct * sp + sb * ca * st - sa * sb * ct * cp);
         let dg2 = self.g_mps2 * (-sb * ct * sp + cb * ca * st - sa * cb * ct * cp);
         let qs = fc.qbar_pa * self.s_ref_m2;
         let den = self.mass_kg * fc.airspeed_mps;
-        let f = (qs * cyb * beta_rad - fc.thrust_n * ca * sb + self.mass_kg * g2) / den;
+        let f = (qs * cyb * fc.beta_rad - fc.thrust_n * ca * sb + self.mass_kg * g2) / den;
         let df = (qs * cyb - fc.thrust_n * ca * cb + self.mass_kg * dg2) / den;
         (f, df)
     }
