@@ -79,6 +79,11 @@ pub struct SurfaceActuator {
     decay_half: f64,
     decay_full: f64,
     dt_s: f64,
+    /// The spec's limits in rad and the rate limit's travel in one step, converted once
+    /// rather than in every step.
+    min_rad: f64,
+    max_rad: f64,
+    max_step_rad: f64,
 }
 
 impl SurfaceActuator {
@@ -92,6 +97,9 @@ impl SurfaceActuator {
             decay_half: 0.0,
             decay_full: 0.0,
             dt_s,
+            min_rad: spec.min_rad(),
+            max_rad: spec.max_rad(),
+            max_step_rad: 0.0,
         };
         a.set_dt(dt_s);
         a
@@ -99,6 +107,7 @@ impl SurfaceActuator {
 
     pub fn set_dt(&mut self, dt_s: f64) {
         self.dt_s = dt_s;
+        self.max_step_rad = self.spec.rate_limit_radps() * dt_s;
         self.decay_half = (-0.5 * dt_s / self.spec.tau_s).exp();
         self.decay_full = (-dt_s / self.spec.tau_s).exp();
     }
@@ -115,9 +124,9 @@ impl SurfaceActuator {
         let target = if command_rad.is_nan() {
             self.rate_limited_rad
         } else {
-            command_rad.clamp(self.spec.min_rad(), self.spec.max_rad())
+            command_rad.clamp(self.min_rad, self.max_rad)
         };
-        let max_step = self.spec.rate_limit_radps() * self.dt_s;
+        let max_step = self.max_step_rad;
         let u0 = self.rate_limited_rad;
         let u1 = u0 + (target - u0).clamp(-max_step, max_step);
         let slope = (u1 - u0) / self.dt_s;
@@ -127,7 +136,7 @@ impl SurfaceActuator {
         let end = lag_ramp(y0, u0, slope, tau, self.dt_s, self.decay_full);
         self.rate_limited_rad = u1;
         // Round-off must not let the position creep past the limits.
-        self.position_rad = end.clamp(self.spec.min_rad(), self.spec.max_rad());
+        self.position_rad = end.clamp(self.min_rad, self.max_rad);
         (mid, self.position_rad)
     }
 }

@@ -114,6 +114,18 @@ fn unsteady(lon: &LongitudinalAt, lat: &LateralAt) -> UnsteadyDerivatives {
 #[inline]
 pub fn body_force_coefficients(cl: f64, cd: f64, alpha_rad: f64) -> (f64, f64) {
     let (s, c) = alpha_rad.sin_cos();
+    body_force_coefficients_sin_cos(cl, cd, s, c)
+}
+
+/// [`body_force_coefficients`] from sin α and cos α (the plant has them from the velocity).
+#[inline]
+pub fn body_force_coefficients_sin_cos(
+    cl: f64,
+    cd: f64,
+    sin_alpha: f64,
+    cos_alpha: f64,
+) -> (f64, f64) {
+    let (s, c) = (sin_alpha, cos_alpha);
     (cl * s - cd * c, -(cl * c + cd * s))
 }
 

@@ -3,7 +3,7 @@
 //! error names the offending field (`aero.longitudinal.alpha_deg: not strictly
 //! increasing at index 4`), so a bad file is fixed from the message alone.
 
-use crate::table::{hermite, interp, Grid, GridPoint};
+use crate::table::{hermite, interp, Grid, GridPoint, InterleavedTables};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -194,6 +194,8 @@ macro_rules! aero_block {
             /// false where the source data are exhausted (held-constant extrapolation).
             pub real_data: Vec<bool>,
             $($(#[doc = $doc])* pub $field: Vec<f64>,)*
+            /// The same tables interval by interval, for the plant's all-at-one-α lookup.
+            interleaved: InterleavedTables<{ $Tables::COUNT }>,
         }
 
         #[doc = concat!("Every `[", $section, "]` table interpolated at one α.")]
@@ -203,6 +205,9 @@ macro_rules! aero_block {
         }
 
         impl $Tables {
+            /// How many tables the block holds.
+            const COUNT: usize = [$(stringify!($field)),*].len();
+
             fn from_raw(raw: $Raw, origin: &str) -> Result<$Tables, AirframeError> {
                 let grid = check_grid(&raw.alpha_deg, concat!($section, ".alpha_deg"), origin)?;
                 let n = raw.alpha_deg.len();
@@ -215,16 +220,18 @@ macro_rules! aero_block {
                     None => vec![true; n],
                 };
                 $(
-                    let $field = check_table(raw.$raw, n, concat!($section, ".", stringify!($raw)), origin)?
+                    let $field: Vec<f64> = check_table(raw.$raw, n, concat!($section, ".", stringify!($raw)), origin)?
                         .into_iter().map(|v| v * $scale).collect();
                 )*
-                Ok($Tables { grid, real_data, $($field,)* })
+                let interleaved = InterleavedTables::new([$(&$field[..]),*]);
+                Ok($Tables { grid, real_data, $($field,)* interleaved })
             }
 
             /// All tables at a located α, linearly interpolated.
             #[inline]
             fn at_linear(&self, g: GridPoint) -> $At {
-                $At { $($field: interp(&self.$field, g),)* }
+                let [$($field),*] = self.interleaved.interp_all(g);
+                $At { $($field,)* }
             }
         }
     };

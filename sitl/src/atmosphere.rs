@@ -30,7 +30,7 @@ pub struct Atmosphere {
 pub fn isa(altitude_m: f64) -> Atmosphere {
     let exponent = G_ISA_MPS2 / (R_AIR_JPKGK * LAPSE_KPM);
     let (temperature_k, pressure_pa) = if altitude_m <= TROPOPAUSE_M {
-        let t = T0_K - LAPSE_KPM * altitude_m;
+        let t = isa_temperature_k(altitude_m);
         (t, P0_PA * (t / T0_K).powf(exponent))
     } else {
         let t11 = T0_K - LAPSE_KPM * TROPOPAUSE_M;
@@ -44,8 +44,26 @@ pub fn isa(altitude_m: f64) -> Atmosphere {
         temperature_k,
         pressure_pa,
         density_kgm3: pressure_pa / (R_AIR_JPKGK * temperature_k),
-        speed_of_sound_mps: (GAMMA_AIR * R_AIR_JPKGK * temperature_k).sqrt(),
+        speed_of_sound_mps: speed_of_sound_at_mps(temperature_k),
     }
+}
+
+/// ISA temperature at `altitude_m` (the lapse rate, then isothermal above the tropopause).
+#[inline]
+fn isa_temperature_k(altitude_m: f64) -> f64 {
+    T0_K - LAPSE_KPM * altitude_m.min(TROPOPAUSE_M)
+}
+
+#[inline]
+fn speed_of_sound_at_mps(temperature_k: f64) -> f64 {
+    (GAMMA_AIR * R_AIR_JPKGK * temperature_k).sqrt()
+}
+
+/// [`isa`]'s speed of sound alone (same bits): it depends on the temperature only, so it
+/// skips the pressure's `powf` — the sensors compute Mach with it every frame.
+#[inline]
+pub fn speed_of_sound_mps(altitude_m: f64) -> f64 {
+    speed_of_sound_at_mps(isa_temperature_k(altitude_m))
 }
 
 /// dρ/dh of the ISA at `altitude_m` (kg/m⁴), for a first-order density model over
@@ -88,6 +106,17 @@ mod tests {
         assert!(rel(a.pressure_pa, 89868.9) < PRINTED_REL_TOL);
         assert!(rel(a.density_kgm3, 1.11178) < PRINTED_REL_TOL);
         assert!(rel(a.speed_of_sound_mps, 336.403) < PRINTED_REL_TOL);
+    }
+
+    #[test]
+    fn speed_of_sound_alone_has_the_bits_of_the_full_isa() {
+        for h in [-500.0, 0.0, 1000.0, 10_999.0, 11_000.0, 15_000.0, f64::NAN] {
+            assert_eq!(
+                speed_of_sound_mps(h).to_bits(),
+                isa(h).speed_of_sound_mps.to_bits(),
+                "{h}"
+            );
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@
 use crate::actuators::{ActuatorCommands, DelayLine, Engine, SurfaceActuator};
 use crate::aero::body_force_coefficients;
 use crate::airframe::{Airframe, AirframeKind};
-use crate::atmosphere::isa;
+use crate::atmosphere::{isa, speed_of_sound_mps};
 use crate::ideal::{IdealCondition, IdealModel, IdealState};
 use crate::options::{FaultSpec, PlantOptions};
 use crate::rigid_body::{
@@ -89,6 +89,12 @@ struct SixDofPlant {
     rudder: SurfaceActuator,
     engine: Engine,
     delay: DelayLine,
+    /// The ISA linearised around the current altitude.
+    air_now: LocalDensity,
+    /// The state derivative now (current state, effectors, thrust, wind, `air_now`). It is
+    /// both the next step's first RK4 stage and the accelerometer's reading, so it is
+    /// evaluated once per step; whatever changes one of its inputs must call `refresh`.
+    derivative_now: BodyDerivative,
 }
 
 impl SixDofPlant {
@@ -98,6 +104,18 @@ impl SixDofPlant {
             aileron_rad: self.aileron.position_rad,
             rudder_rad: self.rudder.position_rad,
         }
+    }
+
+    /// Re-evaluates `air_now` and `derivative_now` for the current state.
+    fn refresh(&mut self, af: &Airframe, wind_ned_mps: Vector3<f64>) {
+        self.air_now = LocalDensity::isa_at(-self.state.position_ned_m.z);
+        let inputs = ForceInputs {
+            effectors: self.effectors(),
+            thrust_n: self.engine.thrust_n,
+            wind_ned_mps,
+            air: self.air_now,
+        };
+        self.derivative_now = self.body.derivative(af, &self.state, &inputs);
     }
 }
 
@@ -230,8 +248,9 @@ impl Plant {
                 let attitude = UnitQuaternion::new_unchecked(state.attitude);
                 // Trim is air-relative; the aircraft moves with the air mass on top.
                 state.velocity_body_mps += attitude.inverse_transform_vector(&wind);
-                let plant = SixDofPlant {
-                    body: RigidBody::new(&af),
+                let body = RigidBody::new(&af);
+                let mut plant = SixDofPlant {
+                    body,
                     state,
                     elevator: SurfaceActuator::new(
                         a.elevator,
@@ -250,7 +269,11 @@ impl Plant {
                     ),
                     engine: Engine::new(af.engine, c.throttle * af.engine.max_thrust_n, dt_s),
                     delay: DelayLine::new(delay_steps(&opts), *c),
+                    // Evaluated by `refresh` just below, on the finished plant.
+                    air_now: LocalDensity::isa_at(-state.position_ned_m.z),
+                    derivative_now: BodyDerivative::default(),
                 };
+                plant.refresh(&af, wind);
                 let truth = six_dof_truth(&plant, wind);
                 (Model::SixDof(Box::new(plant)), truth)
             }
@@ -303,7 +326,7 @@ impl Plant {
             Model::SixDof(p) => {
                 let applied = p.delay.push(*cmd);
                 let wind = self.truth.wind_ned_mps;
-                let air = LocalDensity::isa_at(-p.state.position_ned_m.z);
+                let air = p.air_now;
                 let start = ForceInputs {
                     effectors: p.effectors(),
                     thrust_n: p.engine.thrust_n,
@@ -332,7 +355,9 @@ impl Plant {
                     at(el_mid, ai_mid, ru_mid, t_mid),
                     at(el_end, ai_end, ru_end, t_end),
                 ];
-                p.state = p.body.rk4_step(&self.af, &p.state, &inputs, dt);
+                let k1 = p.derivative_now;
+                p.state = p.body.rk4_step_from(&self.af, &p.state, &k1, &inputs, dt);
+                p.refresh(&self.af, wind);
                 self.truth = six_dof_truth(p, wind);
             }
             Model::Ideal(p) => {
@@ -417,23 +442,14 @@ impl Plant {
             position_ned_m: self.truth.position_ned_m.into(),
             velocity_ned_mps: v_ned.into(),
             accel_body_mps2: self.specific_force_body_mps2().into(),
-            mach: s.airspeed_mps / isa(self.truth.altitude_m()).speed_of_sound_mps,
+            mach: s.airspeed_mps / speed_of_sound_mps(self.truth.altitude_m()),
             fresh,
         }
     }
 
     fn body_derivative(&self) -> Option<BodyDerivative> {
         match &self.model {
-            Model::SixDof(p) => Some(p.body.derivative(
-                &self.af,
-                &p.state,
-                &ForceInputs {
-                    effectors: p.effectors(),
-                    thrust_n: p.engine.thrust_n,
-                    wind_ned_mps: self.truth.wind_ned_mps,
-                    air: LocalDensity::isa_at(-p.state.position_ned_m.z),
-                },
-            )),
+            Model::SixDof(p) => Some(p.derivative_now),
             Model::Ideal(_) => None,
         }
     }
@@ -610,6 +626,9 @@ impl Plant {
             }
         }
         self.truth.wind_ned_mps = Vector3::from(opts.wind_ned_mps);
+        if let Model::SixDof(p) = &mut self.model {
+            p.refresh(&self.af, self.truth.wind_ned_mps);
+        }
         if opts.sensor_dynamics && !self.opts.sensor_dynamics {
             // Switching the dynamics on starts the filters at rest on the current truth.
             self.sensors
@@ -639,6 +658,7 @@ impl Plant {
         match &mut self.model {
             Model::SixDof(p) => {
                 p.body.switches = switches;
+                p.refresh(&self.af, self.truth.wind_ned_mps);
                 Ok(())
             }
             Model::Ideal(_) => Err(PlantError::Unsupported {
@@ -662,6 +682,7 @@ impl Plant {
                     attitude: *state.attitude.quaternion(),
                     omega_body_radps: state.omega_body_radps,
                 };
+                p.refresh(&self.af, self.truth.wind_ned_mps);
                 self.truth = six_dof_truth(p, self.truth.wind_ned_mps);
                 self.sensors
                     .reset_to(&true_signals_of(&self.model, &self.truth));
@@ -731,12 +752,16 @@ fn ideal_truth(p: &IdealPlant, wind_ned_mps: Vector3<f64>, time_s: f64) -> Aircr
 
 fn true_signals_of(model: &Model, t: &AircraftState) -> SensorSignals {
     let (roll, pitch, yaw) = t.euler_rad();
-    let (alpha, beta) = match model {
-        Model::Ideal(p) => (p.state.alpha_rad, p.state.beta_rad),
-        Model::SixDof(_) => (t.alpha_rad(), t.beta_rad()),
+    let (airspeed, alpha, beta) = match model {
+        Model::Ideal(p) => (t.airspeed_mps(), p.state.alpha_rad, p.state.beta_rad),
+        // The derivative at the current state has computed them already.
+        Model::SixDof(p) => {
+            let d = &p.derivative_now;
+            (d.airspeed_mps, d.alpha_rad, d.beta_rad)
+        }
     };
     SensorSignals {
-        airspeed_mps: t.airspeed_mps(),
+        airspeed_mps: airspeed,
         alpha_rad: alpha,
         beta_rad: beta,
         altitude_m: t.altitude_m(),

@@ -7,7 +7,7 @@
 //! dependence is linear, so it is solved in closed form instead of being neglected
 //! (the short-period root depends on C_mα̇, gam_m05.toml [trim.short_period]).
 
-use crate::aero::{body_force_coefficients, quasi_steady, AeroInput};
+use crate::aero::{body_force_coefficients_sin_cos, quasi_steady, AeroInput};
 use crate::airframe::Airframe;
 use crate::atmosphere::{density_gradient_kgm4, isa};
 use crate::state::EffectorPositions;
@@ -45,7 +45,7 @@ pub struct BodyState {
 }
 
 /// Time derivative of a [`BodyState`], plus the by-products sensors and tests use.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BodyDerivative {
     pub position_ned_mps: Vector3<f64>,
     pub velocity_body_mps2: Vector3<f64>,
@@ -53,6 +53,11 @@ pub struct BodyDerivative {
     pub omega_body_radps2: Vector3<f64>,
     pub alphadot_radps: f64,
     pub betadot_radps: f64,
+    /// Air data of the state (V_T, α = atan2(w, u), β = asin(v / V_T), air-relative),
+    /// by-products the air-data sensors read instead of recomputing them.
+    pub airspeed_mps: f64,
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
     /// Non-gravitational acceleration (what an accelerometer at the c.g. reads).
     pub specific_force_body_mps2: Vector3<f64>,
 }
@@ -169,11 +174,20 @@ impl RigidBody {
         let wind_body = rot.transpose() * inp.wind_ned_mps;
         let v_air = vel - wind_body;
         let vt = v_air.norm();
+        let (u, v, w) = (v_air.x, v_air.y, v_air.z);
+        let alpha = w.atan2(u);
+        let beta = if vt > 0.0 {
+            (v / vt).clamp(-1.0, 1.0).asin()
+        } else {
+            0.0
+        };
         if self.switches.aerodynamics && vt > MIN_AERO_AIRSPEED_MPS {
             let g = &af.geometry;
-            let (u, v, w) = (v_air.x, v_air.y, v_air.z);
-            let alpha = w.atan2(u);
-            let beta = (v / vt).clamp(-1.0, 1.0).asin();
+            let uw2 = u * u + w * w;
+            let uw = uw2.sqrt();
+            // sin α and cos α straight from the velocity: two fewer transcendental calls
+            // per RK4 stage than sin_cos(atan2(w, u)), equal to round-off.
+            let (sa, ca) = (w / uw, u / uw);
             let rho = inp.air.density_kgm3(-s.position_ned_m.z);
             let qbar_s = 0.5 * rho * vt * vt * g.s_ref_m2;
             let half_b_over_v = g.b_ref_m / (2.0 * vt);
@@ -192,8 +206,7 @@ impl RigidBody {
                 rudder_rad: e.rudder_rad,
             };
             let (c, uns) = quasi_steady(af, &input);
-            let (cx, cz) = body_force_coefficients(c.cl, c.cd, alpha);
-            let (sa, ca) = alpha.sin_cos();
+            let (cx, cz) = body_force_coefficients_sin_cos(c.cl, c.cd, sa, ca);
             let f_qs = Vector3::new(cx, c.cy, cz) * qbar_s;
             vdot += f_qs / self.mass_kg;
 
@@ -204,9 +217,8 @@ impl RigidBody {
                 * (qbar_s / self.mass_kg * half_b_over_v * uns.cy_betadot);
             // Air-relative acceleration (constant NED wind seen from rotating axes).
             let b0 = vdot + omega.cross(&wind_body);
-            let uw2 = u * u + w * w;
             let g_alpha = Vector3::new(-w, 0.0, u) / uw2;
-            let g_beta = (Vector3::new(0.0, vt * vt, 0.0) - v_air * v) / (vt * vt * uw2.sqrt());
+            let g_beta = (Vector3::new(0.0, vt * vt, 0.0) - v_air * v) / (vt * vt * uw);
             alphadot = g_alpha.dot(&b0) / (1.0 - g_alpha.dot(&a_ad));
             betadot = (g_beta.dot(&b0) + g_beta.dot(&a_ad) * alphadot) / (1.0 - g_beta.dot(&a_bd));
             let a_unsteady = a_ad * alphadot + a_bd * betadot;
@@ -234,6 +246,9 @@ impl RigidBody {
             omega_body_radps2: omega_dot,
             alphadot_radps: alphadot,
             betadot_radps: betadot,
+            airspeed_mps: vt,
+            alpha_rad: alpha,
+            beta_rad: beta,
             specific_force_body_mps2: force_n / self.mass_kg,
         }
     }
@@ -248,7 +263,21 @@ impl RigidBody {
         dt_s: f64,
     ) -> BodyState {
         let k1 = self.derivative(af, s, &inputs[0]);
-        let k2 = self.derivative(af, &s.plus(&k1, 0.5 * dt_s), &inputs[1]);
+        self.rk4_step_from(af, s, &k1, inputs, dt_s)
+    }
+
+    /// [`RigidBody::rk4_step`] with the first stage `k1 = derivative(s, inputs[0])` already
+    /// known: the plant evaluates it at the end of the previous step (where the sensors
+    /// need it for the accelerometer), so each step costs three new evaluations, not four.
+    pub fn rk4_step_from(
+        &self,
+        af: &Airframe,
+        s: &BodyState,
+        k1: &BodyDerivative,
+        inputs: &[ForceInputs; 3],
+        dt_s: f64,
+    ) -> BodyState {
+        let k2 = self.derivative(af, &s.plus(k1, 0.5 * dt_s), &inputs[1]);
         let k3 = self.derivative(af, &s.plus(&k2, 0.5 * dt_s), &inputs[1]);
         let k4 = self.derivative(af, &s.plus(&k3, dt_s), &inputs[2]);
         let sixth = dt_s / 6.0;

@@ -108,6 +108,43 @@ pub fn hermite(values: &[f64], slopes: &[f64], at: GridPoint, h: f64) -> (f64, f
     (value, slope)
 }
 
+/// `K` tables on one grid, stored interval by interval: the lower node's values of every
+/// table side by side, then their increments to the upper node. Interpolating all `K` at
+/// one located point then reads one contiguous row (one bounds check, vectorisable)
+/// instead of `2K` scattered loads; the result has the same bits as [`interp`] on each
+/// table, because the increment is the same `v1 − v0` that `interp` computes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InterleavedTables<const K: usize> {
+    rows: Vec<IntervalRow<K>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct IntervalRow<const K: usize> {
+    lower: [f64; K],
+    increment: [f64; K],
+}
+
+impl<const K: usize> InterleavedTables<K> {
+    /// `columns[j]` holds table j's value at every node (all the same length, at least 2).
+    pub fn new(columns: [&[f64]; K]) -> InterleavedTables<K> {
+        let nodes = columns.first().map_or(0, |c| c.len());
+        let rows = (0..nodes.saturating_sub(1))
+            .map(|i| IntervalRow {
+                lower: std::array::from_fn(|j| columns[j][i]),
+                increment: std::array::from_fn(|j| columns[j][i + 1] - columns[j][i]),
+            })
+            .collect();
+        InterleavedTables { rows }
+    }
+
+    /// Every table linearly interpolated at a located point (as [`interp`] on each).
+    #[inline]
+    pub fn interp_all(&self, at: GridPoint) -> [f64; K] {
+        let row = &self.rows[at.index];
+        std::array::from_fn(|j| row.lower[j] + at.fraction * row.increment[j])
+    }
+}
+
 /// Linear interpolation of `values` (one per grid node) at a located point.
 #[inline]
 pub fn interp(values: &[f64], at: GridPoint) -> f64 {
@@ -131,6 +168,18 @@ mod tests {
         assert!((interp(&v, uniform.locate(1.5)) - 15.0).abs() < INTERP_TOL);
         assert!((interp(&v, irregular.locate(1.75)) - 15.0).abs() < INTERP_TOL);
         assert!((interp(&v, irregular.locate(2.75)) - 25.0).abs() < INTERP_TOL);
+        let w = [1.0, -2.0, 0.5, 0.25];
+        let both = InterleavedTables::new([&v[..], &w[..]]);
+        for x in [-1.0, 0.0, 0.3, 1.0, 1.75, 2.9, 3.0, 4.0, f64::NAN] {
+            for g in [&uniform, &irregular] {
+                let at = g.locate(x);
+                let [a, b] = both.interp_all(at);
+                assert_eq!(
+                    (a.to_bits(), b.to_bits()),
+                    (interp(&v, at).to_bits(), interp(&w, at).to_bits())
+                );
+            }
+        }
         for g in [&uniform, &irregular] {
             assert_eq!(interp(&v, g.locate(-5.0)), 0.0);
             assert_eq!(interp(&v, g.locate(7.0)), 30.0);
