@@ -1,15 +1,15 @@
 //! Sensors: ADMIRE dynamics (exactly discretised transfer functions), bias, seeded
 //! white noise and injected faults.
 //!
-//! Noise is a pure function of (seed, physics-step index, channel): a ChaCha8 stream per
-//! step. Reading the sensors therefore never changes the trajectory, reading twice in a
-//! step gives the same frame, and the same seed gives bit-identical readings.
+//! Noise is a pure function of (seed, physics-step index, channel): a counter-based
+//! SplitMix64 stream per step ([`StepNoise`]). Reading the sensors therefore never changes
+//! the trajectory, reading twice in a step gives the same frame, and the same seed gives
+//! bit-identical readings.
 
 use crate::airframe::TransferFunction;
 use crate::options::{FaultKind, FaultSpec, NoiseOptions, SensorChannel};
 use nalgebra::{Matrix2, Matrix3, Vector2};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
 
 const RAD_PER_DEG: f64 = std::f64::consts::PI / 180.0;
@@ -253,6 +253,58 @@ impl SensorDynamics {
     }
 }
 
+/// SplitMix64's increment (2⁶⁴ / φ) and output mix (Steele, Lea & Flood 2014).
+const SPLITMIX_GAMMA: u64 = 0x9e37_79b9_7f4a_7c15;
+
+fn splitmix_mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The noise generator of one physics step: SplitMix64 from a key hashed from (seed, step).
+/// Starting it at any step is two multiplies-and-shifts, where a ChaCha stream per step
+/// cost a key schedule and a 256-byte block for the eleven samples a frame draws (two
+/// thirds of a noisy `sensors()` read). SplitMix64's output passes BigCrush; white sensor
+/// noise needs far less.
+#[derive(Debug, Clone)]
+pub struct StepNoise {
+    state: u64,
+}
+
+impl StepNoise {
+    pub fn new(seed: u64, step_index: u64) -> StepNoise {
+        StepNoise {
+            state: splitmix_mix(seed ^ splitmix_mix(step_index.wrapping_add(SPLITMIX_GAMMA))),
+        }
+    }
+}
+
+impl RngCore for StepNoise {
+    #[inline]
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(SPLITMIX_GAMMA);
+        splitmix_mix(self.state)
+    }
+
+    #[inline]
+    fn next_u32(&mut self) -> u32 {
+        (self.next_u64() >> 32) as u32
+    }
+
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        for chunk in dest.chunks_mut(8) {
+            let bytes = self.next_u64().to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+    }
+
+    fn try_fill_bytes(&mut self, dest: &mut [u8]) -> Result<(), rand::Error> {
+        self.fill_bytes(dest);
+        Ok(())
+    }
+}
+
 /// Adds bias and this step's white noise (a pure function of seed and step index).
 pub fn add_bias_and_noise(s: &mut SensorSignals, noise: &NoiseOptions, seed: u64, step_index: u64) {
     s.alpha_rad += noise.alpha_bias_deg * RAD_PER_DEG;
@@ -267,8 +319,7 @@ pub fn add_bias_and_noise(s: &mut SensorSignals, noise: &NoiseOptions, seed: u64
     if !noise.any_noise() {
         return;
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(step_index);
+    let mut rng = StepNoise::new(seed, step_index);
     // Fixed draw order, so each channel's noise does not depend on the other channels' levels.
     let mut n = || -> f64 { StandardNormal.sample(&mut rng) };
     s.alpha_rad += n() * noise.alpha_deg * RAD_PER_DEG;
@@ -445,6 +496,45 @@ mod tests {
         for _ in 0..1000 {
             assert!((f.step(0.3) - 0.3).abs() < 1e-14);
         }
+    }
+
+    #[test]
+    fn step_noise_is_standard_normal_and_uncorrelated_across_steps_and_draws() {
+        // 20 000 steps × 11 draws, as the sensors draw them.
+        let steps = 20_000u64;
+        let draws: Vec<[f64; 11]> = (0..steps)
+            .map(|k| {
+                let mut rng = StepNoise::new(42, k);
+                std::array::from_fn(|_| StandardNormal.sample(&mut rng))
+            })
+            .collect();
+        let n = (steps * 11) as f64;
+        let all = || draws.iter().flatten();
+        let mean = all().sum::<f64>() / n;
+        let var = all().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        // 1σ of the mean is 1/√n ≈ 0.002 and of the variance √(2/n) ≈ 0.003: allow 5σ.
+        assert!(mean.abs() < 0.011, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.015, "variance {var}");
+        // Same channel on consecutive steps, and neighbouring channels in one step.
+        let corr = |pairs: &mut dyn Iterator<Item = (f64, f64)>| {
+            let (mut sxy, mut m) = (0.0, 0.0);
+            for (x, y) in pairs {
+                sxy += x * y;
+                m += 1.0;
+            }
+            sxy / m
+        };
+        let lag_step = corr(&mut draws.windows(2).map(|w| (w[0][0], w[1][0])));
+        let lag_draw = corr(&mut draws.iter().map(|d| (d[0], d[1])));
+        // 1σ ≈ 1/√20 000 ≈ 0.007.
+        assert!(
+            lag_step.abs() < 0.035,
+            "step-to-step correlation {lag_step}"
+        );
+        assert!(
+            lag_draw.abs() < 0.035,
+            "channel-to-channel correlation {lag_draw}"
+        );
     }
 
     #[test]
