@@ -25,6 +25,10 @@ fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r tests/gcs/requirements.txt
 
 step "pytest tests/gcs"
-cargo build --release --bin backstep
+# `cargo test --release` above built the binary the integration tests run;
+# the suite uses that one (a separate `cargo build` would rebuild the
+# dependency graph without the dev-dependencies' features).
+BIN="$PWD/target/release/backstep"
+[ -x "$BIN" ] || { echo "test.sh: $BIN was not built by cargo test" >&2; exit 1; }
 # pytest exits 5 when it collects nothing: that is a failure here, not a pass.
-BACKSTEP_BIN="$PWD/target/release/backstep" "$VENV/bin/python" -m pytest tests/gcs -q
+BACKSTEP_BIN="$BIN" "$VENV/bin/python" -m pytest tests/gcs -q
