@@ -15,6 +15,10 @@ pub struct Autothrottle {
     max_thrust_n: f64,
     tau_s: f64,
     thrust_n: f64,
+    /// the engine lag's per-step gain 1 − e^(−dt/τ) and the step it is for:
+    /// the step is the same every call, the exponential need not be
+    lag_dt_s: f64,
+    lag_gain: f64,
 }
 
 impl Autothrottle {
@@ -29,6 +33,8 @@ impl Autothrottle {
             max_thrust_n: trim.max_thrust_n,
             tau_s: trim.engine_tau_s,
             thrust_n: thr * trim.max_thrust_n,
+            lag_dt_s: f64::NAN,
+            lag_gain: 1.0,
         }
     }
 
@@ -66,13 +72,16 @@ impl Autothrottle {
 
     /// Advances the thrust estimate by one step of `dt_s` at `throttle`.
     pub fn track_thrust(&mut self, throttle: f64, dt_s: f64) {
+        if dt_s != self.lag_dt_s {
+            self.lag_dt_s = dt_s;
+            self.lag_gain = if self.tau_s > 0.0 {
+                1.0 - (-dt_s / self.tau_s).exp()
+            } else {
+                1.0
+            };
+        }
         let target = throttle * self.max_thrust_n;
-        let k = if self.tau_s > 0.0 {
-            1.0 - (-dt_s / self.tau_s).exp()
-        } else {
-            1.0
-        };
-        self.thrust_n += (target - self.thrust_n) * k;
+        self.thrust_n += (target - self.thrust_n) * self.lag_gain;
     }
 
     pub fn thrust_estimate_n(&self) -> f64 {

@@ -129,7 +129,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             time_boot_ms: ms(t),
             roll: d.roll_rad as f32,
             pitch: d.pitch_rad as f32,
-            yaw: d.yaw_rad as f32,
+            yaw: d.yaw_rad() as f32,
             rollspeed: d.omega_body_radps[0] as f32,
             pitchspeed: d.omega_body_radps[1] as f32,
             yawspeed: d.omega_body_radps[2] as f32,
@@ -146,7 +146,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 groundspeed: vn.hypot(ve) as f32,
                 alt: d.altitude_m as f32,
                 climb: -vd as f32,
-                heading: d.yaw_rad.to_degrees().rem_euclid(360.0).round() as i16,
+                heading: d.yaw_rad().to_degrees().rem_euclid(360.0).round() as i16,
                 throttle: (r.commands.throttle * 100.0).round() as u16,
             })
         }
@@ -162,7 +162,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 vx: cm(vn),
                 vy: cm(ve),
                 vz: cm(vd),
-                hdg: (d.yaw_rad.to_degrees().rem_euclid(360.0) * 100.0).round() as u16,
+                hdg: (d.yaw_rad().to_degrees().rem_euclid(360.0) * 100.0).round() as u16,
             })
         }
         83 => apm::MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {

@@ -58,6 +58,35 @@ pub struct TrimInfo {
     pub engine_tau_s: f64,
 }
 
+/// The values the vehicle logic reads from its parameters, converted once
+/// when the parameters change instead of looked up by name every step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Limits {
+    alpha_min_rad: f64,
+    alpha_max_rad: f64,
+    beta_max_rad: f64,
+    ps_max_rad: f64,
+    sp_timeout_s: f64,
+    sens_timeout_s: f64,
+    /// the control period 1 / LOOP_HZ
+    dt_s: f64,
+}
+
+impl Limits {
+    fn of(p: &ParamSet) -> Self {
+        let deg = |name: &str| f64::from(p.get(name).unwrap_or(0.0)).to_radians();
+        Self {
+            alpha_min_rad: deg("ALPHA_MIN"),
+            alpha_max_rad: deg("ALPHA_MAX"),
+            beta_max_rad: deg("BETA_MAX"),
+            ps_max_rad: deg("PS_MAX"),
+            sp_timeout_s: f64::from(p.get("FS_SP_TIMEOUT").unwrap_or(0.5)),
+            sens_timeout_s: f64::from(p.get("FS_SENS_TIMEOUT").unwrap_or(0.1)),
+            dt_s: 1.0 / f64::from(p.get("LOOP_HZ").unwrap_or(400.0)),
+        }
+    }
+}
+
 /// One step's result.
 #[derive(Debug, Clone)]
 pub struct StepResult {
@@ -73,6 +102,8 @@ pub struct StepResult {
 /// Modes, failsafes, setpoints and the controller.
 pub struct Vehicle {
     params: ParamSet,
+    /// derived from `params`, kept in step by [`Self::apply_params`]
+    limits: Limits,
     controller: Controller,
     trim: TrimInfo,
     mode: Mode,
@@ -107,6 +138,7 @@ impl Vehicle {
                 beta_rad: 0.0,
                 ps_radps: 0.0,
             },
+            limits: Limits::of(&params),
             params,
             controller,
             trim,
@@ -180,15 +212,8 @@ impl Vehicle {
     pub fn apply_params(&mut self, p: ParamSet) {
         self.controller.set_gains(&params::gains(&p));
         self.autothrottle.set_gains(&p);
+        self.limits = Limits::of(&p);
         self.params = p;
-    }
-
-    fn deg(&self, name: &str) -> f64 {
-        f64::from(self.params.get(name).unwrap_or(0.0)).to_radians()
-    }
-
-    fn fs_sp_timeout_s(&self) -> f64 {
-        f64::from(self.params.get("FS_SP_TIMEOUT").unwrap_or(0.5))
     }
 
     /// A BACKSTEP_SETPOINT from the GCS.
@@ -220,15 +245,13 @@ impl Vehicle {
             return;
         }
         self.nan_reported = false;
+        let l = self.limits;
         let clamped = Setpoint {
-            alpha_rad: raw.alpha_rad.clamp(
-                self.deg("ALPHA_MIN"),
-                self.deg("ALPHA_MAX").max(self.deg("ALPHA_MIN")),
-            ),
-            beta_rad: raw
-                .beta_rad
-                .clamp(-self.deg("BETA_MAX"), self.deg("BETA_MAX")),
-            ps_radps: raw.ps_radps.clamp(-self.deg("PS_MAX"), self.deg("PS_MAX")),
+            alpha_rad: raw
+                .alpha_rad
+                .clamp(l.alpha_min_rad, l.alpha_max_rad.max(l.alpha_min_rad)),
+            beta_rad: raw.beta_rad.clamp(-l.beta_max_rad, l.beta_max_rad),
+            ps_radps: raw.ps_radps.clamp(-l.ps_max_rad, l.ps_max_rad),
         };
         if clamped != raw {
             if !self.clamp_reported {
@@ -249,7 +272,7 @@ impl Vehicle {
         }
         self.setpoint = clamped;
         if self.mode == Mode::Aero {
-            self.sp_deadline_s = Some(self.now_s + self.fs_sp_timeout_s());
+            self.sp_deadline_s = Some(self.now_s + self.limits.sp_timeout_s);
         }
     }
 
@@ -342,7 +365,7 @@ impl Vehicle {
                 // A commanded AERO expects a stream: it starts with the trim
                 // hold and must see a setpoint within FS_SP_TIMEOUT.
                 self.setpoint = self.hold_setpoint(0.0);
-                self.sp_deadline_s = Some(self.now_s + self.fs_sp_timeout_s());
+                self.sp_deadline_s = Some(self.now_s + self.limits.sp_timeout_s);
                 self.failsafe_reason = None;
                 self.autothrottle.reset();
             }
@@ -361,7 +384,7 @@ impl Vehicle {
     }
 
     fn hold_setpoint(&self, roll_rad: f64) -> Setpoint {
-        let ps_max = self.deg("PS_MAX");
+        let ps_max = self.limits.ps_max_rad;
         Setpoint {
             alpha_rad: self.trim.alpha_rad,
             beta_rad: 0.0,
@@ -397,8 +420,7 @@ impl Vehicle {
         if !values.iter().all(|v| v.is_finite()) {
             return Some("sensor data not finite".into());
         }
-        let timeout = f64::from(self.params.get("FS_SENS_TIMEOUT").unwrap_or(0.1));
-        if d.time_s - d.vane_time_s > timeout {
+        if d.time_s - d.vane_time_s > self.limits.sens_timeout_s {
             return Some(format!(
                 "vane data stale for {:.3} s",
                 d.time_s - d.vane_time_s
@@ -417,11 +439,11 @@ impl Vehicle {
             self.enter_failsafe(reason);
         }
         if self.mode == Mode::Aero && self.sp_deadline_s.is_some_and(|t| d.time_s > t) {
-            let text = format!("setpoint stream lost for {:.2} s", self.fs_sp_timeout_s());
+            let text = format!("setpoint stream lost for {:.2} s", self.limits.sp_timeout_s);
             self.enter_failsafe(&text);
         }
 
-        let dt = 1.0 / f64::from(self.params.get("LOOP_HZ").unwrap_or(400.0));
+        let dt = self.limits.dt_s;
         let m = Measurements {
             alpha_rad: d.alpha_rad,
             beta_rad: d.beta_rad,

@@ -357,17 +357,38 @@ impl SaturationWatch {
     }
 }
 
+/// The plant's true air data at one step, each computed once (an atan2 or
+/// an asin apiece): the record and the divergence checks both read them.
+#[derive(Debug, Clone, Copy)]
+struct TrueAir {
+    alpha_rad: f64,
+    beta_rad: f64,
+    airspeed_mps: f64,
+}
+
+impl TrueAir {
+    fn of(plant: &Plant) -> Self {
+        let truth = plant.truth();
+        Self {
+            alpha_rad: truth.alpha_rad(),
+            beta_rad: truth.beta_rad(),
+            airspeed_mps: truth.airspeed_mps(),
+        }
+    }
+}
+
 /// Which failure ends a flight, if any, after this step.
 fn check_divergence(
     plant: &Plant,
+    air: &TrueAir,
     s: &SensorReadings,
     out: &ControlOutput,
     fault_scripted: bool,
 ) -> Option<String> {
     let truth = plant.truth();
-    let a = truth.alpha_rad();
+    let a = air.alpha_rad;
     if !(a.is_finite()
-        && truth.beta_rad().is_finite()
+        && air.beta_rad.is_finite()
         && truth.omega_body_radps.iter().all(|v| v.is_finite()))
     {
         return Some("the plant state is not finite".to_string());
@@ -381,10 +402,10 @@ fn check_divergence(
             hi.to_degrees()
         ));
     }
-    if truth.beta_rad().abs() > crate::control::MAX_BETA_RAD {
+    if air.beta_rad.abs() > crate::control::MAX_BETA_RAD {
         return Some(format!(
             "|β| = {:.1}° beyond the model's range",
-            truth.beta_rad().to_degrees()
+            air.beta_rad.to_degrees()
         ));
     }
     if !fault_scripted {
@@ -446,8 +467,9 @@ pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<F
             None
         };
         let out = driver.step(&s, sp.as_ref());
-        records.push(record(t, &plant, &s, &out));
-        if let Some(what) = check_divergence(&plant, &s, &out.control, fault_scripted)
+        let air = TrueAir::of(&plant);
+        records.push(record(t, &plant, &air, &s, &out));
+        if let Some(what) = check_divergence(&plant, &air, &s, &out.control, fault_scripted)
             .or_else(|| saturation.check(t, &out.control, &u_limits))
         {
             divergence = Some(Divergence { t_s: t, what });
@@ -491,12 +513,14 @@ fn channel(t: &crate::control::ChannelTelemetry) -> ChannelRecord {
     }
 }
 
-fn record(t: f64, plant: &Plant, s: &SensorReadings, out: &DriverStep) -> Record {
+fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &DriverStep) -> Record {
     let truth = plant.truth();
     let (roll, pitch, _) = truth.euler_rad();
     let c = &out.control;
     let w = truth.omega_body_radps;
-    let ws = truth.omega_stab_radps();
+    // AircraftState::omega_stab_radps, on the α already at hand
+    let (sin_a, cos_a) = air.alpha_rad.sin_cos();
+    let ws = [w.x * cos_a + w.z * sin_a, w.y, -w.x * sin_a + w.z * cos_a];
     let mut alpha = channel(&c.telemetry.alpha);
     let mut beta = channel(&c.telemetry.beta);
     // the law's telemetry is from the step it computed; a held step keeps the
@@ -515,13 +539,13 @@ fn record(t: f64, plant: &Plant, s: &SensorReadings, out: &DriverStep) -> Record
         alpha,
         beta,
         ps: c.telemetry.ps_radps,
-        alpha_true: truth.alpha_rad(),
-        beta_true: truth.beta_rad(),
+        alpha_true: air.alpha_rad,
+        beta_true: air.beta_rad,
         omega_body_true: [w.x, w.y, w.z],
-        omega_stab_true: [ws.x, ws.y, ws.z],
+        omega_stab_true: ws,
         roll_true: roll,
         pitch_true: pitch,
-        airspeed_true: truth.airspeed_mps(),
+        airspeed_true: air.airspeed_mps,
         altitude_true: truth.altitude_m(),
         omega_body_meas: s.omega_body_radps,
         roll_meas: s.roll_rad,

@@ -74,9 +74,31 @@ pub struct EffectorCommands {
     pub omega_dot_stab_radps2: [f64; 3],
 }
 
+/// `v.round()` (half away from zero) for the integer casts below, without
+/// the libm call the baseline x86-64 target makes for it (no SSE4.1 `roundsd`;
+/// a dozen per frame). Truncate, then step away from zero when the dropped
+/// part is at least one half. Exact for every f64: `v − trunc(v)` is exact,
+/// and from 2⁵² up every f64 is already whole. Only the sign of a zero result
+/// can differ from `f64::round`, which no integer cast sees.
+fn round_for_cast(v: f64) -> f64 {
+    const WHOLE_FROM: f64 = 4_503_599_627_370_496.0; // 2^52
+    if !(v.abs() < WHOLE_FROM) {
+        return v; // whole already, ±∞ or NaN
+    }
+    let t = (v as i64) as f64;
+    let dropped = v - t;
+    if dropped >= 0.5 {
+        t + 1.0
+    } else if dropped <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 fn usec(time_s: f64) -> u64 {
     if time_s.is_finite() && time_s > 0.0 {
-        (time_s * 1e6).round() as u64
+        round_for_cast(time_s * 1e6) as u64
     } else {
         0
     }
@@ -84,15 +106,15 @@ fn usec(time_s: f64) -> u64 {
 
 /// Saturating float-to-integer casts (Rust `as` saturates and maps NaN to 0).
 fn sat_i16(v: f64) -> i16 {
-    v.round() as i16
+    round_for_cast(v) as i16
 }
 
 fn sat_u16(v: f64) -> u16 {
-    v.round() as u16
+    round_for_cast(v) as u16
 }
 
 fn sat_i32(v: f64) -> i32 {
-    v.round() as i32
+    round_for_cast(v) as i32
 }
 
 /// Flat-earth NED position to (lat, lon) in degrees.
@@ -145,7 +167,8 @@ pub struct DecodedSensors {
     pub omega_body_radps: [f64; 3],
     pub roll_rad: f64,
     pub pitch_rad: f64,
-    pub yaw_rad: f64,
+    /// the frame's attitude quaternion [w, x, y, z] (for [`Self::yaw_rad`])
+    pub quaternion: [f64; 4],
     pub airspeed_mps: f64,
     pub altitude_m: f64,
     pub lat_deg: f64,
@@ -153,10 +176,18 @@ pub struct DecodedSensors {
     pub velocity_ned_mps: [f64; 3],
 }
 
+impl DecodedSensors {
+    /// ZYX yaw ψ. Only telemetry reads it, so it is computed on demand: the
+    /// control step needs roll and pitch alone.
+    pub fn yaw_rad(&self) -> f64 {
+        quaternion_to_euler(self.quaternion).2
+    }
+}
+
 /// Autopilot side: decode one frame.
 pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
     let q = f.state.attitude_quaternion.map(f64::from);
-    let (roll_rad, pitch_rad, yaw_rad) = quaternion_to_euler(q);
+    let (roll_rad, pitch_rad) = quaternion_to_roll_pitch(q);
     DecodedSensors {
         time_s: f.state.time_usec as f64 * 1e-6,
         vane_time_s: f.vanes.time_usec as f64 * 1e-6,
@@ -169,7 +200,7 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
         ],
         roll_rad,
         pitch_rad,
-        yaw_rad,
+        quaternion: q,
         airspeed_mps: f64::from(f.state.true_airspeed) / 100.0,
         altitude_m: f64::from(f.state.alt) / 1000.0,
         lat_deg: f64::from(f.state.lat) * 1e-7,
@@ -184,11 +215,18 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
 
 /// ZYX Euler angles (roll, pitch, yaw) of a body-to-NED quaternion [w, x, y, z].
 pub fn quaternion_to_euler(q: [f64; 4]) -> (f64, f64, f64) {
+    let (roll, pitch) = quaternion_to_roll_pitch(q);
+    let [w, x, y, z] = q;
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    (roll, pitch, yaw)
+}
+
+/// The roll and pitch of [`quaternion_to_euler`], without its yaw.
+pub fn quaternion_to_roll_pitch(q: [f64; 4]) -> (f64, f64) {
     let [w, x, y, z] = q;
     let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
     let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-    (roll, pitch, yaw)
+    (roll, pitch)
 }
 
 /// Autopilot side: encode the answer to the frame stamped `time_usec`.
@@ -275,6 +313,65 @@ mod tests {
         assert!((d.lat_deg - lat).abs() < 1e-6 && (d.lon_deg - lon).abs() < 1e-6);
         // 1 km north is 1/111.2 of a degree
         assert!(((lat - HOME_LAT_DEG) * 111_195.0 - 1000.0).abs() < 1.0);
+    }
+
+    #[test]
+    fn round_for_cast_matches_f64_round() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.499_999_999_999_999_94,
+            -0.499_999_999_999_999_94,
+            4_503_599_627_370_495.5,
+            -4_503_599_627_370_495.5,
+            4_503_599_627_370_496.0,
+            9.3e18,
+            -9.3e18,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        // a deterministic spread over the magnitudes the frames carry
+        let mut x = 0x2545_f491_4f6c_dd1d_u64;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let unit = (x >> 11) as f64 / (1u64 << 53) as f64;
+            let scale = 10f64.powi((x % 12) as i32);
+            values.push((unit - 0.5) * scale);
+        }
+        for v in values {
+            let (ours, std) = (round_for_cast(v), v.round());
+            assert!(ours == std || ours.is_nan() && std.is_nan(), "{v:e}");
+            assert_eq!(ours as i16, std as i16, "{v:e}");
+            assert_eq!(ours as u64, std as u64, "{v:e}");
+        }
+        assert_eq!(round_for_cast(f64::NAN) as i32, 0);
+    }
+
+    #[test]
+    fn decoded_yaw_is_the_frames_euler_yaw() {
+        let half = 0.2f64 / 2.0;
+        let mut s = sample();
+        s.quaternion = [half.cos(), 0.0, 0.0, half.sin()];
+        let frame = encode_sensors(&s);
+        let d = decode_sensors(&frame);
+        let q = frame.state.attitude_quaternion.map(f64::from);
+        assert_eq!(d.yaw_rad(), quaternion_to_euler(q).2);
+        assert!((d.yaw_rad() - 0.2).abs() < 1e-6);
+        assert_eq!((d.roll_rad, d.pitch_rad), {
+            let (r, p, _) = quaternion_to_euler(q);
+            (r, p)
+        });
     }
 
     #[test]
