@@ -108,7 +108,7 @@ pub fn run(
 ) -> Result<RunSummary, LinkError> {
     let paced = cfg.speedup.is_some() && !link.remote_paced();
     let mut pacer = Pacer::new(if paced { cfg.speedup } else { None });
-    let mut sched = Scheduler::default();
+    let mut sched = Scheduler::new(vehicle.params());
     let started = Instant::now();
     let mut health = LoopHealth::default();
     let mut busy_ns_avg = 0.0f64;
@@ -122,7 +122,7 @@ pub fn run(
         let frame = link.recv_sensors()?;
         let t_s = frame.state.time_usec as f64 * 1e-6;
         sim_time_s = t_s;
-        let loop_hz = f64::from(vehicle.params().get("LOOP_HZ").unwrap_or(400.0));
+        let loop_hz = vehicle.loop_hz();
         if cfg.duration_s.is_some_and(|d| t_s >= d - 0.5 / loop_hz) {
             break;
         }
@@ -131,6 +131,7 @@ pub fn run(
         // Network input, between two steps (never waits).
         if let Some(p) = ports.inbox.take_params() {
             link.apply_params(&p);
+            sched.set_rates(&p);
             vehicle.apply_params(p);
         }
         let setpoint = ports.inbox.take_setpoint();
@@ -157,7 +158,7 @@ pub fn run(
         }
         health.dropped_out = ports.stats.dropped_out.load(Ordering::Relaxed);
         health.bad_datagrams = ports.stats.bad_datagrams.load(Ordering::Relaxed);
-        let mut ids = sched.due(t_s, vehicle.params());
+        let mut ids = sched.due(t_s);
         ids.extend(vehicle.take_requested());
         for id in ids {
             if let Some(m) = telemetry::build(id, &result, vehicle, &health) {

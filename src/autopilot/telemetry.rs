@@ -27,29 +27,48 @@ pub struct LoopHealth {
     pub bad_datagrams: u64,
 }
 
-/// Next-due times in simulated seconds.
+/// Each stream's rate and next-due time in simulated seconds. The rates
+/// are read from the SR_* parameters when they change ([`Self::set_rates`]),
+/// not looked up by name on every call.
 #[derive(Debug, Clone)]
 pub struct Scheduler {
+    rates_hz: [f64; STREAMS.len()],
     next_due_s: [f64; STREAMS.len()],
 }
 
-impl Default for Scheduler {
-    fn default() -> Self {
-        Self {
-            next_due_s: [0.0; STREAMS.len()],
-        }
-    }
-}
-
 impl Scheduler {
-    /// Ids due at `now_s`.
-    pub fn due(&mut self, now_s: f64, params: &ParamSet) -> Vec<u32> {
-        let mut out = Vec::new();
-        for (i, id) in STREAMS.iter().enumerate() {
-            let hz = match rate_param(*id) {
+    /// Every stream due at once, at the rates `params` sets.
+    pub fn new(params: &ParamSet) -> Self {
+        let mut s = Self {
+            rates_hz: [0.0; STREAMS.len()],
+            next_due_s: [0.0; STREAMS.len()],
+        };
+        s.set_rates(params);
+        s
+    }
+
+    /// New SR_* rates; each stream keeps its next-due time.
+    pub fn set_rates(&mut self, params: &ParamSet) {
+        for (hz, id) in self.rates_hz.iter_mut().zip(STREAMS) {
+            *hz = match rate_param(id) {
                 Some(name) => f64::from(params.get(name).unwrap_or(0.0)),
                 None => 1.0, // HEARTBEAT
             };
+        }
+    }
+
+    /// The shortest period of the streams that run: no stream falls due
+    /// between two calls to [`Self::due`] this far apart.
+    pub fn fastest_period_s(&self) -> f64 {
+        let fastest_hz = self.rates_hz.iter().copied().fold(1.0, f64::max);
+        1.0 / fastest_hz
+    }
+
+    /// Ids due at `now_s`.
+    pub fn due(&mut self, now_s: f64) -> Vec<u32> {
+        let mut out = Vec::new();
+        for (i, id) in STREAMS.iter().enumerate() {
+            let hz = self.rates_hz[i];
             if hz <= 0.0 || !hz.is_finite() {
                 continue;
             }

@@ -68,6 +68,7 @@ struct Limits {
     ps_max_rad: f64,
     sp_timeout_s: f64,
     sens_timeout_s: f64,
+    loop_hz: f64,
     /// the control period 1 / LOOP_HZ
     dt_s: f64,
 }
@@ -75,6 +76,7 @@ struct Limits {
 impl Limits {
     fn of(p: &ParamSet) -> Self {
         let deg = |name: &str| f64::from(p.get(name).unwrap_or(0.0)).to_radians();
+        let loop_hz = f64::from(p.get("LOOP_HZ").unwrap_or(400.0));
         Self {
             alpha_min_rad: deg("ALPHA_MIN"),
             alpha_max_rad: deg("ALPHA_MAX"),
@@ -82,7 +84,8 @@ impl Limits {
             ps_max_rad: deg("PS_MAX"),
             sp_timeout_s: f64::from(p.get("FS_SP_TIMEOUT").unwrap_or(0.5)),
             sens_timeout_s: f64::from(p.get("FS_SENS_TIMEOUT").unwrap_or(0.1)),
-            dt_s: 1.0 / f64::from(p.get("LOOP_HZ").unwrap_or(400.0)),
+            loop_hz,
+            dt_s: 1.0 / loop_hz,
         }
     }
 }
@@ -170,6 +173,11 @@ impl Vehicle {
 
     pub fn params(&self) -> &ParamSet {
         &self.params
+    }
+
+    /// The control loop's rate, LOOP_HZ.
+    pub fn loop_hz(&self) -> f64 {
+        self.limits.loop_hz
     }
 
     pub fn failsafe_reason(&self) -> Option<&str> {

@@ -47,15 +47,15 @@ impl AutopilotDriver {
             max_thrust_n: af.engine.max_thrust_n,
             engine_tau_s: af.engine.tau_s,
         };
-        let params_copy = params.clone();
+        let scheduler = Scheduler::new(&params);
         Ok(AutopilotDriver {
             vehicle: Vehicle::new(controller_model(af)?, params, info),
-            scheduler: Scheduler::default(),
+            telemetry_period_s: scheduler.fastest_period_s(),
+            scheduler,
             health: LoopHealth::default(),
             last_fresh_s: 0.0,
             tlog: tlog.then(|| Vec::with_capacity(1 << 20)),
             sequence: 0,
-            telemetry_period_s: fastest_stream_period_s(&params_copy),
             next_telemetry_s: 0.0,
         })
     }
@@ -113,7 +113,7 @@ impl Driver for AutopilotDriver {
                 return step_of(r, self.vehicle.mode());
             }
             self.next_telemetry_s = t + self.telemetry_period_s;
-            let ids = self.scheduler.due(t, self.vehicle.params());
+            let ids = self.scheduler.due(t);
             for id in ids {
                 if let Some(m) = telemetry::build(id, &r, &self.vehicle, &self.health) {
                     self.log(t, &m);
@@ -128,16 +128,6 @@ impl Driver for AutopilotDriver {
     fn take_tlog(&mut self) -> Vec<u8> {
         self.tlog.take().unwrap_or_default()
     }
-}
-
-/// The shortest period of the telemetry streams (HEARTBEAT 1 Hz, SR_* rates).
-fn fastest_stream_period_s(p: &ParamSet) -> f64 {
-    let fastest_hz = p
-        .iter()
-        .filter(|(_, s, _)| s.name.starts_with("SR_"))
-        .map(|(_, _, v)| f64::from(v))
-        .fold(1.0, f64::max);
-    1.0 / fastest_hz
 }
 
 fn step_of(r: crate::autopilot::vehicle::StepResult, mode: Mode) -> DriverStep {
