@@ -82,7 +82,7 @@ pub struct EffectorCommands {
 /// can differ from `f64::round`, which no integer cast sees.
 fn round_for_cast(v: f64) -> f64 {
     const WHOLE_FROM: f64 = 4_503_599_627_370_496.0; // 2^52
-    if !(v.abs() < WHOLE_FROM) {
+    if v.is_nan() || v.abs() >= WHOLE_FROM {
         return v; // whole already, ±∞ or NaN
     }
     let t = (v as i64) as f64;
