@@ -27,29 +27,48 @@ pub struct LoopHealth {
     pub bad_datagrams: u64,
 }
 
-/// Next-due times in simulated seconds.
+/// Each stream's rate and next-due time in simulated seconds. The rates
+/// are read from the SR_* parameters when they change ([`Self::set_rates`]),
+/// not looked up by name on every call.
 #[derive(Debug, Clone)]
 pub struct Scheduler {
+    rates_hz: [f64; STREAMS.len()],
     next_due_s: [f64; STREAMS.len()],
 }
 
-impl Default for Scheduler {
-    fn default() -> Self {
-        Self {
-            next_due_s: [0.0; STREAMS.len()],
-        }
-    }
-}
-
 impl Scheduler {
-    /// Ids due at `now_s`.
-    pub fn due(&mut self, now_s: f64, params: &ParamSet) -> Vec<u32> {
-        let mut out = Vec::new();
-        for (i, id) in STREAMS.iter().enumerate() {
-            let hz = match rate_param(*id) {
+    /// Every stream due at once, at the rates `params` sets.
+    pub fn new(params: &ParamSet) -> Self {
+        let mut s = Self {
+            rates_hz: [0.0; STREAMS.len()],
+            next_due_s: [0.0; STREAMS.len()],
+        };
+        s.set_rates(params);
+        s
+    }
+
+    /// New SR_* rates; each stream keeps its next-due time.
+    pub fn set_rates(&mut self, params: &ParamSet) {
+        for (hz, id) in self.rates_hz.iter_mut().zip(STREAMS) {
+            *hz = match rate_param(id) {
                 Some(name) => f64::from(params.get(name).unwrap_or(0.0)),
                 None => 1.0, // HEARTBEAT
             };
+        }
+    }
+
+    /// The shortest period of the streams that run: no stream falls due
+    /// between two calls to [`Self::due`] this far apart.
+    pub fn fastest_period_s(&self) -> f64 {
+        let fastest_hz = self.rates_hz.iter().copied().fold(1.0, f64::max);
+        1.0 / fastest_hz
+    }
+
+    /// Ids due at `now_s`.
+    pub fn due(&mut self, now_s: f64) -> Vec<u32> {
+        let mut out = Vec::new();
+        for (i, id) in STREAMS.iter().enumerate() {
+            let hz = self.rates_hz[i];
             if hz <= 0.0 || !hz.is_finite() {
                 continue;
             }
@@ -129,7 +148,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             time_boot_ms: ms(t),
             roll: d.roll_rad as f32,
             pitch: d.pitch_rad as f32,
-            yaw: d.yaw_rad as f32,
+            yaw: d.yaw_rad() as f32,
             rollspeed: d.omega_body_radps[0] as f32,
             pitchspeed: d.omega_body_radps[1] as f32,
             yawspeed: d.omega_body_radps[2] as f32,
@@ -146,7 +165,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 groundspeed: vn.hypot(ve) as f32,
                 alt: d.altitude_m as f32,
                 climb: -vd as f32,
-                heading: d.yaw_rad.to_degrees().rem_euclid(360.0).round() as i16,
+                heading: d.yaw_rad().to_degrees().rem_euclid(360.0).round() as i16,
                 throttle: (r.commands.throttle * 100.0).round() as u16,
             })
         }
@@ -162,7 +181,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 vx: cm(vn),
                 vy: cm(ve),
                 vz: cm(vd),
-                hdg: (d.yaw_rad.to_degrees().rem_euclid(360.0) * 100.0).round() as u16,
+                hdg: (d.yaw_rad().to_degrees().rem_euclid(360.0) * 100.0).round() as u16,
             })
         }
         83 => apm::MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {
