@@ -21,13 +21,13 @@ fn gam() -> (Airframe, ControllerModel) {
 /// The plant's body moment (N·m) for deflections `d` (rad): aerodynamic
 /// coefficients from the sitl crate plus the thrust-line moment.
 fn plant_moment(af: &Airframe, fc: &FlightCondition, w: &[f64; 3], d: &[f64; 3]) -> Vector3<f64> {
-    let v2 = 2.0 * fc.airspeed_mps;
+    let v2 = 2.0 * fc.data.airspeed_mps;
     let g = &af.geometry;
     let c = aero::coefficients(
         af,
         &AeroInput {
-            alpha_rad: fc.alpha_rad,
-            beta_rad: fc.beta_rad,
+            alpha_rad: fc.data.alpha_rad,
+            beta_rad: fc.data.beta_rad,
             p_hat: w[0] * g.b_ref_m / v2,
             q_hat: w[1] * g.c_ref_m / v2,
             r_hat: w[2] * g.b_ref_m / v2,
@@ -38,10 +38,10 @@ fn plant_moment(af: &Airframe, fc: &FlightCondition, w: &[f64; 3], d: &[f64; 3])
             rudder_rad: d[2],
         },
     );
-    let qs = fc.qbar_pa * g.s_ref_m2;
+    let qs = fc.data.qbar_pa * g.s_ref_m2;
     Vector3::new(
         qs * g.b_ref_m * c.cl_roll,
-        qs * g.c_ref_m * c.cm + (af.engine.thrust_line_z_m - g.z_cg_m) * fc.thrust_n,
+        qs * g.c_ref_m * c.cm + (af.engine.thrust_line_z_m - g.z_cg_m) * fc.data.thrust_n,
         qs * g.b_ref_m * c.cn,
     )
 }

@@ -83,24 +83,6 @@ impl SinCos {
     }
 }
 
-/// Everything f_α, f_β and the moment model need at one sample, with the
-/// sines and cosines of α, β, θ and φ evaluated once.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FlightCondition {
-    pub alpha_rad: f64,
-    pub beta_rad: f64,
-    pub ps_radps: f64,
-    pub airspeed_mps: f64,
-    pub roll_rad: f64,
-    pub pitch_rad: f64,
-    pub thrust_n: f64,
-    pub qbar_pa: f64,
-    pub alpha: SinCos,
-    pub beta: SinCos,
-    pub roll: SinCos,
-    pub pitch: SinCos,
-}
-
 /// The measured part of a [`FlightCondition`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightData {
@@ -114,22 +96,26 @@ pub struct FlightData {
     pub qbar_pa: f64,
 }
 
+/// Everything f_α, f_β and the moment model need at one sample: the data,
+/// with the sines and cosines of α, β, θ and φ evaluated once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightCondition {
+    pub data: FlightData,
+    pub alpha: SinCos,
+    pub beta: SinCos,
+    pub roll: SinCos,
+    pub pitch: SinCos,
+}
+
 impl From<FlightData> for FlightCondition {
     #[inline]
-    fn from(d: FlightData) -> Self {
+    fn from(data: FlightData) -> Self {
         Self {
-            alpha_rad: d.alpha_rad,
-            beta_rad: d.beta_rad,
-            ps_radps: d.ps_radps,
-            airspeed_mps: d.airspeed_mps,
-            roll_rad: d.roll_rad,
-            pitch_rad: d.pitch_rad,
-            thrust_n: d.thrust_n,
-            qbar_pa: d.qbar_pa,
-            alpha: SinCos::of(d.alpha_rad),
-            beta: SinCos::of(d.beta_rad),
-            roll: SinCos::of(d.roll_rad),
-            pitch: SinCos::of(d.pitch_rad),
+            alpha: SinCos::of(data.alpha_rad),
+            beta: SinCos::of(data.beta_rad),
+            roll: SinCos::of(data.roll_rad),
+            pitch: SinCos::of(data.pitch_rad),
+            data,
         }
     }
 }
@@ -170,17 +156,18 @@ impl ControllerModel {
     /// ∂f_α/∂α at the condition's α (seed eq. 6 with g1, not the printed g2).
     #[inline]
     pub fn f_alpha(&self, fc: &FlightCondition) -> (f64, f64) {
-        let (cl, dcl) = self.cl.eval(fc.alpha_rad);
+        let (cl, dcl) = self.cl.eval(fc.data.alpha_rad);
         let (sa, ca) = (fc.alpha.sin, fc.alpha.cos);
         let (sb, cb) = (fc.beta.sin, fc.beta.cos);
         let (st, ct) = (fc.pitch.sin, fc.pitch.cos);
         let cp = fc.roll.cos;
         let g1 = self.g_mps2 * (ca * ct * cp + sa * st);
         let dg1 = self.g_mps2 * (-sa * ct * cp + ca * st);
-        let qs = fc.qbar_pa * self.s_ref_m2;
-        let den = self.mass_kg * fc.airspeed_mps * cb;
-        let f = -fc.ps_radps * sb / cb + (-qs * cl - fc.thrust_n * sa + self.mass_kg * g1) / den;
-        let df = (-qs * dcl - fc.thrust_n * ca + self.mass_kg * dg1) / den;
+        let qs = fc.data.qbar_pa * self.s_ref_m2;
+        let den = self.mass_kg * fc.data.airspeed_mps * cb;
+        let f = -fc.data.ps_radps * sb / cb
+            + (-qs * cl - fc.data.thrust_n * sa + self.mass_kg * g1) / den;
+        let df = (-qs * dcl - fc.data.thrust_n * ca + self.mass_kg * dg1) / den;
         (f, df)
     }
 
@@ -188,17 +175,18 @@ impl ControllerModel {
     /// condition's β (seed eq. 8 with g2, not the printed g3).
     #[inline]
     pub fn f_beta(&self, fc: &FlightCondition) -> (f64, f64) {
-        let cyb = self.cy_beta.eval(fc.alpha_rad);
+        let cyb = self.cy_beta.eval(fc.data.alpha_rad);
         let (sb, cb) = (fc.beta.sin, fc.beta.cos);
         let (sa, ca) = (fc.alpha.sin, fc.alpha.cos);
         let (st, ct) = (fc.pitch.sin, fc.pitch.cos);
         let (sp, cp) = (fc.roll.sin, fc.roll.cos);
         let g2 = self.g_mps2 * (cb * ct * sp + sb * ca * st - sa * sb * ct * cp);
         let dg2 = self.g_mps2 * (-sb * ct * sp + cb * ca * st - sa * cb * ct * cp);
-        let qs = fc.qbar_pa * self.s_ref_m2;
-        let den = self.mass_kg * fc.airspeed_mps;
-        let f = (qs * cyb * fc.beta_rad - fc.thrust_n * ca * sb + self.mass_kg * g2) / den;
-        let df = (qs * cyb - fc.thrust_n * ca * cb + self.mass_kg * dg2) / den;
+        let qs = fc.data.qbar_pa * self.s_ref_m2;
+        let den = self.mass_kg * fc.data.airspeed_mps;
+        let f =
+            (qs * cyb * fc.data.beta_rad - fc.data.thrust_n * ca * sb + self.mass_kg * g2) / den;
+        let df = (qs * cyb - fc.data.thrust_n * ca * cb + self.mass_kg * dg2) / den;
         (f, df)
     }
 
@@ -211,21 +199,21 @@ impl ControllerModel {
         fc: &FlightCondition,
         omega_body_radps: &[f64; 3],
     ) -> (Vector3<f64>, Matrix3<f64>) {
-        let a = fc.alpha_rad;
+        let a = fc.data.alpha_rad;
         let (cm, _) = self.moments.cm.eval(a);
         let [cm_q, cm_de] = self.moments.longitudinal.eval(a);
         let [cl_b, cl_p, cl_r, cn_b, cn_p, cn_r, cl_da, cl_dr, cn_da, cn_dr] =
             self.moments.lateral.eval(a);
-        let v2 = 2.0 * fc.airspeed_mps;
+        let v2 = 2.0 * fc.data.airspeed_mps;
         let (b, c) = (self.b_ref_m, self.c_ref_m);
         let p_hat = omega_body_radps[0] * b / v2;
         let q_hat = omega_body_radps[1] * c / v2;
         let r_hat = omega_body_radps[2] * b / v2;
-        let qs = fc.qbar_pa * self.s_ref_m2;
+        let qs = fc.data.qbar_pa * self.s_ref_m2;
         let m0 = Vector3::new(
-            qs * b * (cl_b * fc.beta_rad + cl_p * p_hat + cl_r * r_hat),
-            qs * c * (cm + cm_q * q_hat) + self.z_thrust_m * fc.thrust_n,
-            qs * b * (cn_b * fc.beta_rad + cn_p * p_hat + cn_r * r_hat),
+            qs * b * (cl_b * fc.data.beta_rad + cl_p * p_hat + cl_r * r_hat),
+            qs * c * (cm + cm_q * q_hat) + self.z_thrust_m * fc.data.thrust_n,
+            qs * b * (cn_b * fc.data.beta_rad + cn_p * p_hat + cn_r * r_hat),
         );
         let eff = Matrix3::new(
             0.0,

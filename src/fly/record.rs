@@ -4,41 +4,20 @@
 
 use std::io::{self, Write};
 
-/// The controller's view of one channel (α or β), as it evaluated it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ChannelRecord {
-    /// prefiltered reference r, ṙ, r̈
-    pub r: f64,
-    pub r_dot: f64,
-    pub r_ddot: f64,
-    /// measurement fed to the observer and its estimate
-    pub y: f64,
-    pub y_hat: f64,
-    /// η̂2 (q̂_s for α; −r̂_s for β)
-    pub rate_hat: f64,
-    pub f: f64,
-    pub f_prime: f64,
-    pub z1: f64,
-    pub z2: f64,
-}
+use crate::control::ChannelTelemetry;
 
-impl ChannelRecord {
-    const N: usize = 10;
+/// The controller's view of one channel (α or β), as it evaluated it: its
+/// own telemetry ([`ChannelTelemetry`]); the channel's u is logged with u1–u3.
+pub type ChannelRecord = ChannelTelemetry;
 
-    fn values(&self) -> [f64; Self::N] {
-        [
-            self.r,
-            self.r_dot,
-            self.r_ddot,
-            self.y,
-            self.y_hat,
-            self.rate_hat,
-            self.f,
-            self.f_prime,
-            self.z1,
-            self.z2,
-        ]
-    }
+/// The CSV columns of one channel, in [`channel_values`] order.
+const CHANNEL_COLUMNS: usize = 10;
+
+/// r, ṙ, r̈, y, ŷ, η̂2, f, f', z1, z2.
+fn channel_values(c: &ChannelRecord) -> [f64; CHANNEL_COLUMNS] {
+    [
+        c.r, c.r_dot, c.r_ddot, c.y, c.y_hat, c.rate_hat, c.f, c.f_prime, c.z1, c.z2,
+    ]
 }
 
 /// One control step.
@@ -146,8 +125,8 @@ impl Record {
         };
         put(&[self.t_s, self.mode, self.held]);
         put(&self.cmd);
-        put(&self.alpha.values());
-        put(&self.beta.values());
+        put(&channel_values(&self.alpha));
+        put(&channel_values(&self.beta));
         put(&[self.ps, self.alpha_true, self.beta_true]);
         put(&self.omega_body_true);
         put(&self.omega_stab_true);

@@ -16,7 +16,7 @@ use backstep_sitl::{
 use nalgebra::Vector3;
 
 use super::criteria::{Trace, TrimValues};
-use super::record::{ChannelRecord, Record};
+use super::record::Record;
 use super::script::{FaultSensor, FaultType, Script};
 use crate::control::{frames, ControlOutput, ControlStatus, Setpoint};
 use crate::params::ParamSet;
@@ -498,21 +498,6 @@ pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<F
     })
 }
 
-fn channel(t: &crate::control::ChannelTelemetry) -> ChannelRecord {
-    ChannelRecord {
-        r: t.r,
-        r_dot: t.r_dot,
-        r_ddot: t.r_ddot,
-        y: t.y,
-        y_hat: t.y_hat,
-        rate_hat: t.rate_hat,
-        f: t.f,
-        f_prime: t.f_prime,
-        z1: t.z1,
-        z2: t.z2,
-    }
-}
-
 fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &DriverStep) -> Record {
     let truth = plant.truth();
     let (roll, pitch, _) = truth.euler_rad();
@@ -521,8 +506,8 @@ fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &Driver
     // AircraftState::omega_stab_radps, on the α already at hand
     let (sin_a, cos_a) = air.alpha_rad.sin_cos();
     let ws = [w.x * cos_a + w.z * sin_a, w.y, -w.x * sin_a + w.z * cos_a];
-    let mut alpha = channel(&c.telemetry.alpha);
-    let mut beta = channel(&c.telemetry.beta);
+    let mut alpha = c.telemetry.alpha;
+    let mut beta = c.telemetry.beta;
     // the law's telemetry is from the step it computed; a held step keeps the
     // old one, so show the measurement that was refused
     alpha.y = s.alpha_rad;
