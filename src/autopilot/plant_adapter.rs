@@ -2,7 +2,8 @@
 //! and the controller's model built from the same airframe file.
 
 use backstep_sitl::{
-    ActuatorCommands, Airframe, Plant, PlantError, PlantOptions, TrimCondition, TrimPoint,
+    ActuatorCommands, Airframe, Plant, PlantError, PlantOptions, SensorReadings, TrimCondition,
+    TrimPoint,
 };
 use std::cell::{Cell, RefCell};
 use std::fs::File;
@@ -88,18 +89,7 @@ impl PlantModel for SitlPlant {
         if s.fresh {
             self.last_fresh_s.set(s.time_s);
         }
-        PlantSample {
-            time_s: s.time_s,
-            vane_time_s: self.last_fresh_s.get(),
-            alpha_rad: s.alpha_rad,
-            beta_rad: s.beta_rad,
-            airspeed_mps: s.airspeed_mps,
-            omega_body_radps: s.omega_body_radps,
-            quaternion: s.quaternion,
-            position_ned_m: s.position_ned_m,
-            velocity_ned_mps: s.velocity_ned_mps,
-            accel_body_mps2: s.accel_body_mps2,
-        }
+        plant_sample(&s, self.last_fresh_s.get())
     }
 
     fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
@@ -212,4 +202,21 @@ pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
 /// The airframe's tables cannot be turned into the model's curves.
 pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
     Ok(ControllerModel::from_airframe(af)?)
+}
+
+/// The seam's sensor frame for a plant reading; `vane_time_s` is when the
+/// vanes were last fresh (a dropout holds the frame).
+pub fn plant_sample(s: &SensorReadings, vane_time_s: f64) -> PlantSample {
+    PlantSample {
+        time_s: s.time_s,
+        vane_time_s,
+        alpha_rad: s.alpha_rad,
+        beta_rad: s.beta_rad,
+        airspeed_mps: s.airspeed_mps,
+        omega_body_radps: s.omega_body_radps,
+        quaternion: s.quaternion,
+        position_ned_m: s.position_ned_m,
+        velocity_ned_mps: s.velocity_ned_mps,
+        accel_body_mps2: s.accel_body_mps2,
+    }
 }

@@ -7,12 +7,13 @@
 use backstep_sitl::{ActuatorCommands, Airframe, SensorReadings, TrimPoint};
 
 use super::runner::{Driver, DriverStep, FlightMode};
+use crate::autopilot::plant_adapter::plant_sample;
 use crate::autopilot::plant_adapter::{controller_model, trim_commands};
 use crate::autopilot::telemetry::{self, LoopHealth, Scheduler};
 use crate::autopilot::vehicle::{Mode, TrimInfo, Vehicle};
 use crate::control::Setpoint;
 use crate::link::dialect::{self, backstep};
-use crate::link::hil::{self, PlantSample};
+use crate::link::hil;
 use crate::params::ParamSet;
 
 pub struct AutopilotDriver {
@@ -70,27 +71,12 @@ impl AutopilotDriver {
     }
 }
 
-fn sample(s: &SensorReadings, vane_time_s: f64) -> PlantSample {
-    PlantSample {
-        time_s: s.time_s,
-        vane_time_s,
-        alpha_rad: s.alpha_rad,
-        beta_rad: s.beta_rad,
-        airspeed_mps: s.airspeed_mps,
-        omega_body_radps: s.omega_body_radps,
-        quaternion: s.quaternion,
-        position_ned_m: s.position_ned_m,
-        velocity_ned_mps: s.velocity_ned_mps,
-        accel_body_mps2: s.accel_body_mps2,
-    }
-}
-
 impl Driver for AutopilotDriver {
     fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep {
         if sensors.fresh {
             self.last_fresh_s = sensors.time_s;
         }
-        let frame = hil::encode_sensors(&sample(sensors, self.last_fresh_s));
+        let frame = hil::encode_sensors(&plant_sample(sensors, self.last_fresh_s));
         if let Some(sp) = setpoint {
             // what a ground station sends: BACKSTEP_SETPOINT, all fields valid
             self.vehicle.on_setpoint(&backstep::BACKSTEP_SETPOINT_DATA {
