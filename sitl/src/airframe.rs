@@ -67,6 +67,24 @@ pub struct MassProperties {
     pub g_mps2: f64,
 }
 
+impl MassProperties {
+    /// The inertia tensor about the c.g. in body axes (Stevens & Lewis sign
+    /// convention): [[Ixx, 0, −Ixz], [0, Iyy, 0], [−Ixz, 0, Izz]].
+    pub fn inertia_tensor_kgm2(&self) -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::new(
+            self.ixx_kgm2,
+            0.0,
+            -self.ixz_kgm2,
+            0.0,
+            self.iyy_kgm2,
+            0.0,
+            -self.ixz_kgm2,
+            0.0,
+            self.izz_kgm2,
+        )
+    }
+}
+
 /// Reference geometry; aerodynamic moments are about the aerodynamic reference point (ARP).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -126,17 +126,7 @@ pub struct RigidBody {
 impl RigidBody {
     pub fn new(af: &Airframe) -> RigidBody {
         let m = &af.mass;
-        let inertia = Matrix3::new(
-            m.ixx_kgm2,
-            0.0,
-            -m.ixz_kgm2, //
-            0.0,
-            m.iyy_kgm2,
-            0.0, //
-            -m.ixz_kgm2,
-            0.0,
-            m.izz_kgm2,
-        );
+        let inertia = m.inertia_tensor_kgm2();
         // Validated positive definite by the airframe loader, so the inverse exists.
         let inertia_inv = inertia.try_inverse().unwrap_or_else(Matrix3::zeros);
         RigidBody {

@@ -16,18 +16,7 @@ const ANGULAR_MOMENTUM_REL_TOL: f64 = 1e-9;
 const PRINCIPAL_AXIS_TOL_RAD: f64 = 1e-9;
 
 fn inertia(af: &Airframe) -> Matrix3<f64> {
-    let m = &af.mass;
-    Matrix3::new(
-        m.ixx_kgm2,
-        0.0,
-        -m.ixz_kgm2,
-        0.0,
-        m.iyy_kgm2,
-        0.0,
-        -m.ixz_kgm2,
-        0.0,
-        m.izz_kgm2,
-    )
+    af.mass.inertia_tensor_kgm2()
 }
 
 fn free_body_plant(omega_body_radps: Vector3<f64>) -> Plant {

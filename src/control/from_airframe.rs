@@ -1,8 +1,6 @@
 //! Building the controller's model from an airframe file. The model copies
 //! what the law and the allocator need — it does not hold the plant.
 
-use nalgebra::Matrix3;
-
 use backstep_sitl::{Airframe, AirframeKind};
 
 use super::model::{ControllerModel, MomentModel, SurfaceLimits};
@@ -92,17 +90,7 @@ impl ControllerModel {
             s_ref_m2: af.geometry.s_ref_m2,
             b_ref_m: af.geometry.b_ref_m,
             c_ref_m: af.geometry.c_ref_m,
-            inertia_kgm2: Matrix3::new(
-                m.ixx_kgm2,
-                0.0,
-                -m.ixz_kgm2,
-                0.0,
-                m.iyy_kgm2,
-                0.0,
-                -m.ixz_kgm2,
-                0.0,
-                m.izz_kgm2,
-            ),
+            inertia_kgm2: m.inertia_tensor_kgm2(),
             z_thrust_m: af.engine.thrust_line_z_m - af.geometry.z_cg_m,
             g_mps2: m.g_mps2,
             cl,

@@ -38,6 +38,7 @@ const fn real(
     }
 }
 
+/// As [`real`], for a value that must be a whole number.
 const fn int(
     name: &'static str,
     default: f32,
@@ -47,13 +48,8 @@ const fn int(
     description: &'static str,
 ) -> ParamSpec {
     ParamSpec {
-        name,
-        default,
-        min,
-        max,
-        units,
-        description,
         integer: true,
+        ..real(name, default, min, max, units, description)
     }
 }
 
