@@ -127,11 +127,7 @@ fn a_flight_writes_csv_summary_tlog_and_plots() {
     ] {
         assert!(header.contains(&col), "column {col} missing");
     }
-    assert_eq!(
-        lines.count(),
-        flight.records.len(),
-        "one row per control step"
-    );
+    assert_eq!(lines.count(), flight.steps, "one row per control step");
 
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("summary.json")).expect("summary"),

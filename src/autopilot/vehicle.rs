@@ -439,7 +439,14 @@ impl Vehicle {
 
     /// One control step on one sensor frame.
     pub fn step(&mut self, frame: &SensorFrame) -> StepResult {
-        let d = hil::decode_sensors(frame);
+        self.step_decoded(&hil::decode_sensors(frame), frame.state.time_usec)
+    }
+
+    /// One control step on sensor values already read out of a frame (or
+    /// quantised as one, [`hil::quantise_sensors`]); `time_usec` stamps the
+    /// answer.
+    pub fn step_decoded(&mut self, d: &DecodedSensors, time_usec: u64) -> StepResult {
+        let d = *d;
         self.now_s = d.time_s;
         let sensor_problem = self.check_sensors(&d);
         self.sensors_ok = sensor_problem.is_none();
@@ -509,7 +516,7 @@ impl Vehicle {
             }
         };
         self.autothrottle.track_thrust(commands.throttle, dt);
-        let answer = hil::encode_actuators(&commands, frame.state.time_usec, self.mode_flags());
+        let answer = hil::encode_actuators(&commands, time_usec, self.mode_flags());
         StepResult {
             sensors: d,
             commands,

@@ -1,6 +1,7 @@
 //! The autopilot as a [`Driver`]: the same [`Vehicle`] that `backstep sitl`
 //! runs (modes, setpoint clamps, failsafes, autothrottle), fed through the
-//! same HIL message values, with its telemetry stream recorded as a MAVLink
+//! same HIL message values (quantised as the seam does, without building
+//! the frames), with its telemetry stream recorded as a MAVLink
 //! `.tlog` (8-byte big-endian timestamp in µs of simulated time, then the
 //! MAVLink 2 frame — the format pymavlink's `mavlogdump.py` reads).
 
@@ -76,7 +77,9 @@ impl Driver for AutopilotDriver {
         if sensors.fresh {
             self.last_fresh_s = sensors.time_s;
         }
-        let frame = hil::encode_sensors(&plant_sample(sensors, self.last_fresh_s));
+        // the frame's values, quantised as the seam would (hil::quantise_sensors)
+        let sample = plant_sample(sensors, self.last_fresh_s);
+        let seen = hil::quantise_sensors(&sample, sensors.roll_rad, sensors.pitch_rad);
         if let Some(sp) = setpoint {
             // what a ground station sends: BACKSTEP_SETPOINT, all fields valid
             self.vehicle.on_setpoint(&backstep::BACKSTEP_SETPOINT_DATA {
@@ -89,7 +92,7 @@ impl Driver for AutopilotDriver {
                 type_mask: 0,
             });
         }
-        let r = self.vehicle.step(&frame);
+        let r = self.vehicle.step_decoded(&seen, hil::usec(sample.time_s));
         if self.tlog.is_some() {
             let t = r.sensors.time_s;
             for m in self.vehicle.take_outbox() {

@@ -57,6 +57,14 @@ impl Outputs {
         tlog: false,
         summary: false,
     };
+
+    /// What the flight must keep to write these outputs.
+    pub fn keep(self) -> runner::Keep {
+        runner::Keep {
+            records: self.csv,
+            tlog: self.tlog,
+        }
+    }
 }
 
 /// A script that could not be flown.
@@ -103,7 +111,7 @@ pub fn fly_file(
     progress: &mut dyn FnMut(f64),
 ) -> Result<(Outcome, Setup, Flight), FlyError> {
     let setup = load(path, &[])?;
-    let flight = runner::fly(&setup, outputs.tlog, progress)?;
+    let flight = runner::fly(&setup, outputs.keep(), progress)?;
     let outcome = Outcome::judge(&setup, &flight);
     if let Some(dir) = dir {
         write_outputs(dir, outputs, &outcome, &setup, &flight)?;
@@ -135,7 +143,7 @@ pub fn write_outputs(
     }
     if outputs.plots {
         // a machine without fonts still gets its CSV and verdicts
-        if let Err(e) = super::plot::write_all(dir, o, &flight.records) {
+        if let Err(e) = super::plot::write_all(dir, o, flight.plot_records()) {
             eprintln!("warning: {}: plots not written: {e}", dir.display());
         }
     }
@@ -251,7 +259,7 @@ pub fn run(args: FlyArgs) -> ExitCode {
         let name = setup.script.name.clone();
         let total = setup.script.duration_s;
         let dir = args.out.join(dir_name(&name));
-        let flown = runner::fly(&setup, outputs.tlog, &mut |t| {
+        let flown = runner::fly(&setup, outputs.keep(), &mut |t| {
             progress.show(&name, t, total)
         });
         progress.clear();

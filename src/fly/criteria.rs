@@ -23,6 +23,8 @@ pub const ONE_TIME_CONSTANT: f64 = 0.632_120_558_828_557_7;
 /// The signals the criteria read, one entry per control step (SI).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Trace {
+    /// which signals are kept (the others are empty)
+    pub columns: Columns,
     pub t_s: Vec<f64>,
     /// raw commands [α_ref, β_ref, p_s_ref] as the timeline gives them
     pub cmd: [Vec<f64>; 3],
@@ -50,6 +52,160 @@ pub struct Trace {
     pub mode: Vec<f64>,
 }
 
+/// Which of a [`Trace`]'s signals are recorded: a flight keeps only those
+/// its criteria read ([`Columns::of`]), so that a long run at 10 kHz does not
+/// fill memory with signals nobody judges. The time column is always kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Columns {
+    pub cmd: [bool; 3],
+    pub r_alpha: bool,
+    pub r_beta: bool,
+    pub alpha: bool,
+    pub beta: bool,
+    pub ps: bool,
+    pub roll: bool,
+    pub pitch: bool,
+    pub airspeed: bool,
+    pub qs: bool,
+    pub rs: bool,
+    pub alpha_hat: bool,
+    pub beta_hat: bool,
+    pub qs_hat: bool,
+    pub rs_hat: bool,
+    pub u: [bool; 3],
+    pub mode: bool,
+}
+
+impl Columns {
+    pub const ALL: Columns = Columns {
+        cmd: [true; 3],
+        r_alpha: true,
+        r_beta: true,
+        alpha: true,
+        beta: true,
+        ps: true,
+        roll: true,
+        pitch: true,
+        airspeed: true,
+        qs: true,
+        rs: true,
+        alpha_hat: true,
+        beta_hat: true,
+        qs_hat: true,
+        rs_hat: true,
+        u: [true; 3],
+        mode: true,
+    };
+
+    /// The signals [`evaluate`] reads for `spec` (a test holds the two in
+    /// step: evaluating on these columns alone gives the same result).
+    pub fn of(spec: &CriterionSpec) -> Columns {
+        let mut c = Columns::default();
+        // Trace::response: the response and its raw command
+        let response = |c: &mut Columns| match spec.quantity {
+            Quantity::Alpha => {
+                c.alpha = true;
+                c.cmd[0] = true;
+            }
+            Quantity::Beta => {
+                c.beta = true;
+                c.cmd[1] = true;
+            }
+            _ => {
+                c.ps = true;
+                c.cmd[2] = true;
+            }
+        };
+        match spec.kind {
+            CriterionKind::TrackingError => {
+                response(&mut c);
+                match spec.quantity {
+                    Quantity::Alpha => c.r_alpha = true,
+                    Quantity::Beta => c.r_beta = true,
+                    _ => {}
+                }
+            }
+            CriterionKind::Overshoot
+            | CriterionKind::RiseTime
+            | CriterionKind::RollTimeConstant => response(&mut c),
+            CriterionKind::MaxAbs => match spec.quantity {
+                Quantity::Alpha => c.alpha = true,
+                Quantity::Beta => c.beta = true,
+                Quantity::Ps => c.ps = true,
+                Quantity::Roll => c.roll = true,
+                Quantity::Pitch => c.pitch = true,
+                _ => c.airspeed = true,
+            },
+            CriterionKind::MaxU => match spec.quantity {
+                Quantity::P => c.u[0] = true,
+                Quantity::Q => c.u[1] = true,
+                _ => c.u[2] = true,
+            },
+            CriterionKind::FailsafeDelay => c.mode = true,
+            CriterionKind::EstimationError => match spec.quantity {
+                Quantity::Alpha => (c.alpha, c.alpha_hat) = (true, true),
+                Quantity::Beta => (c.beta, c.beta_hat) = (true, true),
+                Quantity::QS => (c.qs, c.qs_hat) = (true, true),
+                _ => (c.rs, c.rs_hat) = (true, true),
+            },
+        }
+        c
+    }
+
+    /// The signals any of `specs` reads.
+    pub fn of_all(specs: &[CriterionSpec]) -> Columns {
+        specs
+            .iter()
+            .map(Columns::of)
+            .fold(Columns::default(), Columns::union)
+    }
+
+    fn union(self, o: Columns) -> Columns {
+        let or3 = |a: [bool; 3], b: [bool; 3]| [a[0] || b[0], a[1] || b[1], a[2] || b[2]];
+        Columns {
+            cmd: or3(self.cmd, o.cmd),
+            r_alpha: self.r_alpha || o.r_alpha,
+            r_beta: self.r_beta || o.r_beta,
+            alpha: self.alpha || o.alpha,
+            beta: self.beta || o.beta,
+            ps: self.ps || o.ps,
+            roll: self.roll || o.roll,
+            pitch: self.pitch || o.pitch,
+            airspeed: self.airspeed || o.airspeed,
+            qs: self.qs || o.qs,
+            rs: self.rs || o.rs,
+            alpha_hat: self.alpha_hat || o.alpha_hat,
+            beta_hat: self.beta_hat || o.beta_hat,
+            qs_hat: self.qs_hat || o.qs_hat,
+            rs_hat: self.rs_hat || o.rs_hat,
+            u: or3(self.u, o.u),
+            mode: self.mode || o.mode,
+        }
+    }
+}
+
+/// One control step's values of the signals a [`Trace`] holds (SI); the
+/// stability-axis rates are computed only when a column wants them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sample {
+    pub t_s: f64,
+    pub cmd: [f64; 3],
+    pub r_alpha: f64,
+    pub r_beta: f64,
+    pub alpha: f64,
+    pub beta: f64,
+    pub ps: f64,
+    pub roll: f64,
+    pub pitch: f64,
+    pub airspeed: f64,
+    pub alpha_hat: f64,
+    pub beta_hat: f64,
+    pub qs_hat: f64,
+    pub rs_hat: f64,
+    pub u: [f64; 3],
+    pub mode: f64,
+}
+
 /// Values of the trim point that `about = "trim"` refers to (SI).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TrimValues {
@@ -59,28 +215,70 @@ pub struct TrimValues {
 }
 
 impl Trace {
+    /// Room for `n` samples of every signal.
     pub fn with_capacity(n: usize) -> Self {
-        let v = || Vec::with_capacity(n);
+        Self::with_columns(n, Columns::ALL)
+    }
+
+    /// Room for `n` samples of the signals `c` names; the others stay empty.
+    pub fn with_columns(n: usize, c: Columns) -> Self {
+        let v = |want: bool| Vec::with_capacity(if want { n } else { 0 });
         Trace {
-            t_s: v(),
-            cmd: [v(), v(), v()],
-            r_alpha: v(),
-            r_beta: v(),
-            alpha: v(),
-            beta: v(),
-            ps: v(),
-            roll: v(),
-            pitch: v(),
-            airspeed: v(),
-            qs: v(),
-            rs: v(),
-            alpha_hat: v(),
-            beta_hat: v(),
-            qs_hat: v(),
-            rs_hat: v(),
-            u: [v(), v(), v()],
-            mode: v(),
+            columns: c,
+            t_s: v(true),
+            cmd: c.cmd.map(v),
+            r_alpha: v(c.r_alpha),
+            r_beta: v(c.r_beta),
+            alpha: v(c.alpha),
+            beta: v(c.beta),
+            ps: v(c.ps),
+            roll: v(c.roll),
+            pitch: v(c.pitch),
+            airspeed: v(c.airspeed),
+            qs: v(c.qs),
+            rs: v(c.rs),
+            alpha_hat: v(c.alpha_hat),
+            beta_hat: v(c.beta_hat),
+            qs_hat: v(c.qs_hat),
+            rs_hat: v(c.rs_hat),
+            u: c.u.map(v),
+            mode: v(c.mode),
         }
+    }
+
+    /// Append one control step to the kept columns. `stab_rates()` gives the
+    /// stability-axis (q_s, r_s) from the gyros; it is called only when a
+    /// column wants them.
+    pub fn push(&mut self, s: &Sample, stab_rates: impl FnOnce() -> (f64, f64)) {
+        let c = self.columns;
+        let put = |want: bool, col: &mut Vec<f64>, v: f64| {
+            if want {
+                col.push(v);
+            }
+        };
+        self.t_s.push(s.t_s);
+        for i in 0..3 {
+            put(c.cmd[i], &mut self.cmd[i], s.cmd[i]);
+            put(c.u[i], &mut self.u[i], s.u[i]);
+        }
+        put(c.r_alpha, &mut self.r_alpha, s.r_alpha);
+        put(c.r_beta, &mut self.r_beta, s.r_beta);
+        put(c.alpha, &mut self.alpha, s.alpha);
+        put(c.beta, &mut self.beta, s.beta);
+        put(c.ps, &mut self.ps, s.ps);
+        put(c.roll, &mut self.roll, s.roll);
+        put(c.pitch, &mut self.pitch, s.pitch);
+        put(c.airspeed, &mut self.airspeed, s.airspeed);
+        if c.qs || c.rs {
+            let (qs, rs) = stab_rates();
+            put(c.qs, &mut self.qs, qs);
+            put(c.rs, &mut self.rs, rs);
+        }
+        put(c.alpha_hat, &mut self.alpha_hat, s.alpha_hat);
+        put(c.beta_hat, &mut self.beta_hat, s.beta_hat);
+        put(c.qs_hat, &mut self.qs_hat, s.qs_hat);
+        put(c.rs_hat, &mut self.rs_hat, s.rs_hat);
+        put(c.mode, &mut self.mode, s.mode);
     }
 
     pub fn len(&self) -> usize {
@@ -402,6 +600,77 @@ mod tests {
             tr.mode.push(if t >= 1.5 { FAILSAFE_MODE } else { 0.0 });
         }
         tr
+    }
+
+    /// `tr` with every column `c` does not name emptied.
+    fn restricted(tr: &Trace, c: Columns) -> Trace {
+        let keep = |want: bool, col: &Vec<f64>| if want { col.clone() } else { Vec::new() };
+        Trace {
+            columns: c,
+            t_s: tr.t_s.clone(),
+            cmd: [0, 1, 2].map(|i| keep(c.cmd[i], &tr.cmd[i])),
+            r_alpha: keep(c.r_alpha, &tr.r_alpha),
+            r_beta: keep(c.r_beta, &tr.r_beta),
+            alpha: keep(c.alpha, &tr.alpha),
+            beta: keep(c.beta, &tr.beta),
+            ps: keep(c.ps, &tr.ps),
+            roll: keep(c.roll, &tr.roll),
+            pitch: keep(c.pitch, &tr.pitch),
+            airspeed: keep(c.airspeed, &tr.airspeed),
+            qs: keep(c.qs, &tr.qs),
+            rs: keep(c.rs, &tr.rs),
+            alpha_hat: keep(c.alpha_hat, &tr.alpha_hat),
+            beta_hat: keep(c.beta_hat, &tr.beta_hat),
+            qs_hat: keep(c.qs_hat, &tr.qs_hat),
+            rs_hat: keep(c.rs_hat, &tr.rs_hat),
+            u: [0, 1, 2].map(|i| keep(c.u[i], &tr.u[i])),
+            mode: keep(c.mode, &tr.mode),
+        }
+    }
+
+    #[test]
+    fn each_criterion_reads_only_the_columns_it_names() {
+        let tr = step_trace(1.0, 3.0, |t| 1.0 - (-t / 0.3).exp());
+        let trim = TrimValues::default();
+        let kinds = [
+            CriterionKind::TrackingError,
+            CriterionKind::Overshoot,
+            CriterionKind::RiseTime,
+            CriterionKind::RollTimeConstant,
+            CriterionKind::MaxAbs,
+            CriterionKind::MaxU,
+            CriterionKind::EstimationError,
+            CriterionKind::FailsafeDelay,
+        ];
+        let quantities = [
+            Quantity::Alpha,
+            Quantity::Beta,
+            Quantity::Ps,
+            Quantity::Roll,
+            Quantity::Pitch,
+            Quantity::Airspeed,
+            Quantity::QS,
+            Quantity::RS,
+            Quantity::P,
+            Quantity::Q,
+            Quantity::R,
+            Quantity::Mode,
+        ];
+        for kind in kinds {
+            for q in quantities {
+                let sp = spec(kind, q, 0.5, 1.0);
+                let cols = Columns::of(&sp);
+                assert_ne!(cols, Columns::ALL, "{kind:?} {q:?} reads a subset");
+                // an index into an emptied column would panic here
+                let few = evaluate(&sp, &restricted(&tr, cols), &trim);
+                assert_eq!(few, evaluate(&sp, &tr, &trim), "{kind:?} {q:?}");
+            }
+        }
+        let all = Columns::of_all(&[
+            spec(CriterionKind::MaxU, Quantity::Q, 0.0, 1.0),
+            spec(CriterionKind::EstimationError, Quantity::QS, 0.0, 1.0),
+        ]);
+        assert!(all.u[1] && all.qs && all.qs_hat && !all.u[0] && !all.alpha);
     }
 
     #[test]

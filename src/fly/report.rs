@@ -25,13 +25,13 @@ pub struct Outcome {
 
 impl Outcome {
     pub fn judge(setup: &Setup, flight: &Flight) -> Outcome {
-        let trace = flight.trace();
+        let trace = &flight.trace;
         let trim = flight.trim_values();
         let results = setup
             .script
             .criteria
             .iter()
-            .map(|c| evaluate(c, &trace, &trim))
+            .map(|c| evaluate(c, trace, &trim))
             .collect();
         Outcome {
             name: setup.script.name.clone(),
@@ -248,7 +248,7 @@ pub fn summary_json(o: &Outcome, setup: &Setup, flight: &Flight) -> Value {
             "x_real_time": finite_or_null(o.speed_x()),
             "loop_hz": o.loop_hz,
             "physics_hz": o.physics_hz,
-            "control_steps": flight.records.len(),
+            "control_steps": flight.steps,
         },
         "airframe": o.airframe,
         "controller": setup.script.controller.name(),

@@ -15,7 +15,7 @@ use backstep_sitl::{
 };
 use nalgebra::Vector3;
 
-use super::criteria::{Trace, TrimValues};
+use super::criteria::{Columns, Sample, Trace, TrimValues};
 use super::record::Record;
 use super::script::{FaultSensor, FaultType, Script};
 use crate::control::{frames, ControlOutput, ControlStatus, Setpoint};
@@ -273,10 +273,87 @@ pub struct Divergence {
     pub what: String,
 }
 
+/// What a flight keeps besides the criteria's [`Trace`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Keep {
+    /// every control step's [`Record`] (run.csv); without it only an evenly
+    /// thinned set for the plots is kept
+    pub records: bool,
+    /// the autopilot's telemetry as a `.tlog`
+    pub tlog: bool,
+}
+
+impl Keep {
+    pub const ALL: Keep = Keep {
+        records: true,
+        tlog: true,
+    };
+}
+
+/// Records kept at an even stride that doubles whenever the buffer fills,
+/// so that any flight length leaves between `cap / 2` and `cap` of them
+/// (plus the last): enough for a plot, little memory.
+#[derive(Debug, Clone)]
+struct Thinned {
+    cap: usize,
+    stride: usize,
+    seen: usize,
+    kept: Vec<Record>,
+}
+
+impl Thinned {
+    fn new(cap: usize) -> Self {
+        Self {
+            cap: cap.max(2),
+            stride: 1,
+            seen: 0,
+            kept: Vec::with_capacity(cap.max(2)),
+        }
+    }
+
+    fn push(&mut self, r: &Record) {
+        if self.seen.is_multiple_of(self.stride) {
+            if self.kept.len() == self.cap {
+                let mut i = 0;
+                self.kept.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+                self.stride *= 2;
+            }
+            if self.seen.is_multiple_of(self.stride) {
+                self.kept.push(*r);
+            }
+        }
+        self.seen += 1;
+    }
+
+    /// The kept records, ending with `last` (the flight's last step).
+    fn finish(mut self, last: Option<Record>) -> Vec<Record> {
+        if let Some(l) = last {
+            if self.kept.last().is_none_or(|k| k.t_s < l.t_s) {
+                self.kept.push(l);
+            }
+        }
+        self.kept
+    }
+}
+
+/// Records kept for the plots when not every step is kept (about
+/// [`super::plot`]'s points per series).
+const PLOT_RECORDS: usize = 4096;
+
 /// A flown script.
 #[derive(Debug, Clone)]
 pub struct Flight {
+    /// every control step ([`Keep::records`]), else empty
     pub records: Vec<Record>,
+    /// without [`Keep::records`], an evenly thinned set for the plots
+    pub thinned: Vec<Record>,
+    /// the signals the script's criteria read, every control step
+    pub trace: Trace,
+    /// control steps flown
+    pub steps: usize,
     pub divergence: Option<Divergence>,
     pub trim: TrimPoint,
     /// simulated seconds flown
@@ -288,6 +365,15 @@ pub struct Flight {
 }
 
 impl Flight {
+    /// The records the plots draw: every step's, or the thinned set.
+    pub fn plot_records(&self) -> &[Record] {
+        if self.records.is_empty() {
+            &self.thinned
+        } else {
+            &self.records
+        }
+    }
+
     pub fn trim_values(&self) -> TrimValues {
         TrimValues {
             alpha_rad: self.trim.alpha_rad,
@@ -295,35 +381,32 @@ impl Flight {
             airspeed_mps: self.trim.airspeed_mps,
         }
     }
+}
 
-    /// The criteria's view of the records.
-    pub fn trace(&self) -> Trace {
-        let mut t = Trace::with_capacity(self.records.len());
-        for r in &self.records {
-            t.t_s.push(r.t_s);
-            for i in 0..3 {
-                t.cmd[i].push(r.cmd[i]);
-                t.u[i].push(r.u[i]);
-            }
-            t.r_alpha.push(r.alpha.r);
-            t.r_beta.push(r.beta.r);
-            t.alpha.push(r.alpha.y);
-            t.beta.push(r.beta.y);
-            t.ps.push(r.ps);
-            t.roll.push(r.roll_meas);
-            t.pitch.push(r.pitch_meas);
-            t.airspeed.push(r.airspeed_meas);
-            let stab = frames::body_to_stab_rates(r.alpha.y, &Vector3::from(r.omega_body_meas));
-            t.qs.push(stab.y);
-            t.rs.push(stab.z);
-            t.alpha_hat.push(r.alpha.y_hat);
-            t.beta_hat.push(r.beta.y_hat);
-            t.qs_hat.push(r.alpha.rate_hat);
-            t.rs_hat.push(-r.beta.rate_hat);
-            t.mode.push(r.mode);
-        }
-        t
-    }
+/// Append one record to the criteria's trace.
+fn push_trace(t: &mut Trace, r: &Record) {
+    let sample = Sample {
+        t_s: r.t_s,
+        cmd: r.cmd,
+        r_alpha: r.alpha.r,
+        r_beta: r.beta.r,
+        alpha: r.alpha.y,
+        beta: r.beta.y,
+        ps: r.ps,
+        roll: r.roll_meas,
+        pitch: r.pitch_meas,
+        airspeed: r.airspeed_meas,
+        alpha_hat: r.alpha.y_hat,
+        beta_hat: r.beta.y_hat,
+        qs_hat: r.alpha.rate_hat,
+        rs_hat: -r.beta.rate_hat,
+        u: r.u,
+        mode: r.mode,
+    };
+    t.push(&sample, || {
+        let stab = frames::body_to_stab_rates(r.alpha.y, &Vector3::from(r.omega_body_meas));
+        (stab.y, stab.z)
+    });
 }
 
 /// A law pinned at a limit this long (every step saturated, or chattering
@@ -426,11 +509,11 @@ fn check_divergence(
 /// # Errors
 /// The plant cannot be built (trim fails) or the airframe cannot be a
 /// controller model.
-pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<Flight, SetupError> {
+pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<Flight, SetupError> {
     let mut plant = Plant::new(setup.airframe.clone(), setup.plant_options, &setup.trim)
         .map_err(|e| SetupError::Plant(e.to_string()))?;
     let trim = *plant.trim_point();
-    let mut driver = default_driver(setup, &trim, tlog)?;
+    let mut driver = default_driver(setup, &trim, keep.tlog)?;
     let script = &setup.script;
     let timeline = script
         .timeline
@@ -438,7 +521,10 @@ pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<F
     let dt = 1.0 / setup.loop_hz;
     let steps = (script.duration_s * setup.loop_hz).round() as usize + 1;
     let fault_scripted = setup.plant_options.fault.is_some();
-    let mut records = Vec::with_capacity(steps);
+    let mut records = Vec::with_capacity(if keep.records { steps } else { 0 });
+    let mut thinned = Thinned::new(if keep.records { 0 } else { PLOT_RECORDS });
+    let mut trace = Trace::with_columns(steps, Columns::of_all(&script.criteria));
+    let mut last = None;
     let mut divergence = None;
     let mut saturation = SaturationWatch::default();
     let u_limits = crate::params::gains(&setup.params).u_max_radps2;
@@ -468,7 +554,14 @@ pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<F
         };
         let out = driver.step(&s, sp.as_ref());
         let air = TrueAir::of(&plant);
-        records.push(record(t, &plant, &air, &s, &out));
+        let rec = record(t, &plant, &air, &s, &out);
+        push_trace(&mut trace, &rec);
+        if keep.records {
+            records.push(rec);
+        } else {
+            thinned.push(&rec);
+        }
+        last = Some(rec);
         if let Some(what) = check_divergence(&plant, &air, &s, &out.control, fault_scripted)
             .or_else(|| saturation.check(t, &out.control, &u_limits))
         {
@@ -487,9 +580,17 @@ pub fn fly(setup: &Setup, tlog: bool, progress: &mut dyn FnMut(f64)) -> Result<F
         }
     }
     let wall_s = wall.elapsed().as_secs_f64();
-    let sim_s = records.last().map_or(0.0, |r| r.t_s);
+    let sim_s = last.map_or(0.0, |r| r.t_s);
+    let thinned = if keep.records {
+        Vec::new()
+    } else {
+        thinned.finish(last)
+    };
     Ok(Flight {
+        steps: trace.len(),
         records,
+        thinned,
+        trace,
         divergence,
         trim,
         sim_s,
@@ -540,5 +641,49 @@ fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &Driver
         surf_cmd: c.surfaces_rad,
         surf_pos: plant.effector_positions_rad(),
         throttle: out.commands.throttle,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(t_s: f64) -> Record {
+        Record {
+            t_s,
+            ..Record::default()
+        }
+    }
+
+    #[test]
+    fn thinned_records_are_evenly_spaced_bounded_and_end_with_the_last() {
+        const CAP: usize = 64;
+        for n in [1usize, 5, CAP - 1, CAP, CAP + 1, 1000, 4099] {
+            let mut th = Thinned::new(CAP);
+            for k in 0..n {
+                th.push(&at(k as f64));
+            }
+            let kept = th.finish(Some(at((n - 1) as f64)));
+            let times: Vec<usize> = kept.iter().map(|r| r.t_s as usize).collect();
+            assert_eq!(times.first(), Some(&0), "n = {n}");
+            assert_eq!(
+                times.last(),
+                Some(&(n - 1)),
+                "n = {n}: ends with the last step"
+            );
+            assert!(kept.len() <= CAP + 1, "n = {n}: {} kept", kept.len());
+            if n >= CAP {
+                assert!(kept.len() > CAP / 2, "n = {n}: {} kept", kept.len());
+            } else {
+                assert_eq!(kept.len(), n, "short flights keep every step");
+            }
+            // one stride between all kept points but the appended last one
+            let body = &times[..times.len() - 1];
+            if body.len() >= 2 {
+                let stride = body[1] - body[0];
+                assert!(body.windows(2).all(|w| w[1] - w[0] == stride), "n = {n}");
+                assert!(n - 1 - body[body.len() - 1] <= stride, "n = {n}");
+            }
+        }
     }
 }

@@ -96,7 +96,9 @@ fn round_for_cast(v: f64) -> f64 {
     }
 }
 
-fn usec(time_s: f64) -> u64 {
+/// A frame's `time_usec` for `time_s` (rounded; 0 before the start or for
+/// a non-finite time).
+pub fn usec(time_s: f64) -> u64 {
     if time_s.is_finite() && time_s > 0.0 {
         round_for_cast(time_s * 1e6) as u64
     } else {
@@ -120,10 +122,13 @@ fn sat_i32(v: f64) -> i32 {
 /// Flat-earth NED position to (lat, lon) in degrees.
 pub fn ned_to_lat_lon_deg(north_m: f64, east_m: f64) -> (f64, f64) {
     let lat = HOME_LAT_DEG + (north_m / EARTH_RADIUS_M).to_degrees();
-    let lon =
-        HOME_LON_DEG + (east_m / (EARTH_RADIUS_M * HOME_LAT_DEG.to_radians().cos())).to_degrees();
+    let lon = HOME_LON_DEG + (east_m / HOME_PARALLEL_RADIUS_M).to_degrees();
     (lat, lon)
 }
+
+/// Radius of the home parallel, R·cos(58.4023°) (a test checks the digits):
+/// a constant, so a frame costs no cosine.
+const HOME_PARALLEL_RADIUS_M: f64 = 3_338_096.376_503_594;
 
 /// Plant side: encode one sample.
 pub fn encode_sensors(s: &PlantSample) -> SensorFrame {
@@ -210,6 +215,35 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
             f64::from(f.state.vy) / 100.0,
             f64::from(f.state.vz) / 100.0,
         ],
+    }
+}
+
+/// The values [`decode_sensors`] reads out of [`encode_sensors`]`(s)`, without
+/// building the frame: every field crosses the seam's quantisation (µs time,
+/// f32 angles and rates, cm/s, mm, degE7) through the same conversions. Only
+/// roll and pitch differ: they are the f32-rounded Euler angles `roll_rad`,
+/// `pitch_rad` of the sample's own attitude rather than angles re-derived
+/// (two libm calls) from the f32 quaternion, so they agree with the frame's
+/// to f32 round-off (≈ 1e-7 rad). `backstep fly` reads its plant this way.
+pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> DecodedSensors {
+    let time_usec = usec(s.time_s);
+    let (lat, lon) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
+    let cms = |v: f64| f64::from(sat_i16(v * 100.0)) / 100.0;
+    let f32_of = |v: f64| f64::from(v as f32);
+    DecodedSensors {
+        time_s: time_usec as f64 * 1e-6,
+        vane_time_s: usec(s.vane_time_s) as f64 * 1e-6,
+        alpha_rad: f64::from(s.alpha_rad.to_degrees() as f32).to_radians(),
+        beta_rad: f64::from(s.beta_rad.to_degrees() as f32).to_radians(),
+        omega_body_radps: s.omega_body_radps.map(f32_of),
+        roll_rad: f32_of(roll_rad),
+        pitch_rad: f32_of(pitch_rad),
+        quaternion: s.quaternion.map(f32_of),
+        airspeed_mps: f64::from(sat_u16(s.airspeed_mps * 100.0)) / 100.0,
+        altitude_m: f64::from(sat_i32(-s.position_ned_m[2] * 1000.0)) / 1000.0,
+        lat_deg: f64::from(sat_i32(lat * 1e7)) * 1e-7,
+        lon_deg: f64::from(sat_i32(lon * 1e7)) * 1e-7,
+        velocity_ned_mps: s.velocity_ned_mps.map(cms),
     }
 }
 
@@ -313,6 +347,49 @@ mod tests {
         assert!((d.lat_deg - lat).abs() < 1e-6 && (d.lon_deg - lon).abs() < 1e-6);
         // 1 km north is 1/111.2 of a degree
         assert!(((lat - HOME_LAT_DEG) * 111_195.0 - 1000.0).abs() < 1.0);
+    }
+
+    /// f32 round-off of an angle near π, the largest roll or yaw there is
+    const F32_ANGLE_TOL_RAD: f64 = 4e-7;
+
+    #[test]
+    fn quantise_sensors_gives_the_frames_values() {
+        // attitudes over the sphere, away from the pitch singularity
+        for (k, (roll, pitch, yaw)) in [
+            (0.3, 0.0, 0.0),
+            (-1.2, 0.4, 2.9),
+            (2.8, -1.1, -0.7),
+            (0.05, 1.3, 1.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let q = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+            let s = PlantSample {
+                time_s: 1.25 + k as f64 * 0.0123,
+                vane_time_s: 1.2,
+                quaternion: [q.w, q.i, q.j, q.k],
+                alpha_rad: 0.0443 * k as f64,
+                ..sample()
+            };
+            let framed = decode_sensors(&encode_sensors(&s));
+            let quick = quantise_sensors(&s, roll, pitch);
+            assert!((quick.roll_rad - framed.roll_rad).abs() < F32_ANGLE_TOL_RAD);
+            assert!((quick.pitch_rad - framed.pitch_rad).abs() < F32_ANGLE_TOL_RAD);
+            // every other field is the frame's, bit for bit
+            let same = DecodedSensors {
+                roll_rad: framed.roll_rad,
+                pitch_rad: framed.pitch_rad,
+                ..quick
+            };
+            assert_eq!(same, framed, "attitude {k}");
+        }
+    }
+
+    #[test]
+    fn home_parallel_radius_is_r_cos_lat() {
+        let r = EARTH_RADIUS_M * HOME_LAT_DEG.to_radians().cos();
+        assert!((HOME_PARALLEL_RADIUS_M - r).abs() <= 1e-15 * r, "{r}");
     }
 
     #[test]
