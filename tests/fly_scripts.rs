@@ -128,6 +128,19 @@ fn a_flight_writes_csv_summary_tlog_and_plots() {
         assert!(header.contains(&col), "column {col} missing");
     }
     assert_eq!(lines.count(), flight.steps, "one row per control step");
+    // the criteria's trace, built during the flight, holds the records' values
+    let tr = &flight.trace;
+    assert_eq!(tr.t_s.len(), flight.records.len());
+    assert!(
+        tr.columns.ps && tr.columns.beta && tr.columns.cmd[2],
+        "roll-doublet judges p_s and β"
+    );
+    for (i, r) in flight.records.iter().enumerate() {
+        assert_eq!(tr.t_s[i], r.t_s);
+        assert_eq!(tr.ps[i], r.ps);
+        assert_eq!(tr.beta[i], r.beta.y);
+        assert_eq!(tr.cmd[2][i], r.cmd[2]);
+    }
 
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.path().join("summary.json")).expect("summary"),

@@ -311,21 +311,27 @@ impl Thinned {
         }
     }
 
-    fn push(&mut self, r: &Record) {
-        if self.seen.is_multiple_of(self.stride) {
-            if self.kept.len() == self.cap {
-                let mut i = 0;
-                self.kept.retain(|_| {
-                    i += 1;
-                    i % 2 == 1
-                });
-                self.stride *= 2;
-            }
-            if self.seen.is_multiple_of(self.stride) {
-                self.kept.push(*r);
-            }
-        }
+    /// Whether this step (the next one counted) is to be kept: if so, hand
+    /// its record to [`Self::keep`].
+    fn take(&mut self) -> bool {
+        let k = self.seen;
         self.seen += 1;
+        if !k.is_multiple_of(self.stride) {
+            return false;
+        }
+        if self.kept.len() == self.cap {
+            let mut i = 0;
+            self.kept.retain(|_| {
+                i += 1;
+                i % 2 == 1
+            });
+            self.stride *= 2;
+        }
+        k.is_multiple_of(self.stride)
+    }
+
+    fn keep(&mut self, r: Record) {
+        self.kept.push(r);
     }
 
     /// The kept records, ending with `last` (the flight's last step).
@@ -383,28 +389,34 @@ impl Flight {
     }
 }
 
-/// Append one record to the criteria's trace.
-fn push_trace(t: &mut Trace, r: &Record) {
+/// Append one control step to the criteria's trace: what the sensors read
+/// and what the law computed (as the record shows them).
+fn push_trace(t: &mut Trace, s: &SensorReadings, out: &DriverStep) {
+    let c = &out.control.telemetry;
     let sample = Sample {
-        t_s: r.t_s,
-        cmd: r.cmd,
-        r_alpha: r.alpha.r,
-        r_beta: r.beta.r,
-        alpha: r.alpha.y,
-        beta: r.beta.y,
-        ps: r.ps,
-        roll: r.roll_meas,
-        pitch: r.pitch_meas,
-        airspeed: r.airspeed_meas,
-        alpha_hat: r.alpha.y_hat,
-        beta_hat: r.beta.y_hat,
-        qs_hat: r.alpha.rate_hat,
-        rs_hat: -r.beta.rate_hat,
-        u: r.u,
-        mode: r.mode,
+        t_s: s.time_s,
+        cmd: [
+            out.setpoint.alpha_rad,
+            out.setpoint.beta_rad,
+            out.setpoint.ps_radps,
+        ],
+        r_alpha: c.alpha.r,
+        r_beta: c.beta.r,
+        alpha: s.alpha_rad,
+        beta: s.beta_rad,
+        ps: c.ps_radps,
+        roll: s.roll_rad,
+        pitch: s.pitch_rad,
+        airspeed: s.airspeed_mps,
+        alpha_hat: c.alpha.y_hat,
+        beta_hat: c.beta.y_hat,
+        qs_hat: c.alpha.rate_hat,
+        rs_hat: -c.beta.rate_hat,
+        u: out.control.u_stab_radps2,
+        mode: out.mode.code(),
     };
     t.push(&sample, || {
-        let stab = frames::body_to_stab_rates(r.alpha.y, &Vector3::from(r.omega_body_meas));
+        let stab = frames::body_to_stab_rates(s.alpha_rad, &Vector3::from(s.omega_body_radps));
         (stab.y, stab.z)
     });
 }
@@ -554,21 +566,25 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         };
         let out = driver.step(&s, sp.as_ref());
         let air = TrueAir::of(&plant);
-        let rec = record(t, &plant, &air, &s, &out);
-        push_trace(&mut trace, &rec);
-        if keep.records {
-            records.push(rec);
-        } else {
-            thinned.push(&rec);
-        }
-        last = Some(rec);
+        push_trace(&mut trace, &s, &out);
         if let Some(what) = check_divergence(&plant, &air, &s, &out.control, fault_scripted)
             .or_else(|| saturation.check(t, &out.control, &u_limits))
         {
             divergence = Some(Divergence { t_s: t, what });
-            break;
         }
-        if k + 1 == steps {
+        let final_step = divergence.is_some() || k + 1 == steps;
+        // the full record (truth, effectors) only where it is kept
+        let kept = keep.records || thinned.take();
+        if kept || final_step {
+            let rec = record(t, &plant, &air, &s, &out);
+            if keep.records {
+                records.push(rec);
+            } else if kept {
+                thinned.keep(rec);
+            }
+            last = Some(rec);
+        }
+        if final_step {
             break;
         }
         let next_s = (k + 1) as f64 * dt;
@@ -661,7 +677,9 @@ mod tests {
         for n in [1usize, 5, CAP - 1, CAP, CAP + 1, 1000, 4099] {
             let mut th = Thinned::new(CAP);
             for k in 0..n {
-                th.push(&at(k as f64));
+                if th.take() {
+                    th.keep(at(k as f64));
+                }
             }
             let kept = th.finish(Some(at((n - 1) as f64)));
             let times: Vec<usize> = kept.iter().map(|r| r.t_s as usize).collect();
