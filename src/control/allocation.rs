@@ -10,6 +10,40 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::model::SurfaceLimits;
 
+/// ∂M/∂δ (N·m/rad) with the structure of the controller's model: the
+/// elevator moves pitch only, aileron and rudder roll and yaw only.
+///
+/// ```text
+///     ⎡ 0    L_δa  L_δr ⎤
+/// B = ⎢ M_δe 0     0    ⎥   (rows roll, pitch, yaw; columns δe, δa, δr)
+///     ⎣ 0    N_δa  N_δr ⎦
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlEffectiveness {
+    pub l_aileron_nmprad: f64,
+    pub l_rudder_nmprad: f64,
+    pub m_elevator_nmprad: f64,
+    pub n_aileron_nmprad: f64,
+    pub n_rudder_nmprad: f64,
+}
+
+impl ControlEffectiveness {
+    /// The full 3×3 B.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            0.0,
+            self.l_aileron_nmprad,
+            self.l_rudder_nmprad,
+            self.m_elevator_nmprad,
+            0.0,
+            0.0,
+            0.0,
+            self.n_aileron_nmprad,
+            self.n_rudder_nmprad,
+        )
+    }
+}
+
 /// Deflections for a required control moment.
 pub trait Allocator {
     /// `moment_nm`: the moment the surfaces must add; `effectiveness`:
@@ -21,6 +55,18 @@ pub trait Allocator {
         effectiveness: &Matrix3<f64>,
         limits: &[SurfaceLimits; 3],
     ) -> ([f64; 3], bool);
+
+    /// [`Self::allocate`] for an effectiveness with the model's structure
+    /// (what the controller calls every step); by default through the full
+    /// matrix.
+    fn allocate_structured(
+        &self,
+        moment_nm: &Vector3<f64>,
+        effectiveness: &ControlEffectiveness,
+        limits: &[SurfaceLimits; 3],
+    ) -> ([f64; 3], bool) {
+        self.allocate(moment_nm, &effectiveness.matrix(), limits)
+    }
 }
 
 /// Solve B δ = M exactly, then clamp each axis.
@@ -34,17 +80,34 @@ impl Allocator for DirectInverse {
         effectiveness: &Matrix3<f64>,
         limits: &[SurfaceLimits; 3],
     ) -> ([f64; 3], bool) {
-        // a singular matrix commands nothing rather than something arbitrary
-        let delta = solve3(effectiveness, moment_nm).unwrap_or_else(Vector3::zeros);
-        let mut out = [0.0; 3];
-        let mut clamped = false;
-        for i in 0..3 {
-            let v = if delta[i].is_finite() { delta[i] } else { 0.0 };
-            out[i] = v.clamp(limits[i].min_rad, limits[i].max_rad);
-            clamped |= out[i] != v;
-        }
-        (out, clamped)
+        clamp_to_limits(solve3(effectiveness, moment_nm), limits)
     }
+
+    #[inline]
+    fn allocate_structured(
+        &self,
+        moment_nm: &Vector3<f64>,
+        effectiveness: &ControlEffectiveness,
+        limits: &[SurfaceLimits; 3],
+    ) -> ([f64; 3], bool) {
+        clamp_to_limits(solve3_structured(effectiveness, moment_nm), limits)
+    }
+}
+
+/// Each deflection clamped to its limits (a non-finite one, or all of them
+/// for a singular matrix, commands nothing rather than something arbitrary),
+/// and whether any was clamped.
+#[inline]
+fn clamp_to_limits(delta: Option<Vector3<f64>>, limits: &[SurfaceLimits; 3]) -> ([f64; 3], bool) {
+    let delta = delta.unwrap_or_else(Vector3::zeros);
+    let mut out = [0.0; 3];
+    let mut clamped = false;
+    for i in 0..3 {
+        let v = if delta[i].is_finite() { delta[i] } else { 0.0 };
+        out[i] = v.clamp(limits[i].min_rad, limits[i].max_rad);
+        clamped |= out[i] != v;
+    }
+    (out, clamped)
 }
 
 /// B x = m by Cramer's rule (the 3×3 is solved every step: closed form, no
@@ -63,6 +126,43 @@ pub fn solve3(b: &Matrix3<f64>, m: &Vector3<f64>) -> Option<Vector3<f64>> {
         m.dot(&c1.cross(&c2)) / det,
         c0.dot(&m.cross(&c2)) / det,
         c0.dot(&c1.cross(m)) / det,
+    ))
+}
+
+/// [`solve3`] for the model's structure: Cramer's rule with the structural
+/// zeros dropped. With columns c0 = (0, M_δe, 0), c1 = (L_δa, 0, N_δa),
+/// c2 = (L_δr, 0, N_δr), every product with a zero vanishes and what is left
+/// are the same roundings in the same order:
+///
+/// ```text
+/// k   = (c1 × c2)_y = N_δa L_δr − L_δa N_δr,      det = M_δe k
+/// δe  = m_y k / det
+/// δa  = M_δe (m_z L_δr − m_x N_δr) / det
+/// δr  = M_δe (N_δa m_x − L_δa m_z) / det
+/// ```
+///
+/// so for finite B the result is [`solve3`]'s to the bit (up to the sign of
+/// a zero), at a fifth of the work.
+#[inline]
+pub fn solve3_structured(b: &ControlEffectiveness, m: &Vector3<f64>) -> Option<Vector3<f64>> {
+    let (l_a, l_r) = (b.l_aileron_nmprad, b.l_rudder_nmprad);
+    let m_e = b.m_elevator_nmprad;
+    let (n_a, n_r) = (b.n_aileron_nmprad, b.n_rudder_nmprad);
+    let k = n_a * l_r - l_a * n_r;
+    let det = m_e * k;
+    let scale = l_a
+        .abs()
+        .max(l_r.abs())
+        .max(m_e.abs())
+        .max(n_a.abs())
+        .max(n_r.abs());
+    if !det.is_finite() || det.abs() <= f64::EPSILON * scale * scale * scale {
+        return None;
+    }
+    Some(Vector3::new(
+        m.y * k / det,
+        m_e * (m.z * l_r - m.x * n_r) / det,
+        m_e * (n_a * m.x - l_a * m.z) / det,
     ))
 }
 
@@ -120,6 +220,51 @@ mod tests {
             &m
         )
         .is_none());
+    }
+
+    /// The structured Cramer solve is the general one with its zero terms
+    /// left out: the same result to the bit, singular cases included.
+    #[test]
+    fn structured_solve_is_the_general_solve_to_the_bit() {
+        let mut cases = Vec::new();
+        for k in 0..200 {
+            let v = |a: f64, b: f64| (a * (k as f64 + b)).sin() * 10f64.powi(k % 7 - 2);
+            let e = ControlEffectiveness {
+                l_aileron_nmprad: 2.0e5 * v(0.37, 0.1),
+                l_rudder_nmprad: 1.0e4 * v(1.13, 0.7),
+                m_elevator_nmprad: -4.0e5 * v(0.71, 0.3),
+                n_aileron_nmprad: 5.0e3 * v(2.03, 0.9),
+                n_rudder_nmprad: -8.0e4 * v(0.53, 0.2),
+            };
+            let m = Vector3::new(
+                1.0e4 * v(0.3, 1.0),
+                -2.0e4 * v(0.9, 2.0),
+                3.0e3 * v(1.7, 3.0),
+            );
+            cases.push((e, m));
+        }
+        // singular: no elevator, parallel aileron and rudder columns, zero
+        let zero = ControlEffectiveness::default();
+        let parallel = ControlEffectiveness {
+            l_aileron_nmprad: 1.0,
+            l_rudder_nmprad: 2.0,
+            m_elevator_nmprad: 3.0,
+            n_aileron_nmprad: 4.0,
+            n_rudder_nmprad: 8.0,
+        };
+        let no_elevator = ControlEffectiveness {
+            m_elevator_nmprad: 0.0,
+            ..parallel
+        };
+        for e in [zero, parallel, no_elevator] {
+            cases.push((e, Vector3::new(1.0, 2.0, 3.0)));
+        }
+        for (e, m) in cases {
+            let general = solve3(&e.matrix(), &m);
+            let structured = solve3_structured(&e, &m);
+            assert_eq!(general, structured, "{e:?}, {m}");
+        }
+        assert!(solve3_structured(&parallel, &Vector3::x()).is_none());
     }
 
     #[test]

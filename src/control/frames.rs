@@ -22,6 +22,19 @@ pub fn body_to_stab_rates(alpha_rad: f64, omega_body: &Vector3<f64>) -> Vector3<
     stab_to_body(alpha_rad).transpose() * omega_body
 }
 
+/// [`body_to_stab_rates`] from sin α, cos α, written out (R_bsᵀ ω without
+/// its products with zero and one: the same value).
+#[inline]
+pub fn body_to_stab_rates_sc(
+    sin_alpha: f64,
+    cos_alpha: f64,
+    omega_body: &Vector3<f64>,
+) -> Vector3<f64> {
+    let (s, c) = (sin_alpha, cos_alpha);
+    let w = omega_body;
+    Vector3::new(c * w.x + s * w.z, w.y, -s * w.x + c * w.z)
+}
+
 #[inline]
 pub fn stab_to_body_rates(alpha_rad: f64, omega_stab: &Vector3<f64>) -> Vector3<f64> {
     stab_to_body(alpha_rad) * omega_stab
@@ -39,7 +52,9 @@ pub fn body_accel_from_stab(
     body_accel_from_stab_sc(s, c, alpha_dot_radps, omega_stab, omega_dot_stab)
 }
 
-/// [`body_accel_from_stab`] from sin α, cos α.
+/// [`body_accel_from_stab`] from sin α, cos α, written out: with
+/// ∂R_bs/∂α = [[−s, 0, −c], [0, 0, 0], [c, 0, −s]] and the products with
+/// zero and one left out (the same value, term for term).
 #[inline]
 pub fn body_accel_from_stab_sc(
     sin_alpha: f64,
@@ -49,8 +64,14 @@ pub fn body_accel_from_stab_sc(
     omega_dot_stab: &Vector3<f64>,
 ) -> Vector3<f64> {
     let (s, c) = (sin_alpha, cos_alpha);
-    let dr = Matrix3::new(-s, 0.0, -c, 0.0, 0.0, 0.0, c, 0.0, -s) * alpha_dot_radps;
-    stab_to_body_sc(s, c) * omega_dot_stab + dr * omega_stab
+    let (w, u) = (omega_stab, omega_dot_stab);
+    // Ṙ_bs = α̇ ∂R_bs/∂α
+    let (s_dot, c_dot) = (s * alpha_dot_radps, c * alpha_dot_radps);
+    Vector3::new(
+        (c * u.x - s * u.z) + (-s_dot * w.x - c_dot * w.z),
+        u.y,
+        (s * u.x + c * u.z) + (c_dot * w.x - s_dot * w.z),
+    )
 }
 
 #[cfg(test)]
@@ -66,6 +87,27 @@ mod tests {
             assert!((s.x - (w.x * a.cos() + w.z * a.sin())).abs() < 1e-15);
             assert!((s.z - (-w.x * a.sin() + w.z * a.cos())).abs() < 1e-15);
             assert!((stab_to_body_rates(a, &s) - w).norm() < 1e-15);
+        }
+    }
+
+    /// The written-out forms give the matrix forms' values exactly.
+    #[test]
+    fn written_out_forms_match_the_matrix_forms_to_the_bit() {
+        for k in 0..40 {
+            let a = -0.4 + 0.037 * k as f64;
+            let (s, c) = a.sin_cos();
+            let w = Vector3::new(0.3 - 0.01 * k as f64, -0.2, 0.7 + 0.003 * k as f64);
+            let u = Vector3::new(-1.5, 0.25 * k as f64, 3.0);
+            let ad = 0.8 - 0.05 * k as f64;
+            assert_eq!(
+                body_to_stab_rates_sc(s, c, &w),
+                stab_to_body_sc(s, c).transpose() * w
+            );
+            let dr = Matrix3::new(-s, 0.0, -c, 0.0, 0.0, 0.0, c, 0.0, -s) * ad;
+            assert_eq!(
+                body_accel_from_stab_sc(s, c, ad, &w, &u),
+                stab_to_body_sc(s, c) * u + dr * w
+            );
         }
     }
 

@@ -45,6 +45,8 @@ pub struct Observer {
     gains: ObserverGains,
     dt_s: f64,
     zoh: Zoh2<3>,
+    /// K02 (1/s²), kept for the law's μ2
+    k02: f64,
     /// [η̂1, η̂2]
     x: SVector<f64, 2>,
 }
@@ -56,6 +58,7 @@ impl Observer {
             gains,
             dt_s,
             zoh: Zoh2::exact(&a0, &b, dt_s),
+            k02: gains.k02(),
             x: SVector::zeros(),
         }
     }
@@ -74,14 +77,21 @@ impl Observer {
         self.x = SVector::<f64, 2>::new(eta1_hat, eta2_hat);
     }
 
+    #[inline]
     pub fn eta1_hat(&self) -> f64 {
         self.x[0]
     }
+    #[inline]
     pub fn eta2_hat(&self) -> f64 {
         self.x[1]
     }
     pub fn gains(&self) -> &ObserverGains {
         &self.gains
+    }
+    /// [`ObserverGains::k02`] of the current gains.
+    #[inline]
+    pub fn k02(&self) -> f64 {
+        self.k02
     }
     pub fn discretisation(&self) -> &Zoh2<3> {
         &self.zoh

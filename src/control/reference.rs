@@ -28,6 +28,9 @@ pub struct Prefilter {
     gains: PrefilterGains,
     dt_s: f64,
     zoh: Zoh2<1>,
+    /// ω_n² (1/s²) and 2 ζ ω_n (1/s), for r̈
+    wn2_rps2: f64,
+    two_zeta_wn_rps: f64,
     /// [r, ṙ]
     x: SVector<f64, 2>,
 }
@@ -41,6 +44,8 @@ impl Prefilter {
             gains,
             dt_s,
             zoh: Zoh2::exact(&a, &b, dt_s),
+            wn2_rps2: wn * wn,
+            two_zeta_wn_rps: 2.0 * z * wn,
             x: SVector::zeros(),
         }
     }
@@ -62,11 +67,10 @@ impl Prefilter {
     /// coming sample.
     #[inline]
     pub fn current(&self, r_cmd: f64) -> Reference {
-        let (wn, z) = (self.gains.wn_radps, self.gains.zeta);
         Reference {
             r: self.x[0],
             r_dot: self.x[1],
-            r_ddot: wn * wn * (r_cmd - self.x[0]) - 2.0 * z * wn * self.x[1],
+            r_ddot: self.wn2_rps2 * (r_cmd - self.x[0]) - self.two_zeta_wn_rps * self.x[1],
         }
     }
 

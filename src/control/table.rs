@@ -39,20 +39,34 @@ fn validate(x: &[f64], y: &[f64]) -> Result<(), TableError> {
     Ok(())
 }
 
-/// Index of the interval holding `x` (clamped), for a grid of ≥ 2 points.
+/// Index of the interval holding `x` (clamped), for a grid of ≥ 2 points:
+/// the `i` with `grid[i] <= x < grid[i + 1]`, `0` at or below the first
+/// point and `n − 2` at or above the last (NaN gives 0).
+///
+/// The airframe grids are uniform in degrees, so the guess from the mean
+/// spacing is the interval or its neighbour: the two correcting walks make
+/// the result exactly the binary search's for any strictly increasing grid,
+/// at O(1) for the (near-)uniform ones the loop sees.
 #[inline]
-fn interval(grid: &[f64], x: f64) -> usize {
+pub fn interval(grid: &[f64], x: f64) -> usize {
     let n = grid.len();
-    if x <= grid[0] {
+    let (first, last) = (grid[0], grid[n - 1]);
+    if x.is_nan() || x <= first {
         return 0;
     }
-    if x >= grid[n - 1] {
+    if x >= last {
         return n - 2;
     }
-    // grids here have ~30 points: binary search is plenty
-    grid.partition_point(|g| *g <= x)
-        .saturating_sub(1)
-        .min(n - 2)
+    // first < x < last: the guess is in 0..=n−2 (`as` saturates)
+    let guess = ((x - first) / (last - first) * (n - 1) as f64) as usize;
+    let mut i = guess.min(n - 2);
+    while grid[i] > x {
+        i -= 1;
+    }
+    while grid[i + 1] <= x {
+        i += 1;
+    }
+    i
 }
 
 impl Table {
@@ -77,6 +91,16 @@ impl Table {
             x: self.x.clone(),
             y: self.y.iter().map(|v| v * k).collect(),
         }
+    }
+
+    /// The grid points.
+    pub fn grid(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// The values at the grid points.
+    pub fn values(&self) -> &[f64] {
+        &self.y
     }
 
     #[inline]
@@ -113,6 +137,16 @@ impl<const N: usize> GridTables<N> {
             col.iter_mut().for_each(|v| *v *= k);
         }
         out
+    }
+
+    /// The shared grid points.
+    pub fn grid(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// Column `c`'s values at the grid points.
+    pub fn column(&self, c: usize) -> &[f64] {
+        &self.y[c]
     }
 
     /// All N values at `x`.
@@ -197,35 +231,89 @@ impl Spline {
         }
     }
 
+    /// The knots.
+    pub fn grid(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// The values at the knots.
+    pub fn values(&self) -> &[f64] {
+        &self.y
+    }
+
+    /// The slopes dy/dx at the knots.
+    pub fn slopes(&self) -> &[f64] {
+        &self.d
+    }
+
     /// (value, first derivative) at `x`.
     #[inline]
     pub fn eval(&self, x: f64) -> (f64, f64) {
         let n = self.x.len();
-        let (x0, xn) = (self.x[0], self.x[n - 1]);
-        if x < x0 {
-            return (self.y[0] + self.d[0] * (x - x0), self.d[0]);
+        if x < self.x[0] {
+            return self.end(false).eval(x);
         }
-        if x > xn {
-            return (self.y[n - 1] + self.d[n - 1] * (x - xn), self.d[n - 1]);
+        if x > self.x[n - 1] {
+            return self.end(true).eval(x);
         }
         let i = interval(&self.x, x);
         let h = self.x[i + 1] - self.x[i];
         let t = (x - self.x[i]) / h;
-        let (y0, y1) = (self.y[i], self.y[i + 1]);
-        let (m0, m1) = (self.d[i] * h, self.d[i + 1] * h);
-        let t2 = t * t;
-        let t3 = t2 * t;
-        let v = (2.0 * t3 - 3.0 * t2 + 1.0) * y0
-            + (t3 - 2.0 * t2 + t) * m0
-            + (-2.0 * t3 + 3.0 * t2) * y1
-            + (t3 - t2) * m1;
-        let dv = ((6.0 * t2 - 6.0 * t) * y0
-            + (3.0 * t2 - 4.0 * t + 1.0) * m0
-            + (-6.0 * t2 + 6.0 * t) * y1
-            + (3.0 * t2 - 2.0 * t) * m1)
-            / h;
-        (v, dv)
+        hermite(
+            t,
+            h,
+            [self.y[i], self.y[i + 1]],
+            [self.d[i] * h, self.d[i + 1] * h],
+        )
     }
+
+    /// The tangent line the spline continues along below its first knot
+    /// (`last` false) or above its last.
+    #[inline]
+    pub(crate) fn end(&self, last: bool) -> SplineEnd {
+        let k = if last { self.x.len() - 1 } else { 0 };
+        SplineEnd {
+            x: self.x[k],
+            y: self.y[k],
+            d: self.d[k],
+        }
+    }
+}
+
+/// Where a [`Spline`] continues linearly: y + d (x − x_end).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SplineEnd {
+    pub x: f64,
+    pub y: f64,
+    pub d: f64,
+}
+
+impl SplineEnd {
+    #[inline]
+    pub fn eval(&self, x: f64) -> (f64, f64) {
+        (self.y + self.d * (x - self.x), self.d)
+    }
+}
+
+/// (value, derivative) of one cubic Hermite piece of width `h` at the
+/// fraction `t`, from the end values `y` and the end slopes times the width
+/// `m` (the one formula of [`Spline::eval`] and the controller's compiled
+/// tables, so both round alike).
+#[inline]
+pub(crate) fn hermite(t: f64, h: f64, y: [f64; 2], m: [f64; 2]) -> (f64, f64) {
+    let ([y0, y1], [m0, m1]) = (y, m);
+    let t2 = t * t;
+    let t3 = t2 * t;
+    let v = (2.0 * t3 - 3.0 * t2 + 1.0) * y0
+        + (t3 - 2.0 * t2 + t) * m0
+        + (-2.0 * t3 + 3.0 * t2) * y1
+        + (t3 - t2) * m1;
+    let dv = ((6.0 * t2 - 6.0 * t) * y0
+        + (3.0 * t2 - 4.0 * t + 1.0) * m0
+        + (-6.0 * t2 + 6.0 * t) * y1
+        + (3.0 * t2 - 2.0 * t) * m1)
+        / h;
+    (v, dv)
 }
 
 #[cfg(test)]
@@ -304,6 +392,44 @@ mod tests {
         assert_eq!(Table::new(vec![0.0], vec![0.0]), Err(TableError::TooShort));
         assert!(Spline::natural(vec![0.0, 1.0], vec![0.0, f64::NAN]).is_err());
         assert!(Spline::hermite(vec![0.0, 1.0], vec![0.0, 1.0], vec![0.0]).is_err());
+    }
+
+    /// The O(1) search gives the binary search's interval everywhere: at
+    /// and next to every node, between nodes, outside the grid, for uniform,
+    /// uneven and two-point grids.
+    #[test]
+    fn interval_is_the_binary_search_interval() {
+        let binary = |grid: &[f64], x: f64| {
+            let n = grid.len();
+            if x <= grid[0] {
+                0
+            } else if x >= grid[n - 1] {
+                n - 2
+            } else {
+                grid.partition_point(|g| *g <= x)
+                    .saturating_sub(1)
+                    .min(n - 2)
+            }
+        };
+        let uniform_deg: Vec<f64> = (0..29)
+            .map(|i| (-10.0 + 2.5 * i as f64).to_radians())
+            .collect();
+        let uneven = vec![-1.0, -0.2, 0.0, 0.05, 0.9, 1.0, 3.5];
+        let two = vec![0.0, 1.0];
+        for grid in [&uniform_deg, &uneven, &two] {
+            let mut xs = vec![f64::NAN, -10.0, 10.0];
+            for w in grid.windows(2) {
+                for k in 0..=8 {
+                    xs.push(w[0] + (w[1] - w[0]) * k as f64 / 8.0);
+                }
+            }
+            for &g in grid.iter() {
+                xs.extend([g, g.next_down(), g.next_up()]);
+            }
+            for x in xs {
+                assert_eq!(interval(grid, x), binary(grid, x), "x = {x} on {grid:?}");
+            }
+        }
     }
 
     #[test]
