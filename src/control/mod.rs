@@ -13,6 +13,7 @@
 
 pub mod allocation;
 pub mod backstepping;
+pub mod coefficients;
 pub mod frames;
 pub mod from_airframe;
 pub mod model;
@@ -23,11 +24,13 @@ pub mod zoh;
 
 use nalgebra::Vector3;
 
-pub use allocation::{Allocator, DirectInverse};
+pub use allocation::{Allocator, ControlEffectiveness, DirectInverse};
 pub use backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput, ChannelLawOutput};
+pub use coefficients::CoefficientTables;
 pub use from_airframe::ModelError;
 pub use model::{
-    ControllerModel, FlightCondition, FlightData, ModelScales, MomentModel, SinCos, SurfaceLimits,
+    AeroCoefficients, ControllerModel, FlightCondition, FlightData, ModelScales, MomentModel,
+    SinCos, SurfaceLimits,
 };
 pub use observer::{Observer, ObserverGains};
 pub use reference::{Prefilter, PrefilterGains, Reference};
@@ -94,20 +97,23 @@ pub struct Measurements {
 
 impl Measurements {
     fn first_invalid(&self) -> Option<&'static str> {
-        let fields = [
-            ("alpha", self.alpha_rad),
-            ("beta", self.beta_rad),
-            ("p", self.omega_body_radps[0]),
-            ("q", self.omega_body_radps[1]),
-            ("r", self.omega_body_radps[2]),
-            ("roll", self.roll_rad),
-            ("pitch", self.pitch_rad),
-            ("airspeed", self.airspeed_mps),
-            ("altitude", self.altitude_m),
-            ("thrust", self.thrust_n),
+        const NAMES: [&str; 10] = [
+            "alpha", "beta", "p", "q", "r", "roll", "pitch", "airspeed", "altitude", "thrust",
         ];
-        if let Some((name, _)) = fields.iter().find(|(_, v)| !v.is_finite()) {
-            return Some(name);
+        let values = [
+            self.alpha_rad,
+            self.beta_rad,
+            self.omega_body_radps[0],
+            self.omega_body_radps[1],
+            self.omega_body_radps[2],
+            self.roll_rad,
+            self.pitch_rad,
+            self.airspeed_mps,
+            self.altitude_m,
+            self.thrust_n,
+        ];
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Some(NAMES[i]);
         }
         if self.airspeed_mps < MIN_AIRSPEED_MPS {
             return Some("airspeed below the model's range");
@@ -130,6 +136,14 @@ pub struct Setpoint {
     pub alpha_rad: f64,
     pub beta_rad: f64,
     pub ps_radps: f64,
+}
+
+impl Setpoint {
+    fn first_invalid(&self) -> Option<&'static str> {
+        let finite =
+            self.alpha_rad.is_finite() && self.beta_rad.is_finite() && self.ps_radps.is_finite();
+        (!finite).then_some("setpoint not finite")
+    }
 }
 
 /// Whether this step's output is fresh or the last good command held.
@@ -198,23 +212,31 @@ impl ControlOutput {
         }
     }
 
+    /// Whether every command and every estimate is finite (the surfaces are
+    /// clamped, but a 0/0 in the normalisation is not).
+    #[inline]
     fn all_finite(&self) -> bool {
         let t = &self.telemetry;
-        self.u_stab_radps2
-            .iter()
-            .chain(self.surfaces_rad.iter())
-            .chain(self.surfaces_norm.iter())
-            .chain(
-                [
-                    t.alpha.u,
-                    t.alpha.rate_hat,
-                    t.beta.u,
-                    t.beta.rate_hat,
-                    t.u_ps,
-                ]
-                .iter(),
-            )
-            .all(|v| v.is_finite())
+        // as in `first_invalid`: a finite sum means finite terms, and an
+        // overflowing one is settled term by term
+        let terms = [
+            self.u_stab_radps2[0],
+            self.u_stab_radps2[1],
+            self.u_stab_radps2[2],
+            self.surfaces_rad[0],
+            self.surfaces_rad[1],
+            self.surfaces_rad[2],
+            self.surfaces_norm[0],
+            self.surfaces_norm[1],
+            self.surfaces_norm[2],
+            t.alpha.u,
+            t.alpha.rate_hat,
+            t.beta.u,
+            t.beta.rate_hat,
+            t.u_ps,
+        ];
+        let sum = terms.iter().fold(0.0, |acc, v| acc + v);
+        sum.is_finite() || terms.iter().all(|v| v.is_finite())
     }
 }
 
@@ -224,6 +246,9 @@ impl ControlOutput {
 pub struct Controller {
     base_model: ControllerModel,
     model: ControllerModel,
+    /// `model`'s tables compiled for the loop (`None`: evaluated table by
+    /// table, for a model whose tables do not share two grids)
+    tables: Option<CoefficientTables>,
     gains: ControlGains,
     obs_alpha: Observer,
     obs_beta: Observer,
@@ -237,8 +262,10 @@ pub struct Controller {
 impl Controller {
     pub fn new(model: ControllerModel, gains: &ControlGains) -> Self {
         let dt = gains.dt_s();
+        let scaled = model.scaled(&gains.model_scales);
         Self {
-            model: model.scaled(&gains.model_scales),
+            tables: CoefficientTables::new(&scaled),
+            model: scaled,
             base_model: model,
             gains: *gains,
             obs_alpha: Observer::new(gains.observer, dt),
@@ -268,6 +295,7 @@ impl Controller {
         self.ref_beta.retune(gains.prefilter, dt);
         if gains.model_scales != self.gains.model_scales {
             self.model = self.base_model.scaled(&gains.model_scales);
+            self.tables = CoefficientTables::new(&self.model);
         }
         self.gains = *gains;
     }
@@ -311,30 +339,22 @@ impl Controller {
     /// a bad result) holds the last good command and leaves the state as it
     /// was.
     pub fn step(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
-        let reason = m.first_invalid().map(str::to_string).or_else(|| {
-            (![sp.alpha_rad, sp.beta_rad, sp.ps_radps]
-                .iter()
-                .all(|v| v.is_finite()))
-            .then(|| "setpoint not finite".to_string())
-        });
-        if let Some(reason) = reason {
-            return self.hold(reason);
+        if let Some(reason) = first_invalid(m, sp) {
+            return self.hold(reason.to_string());
         }
-        let (out, commit) = self.compute(m, sp);
-        if out.all_finite() {
-            // advance the observers with the applied (saturated) inputs and
-            // the prefilters with the held commands — only after a good step
-            self.obs_alpha
-                .update(commit.alpha_rad, commit.f_alpha, commit.u_alpha);
-            self.obs_beta
-                .update(commit.beta_rad, commit.f_beta, commit.u_beta);
-            self.ref_alpha.advance(sp.alpha_rad);
-            self.ref_beta.advance(sp.beta_rad);
-            self.last_good = out.clone();
-            out
-        } else {
-            self.hold("non-finite result".to_string())
+        let out = self.compute(m, sp);
+        if !out.all_finite() {
+            return self.hold("non-finite result".to_string());
         }
+        // advance the observers with the applied (saturated) inputs and the
+        // prefilters with the held commands — only after a good step
+        let t = &out.telemetry;
+        self.obs_alpha.update(t.alpha.y, t.alpha.f, t.alpha.u);
+        self.obs_beta.update(t.beta.y, t.beta.f, t.beta.u);
+        self.ref_alpha.advance(sp.alpha_rad);
+        self.ref_beta.advance(sp.beta_rad);
+        self.last_good.clone_from(&out);
+        out
     }
 
     fn hold(&self, reason: String) -> ControlOutput {
@@ -343,31 +363,47 @@ impl Controller {
         out
     }
 
-    /// The command for this sample and the observers' inputs; the observers
-    /// and prefilters are not advanced here.
-    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> (ControlOutput, StateUpdate) {
-        let g = self.gains;
+    /// The model's coefficients at `alpha_rad`.
+    #[inline]
+    fn coefficients(&self, alpha_rad: f64) -> AeroCoefficients {
+        match &self.tables {
+            Some(tables) => tables.eval(alpha_rad),
+            None => self.model.coefficients(alpha_rad),
+        }
+    }
+
+    /// The command for this sample; the observers and prefilters are not
+    /// advanced here (their inputs are in the telemetry: y, f and the
+    /// saturated u of each channel).
+    #[inline]
+    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
+        let rho = self.density_kgm3(m.altitude_m);
+        let g = &self.gains;
         let omega_body = Vector3::from(m.omega_body_radps);
         let alpha_sc = SinCos::of(m.alpha_rad);
-        let omega_stab =
-            frames::stab_to_body_sc(alpha_sc.sin, alpha_sc.cos).transpose() * omega_body;
+        let omega_stab = frames::body_to_stab_rates_sc(alpha_sc.sin, alpha_sc.cos, &omega_body);
         let ps = omega_stab.x;
-        let rho = self.density_kgm3(m.altitude_m);
-        let fc = FlightCondition::from(FlightData {
-            alpha_rad: m.alpha_rad,
-            beta_rad: m.beta_rad,
-            ps_radps: ps,
-            airspeed_mps: m.airspeed_mps,
-            roll_rad: m.roll_rad,
-            pitch_rad: m.pitch_rad,
-            thrust_n: m.thrust_n,
-            qbar_pa: 0.5 * rho * m.airspeed_mps * m.airspeed_mps,
-        });
-        let k02 = g.observer.k02();
+        let fc = FlightCondition::with_alpha(
+            FlightData {
+                alpha_rad: m.alpha_rad,
+                beta_rad: m.beta_rad,
+                ps_radps: ps,
+                airspeed_mps: m.airspeed_mps,
+                roll_rad: m.roll_rad,
+                pitch_rad: m.pitch_rad,
+                thrust_n: m.thrust_n,
+                qbar_pa: 0.5 * rho * m.airspeed_mps * m.airspeed_mps,
+            },
+            alpha_sc,
+        );
+        let coefficients = self.coefficients(m.alpha_rad);
         let sat = |v: f64, lim: f64| v.clamp(-lim, lim);
 
         // α channel: η = [α, q_s], u = u2
-        let (fa, fa_p) = self.model.f_alpha(&fc);
+        let (fa, fa_p) = self
+            .model
+            .f_alpha_at(&fc, coefficients.cl, coefficients.cl_alpha_per_rad);
+        let obs = &self.obs_alpha;
         let ra = self.ref_alpha.current(sp.alpha_rad);
         let la = channel_law(
             &ChannelGains {
@@ -376,18 +412,32 @@ impl Controller {
             },
             &ChannelInput {
                 y: m.alpha_rad,
-                eta1_hat: self.obs_alpha.eta1_hat(),
-                eta2_hat: self.obs_alpha.eta2_hat(),
+                eta1_hat: obs.eta1_hat(),
+                eta2_hat: obs.eta2_hat(),
                 f: fa,
                 f_prime: fa_p,
-                k02,
+                k02: obs.k02(),
                 reference: ra,
             },
         );
         let u2 = sat(la.u, g.u_max_radps2[1]);
+        let alpha = ChannelTelemetry {
+            r: ra.r,
+            r_dot: ra.r_dot,
+            r_ddot: ra.r_ddot,
+            y: m.alpha_rad,
+            y_hat: obs.eta1_hat(),
+            rate_hat: obs.eta2_hat(),
+            f: fa,
+            f_prime: fa_p,
+            z1: la.z1,
+            z2: la.z2,
+            u: u2,
+        };
 
         // β channel: η = [β, −r_s], u = −u3
-        let (fb, fb_p) = self.model.f_beta(&fc);
+        let (fb, fb_p) = self.model.f_beta_at(&fc, coefficients.cy_beta_per_rad);
+        let obs = &self.obs_beta;
         let rb = self.ref_beta.current(sp.beta_rad);
         let lb = channel_law(
             &ChannelGains {
@@ -396,82 +446,63 @@ impl Controller {
             },
             &ChannelInput {
                 y: m.beta_rad,
-                eta1_hat: self.obs_beta.eta1_hat(),
-                eta2_hat: self.obs_beta.eta2_hat(),
+                eta1_hat: obs.eta1_hat(),
+                eta2_hat: obs.eta2_hat(),
                 f: fb,
                 f_prime: fb_p,
-                k02,
+                k02: obs.k02(),
                 reference: rb,
             },
         );
         let v_beta = sat(lb.u, g.u_max_radps2[2]);
         let u3 = -v_beta;
+        let beta = ChannelTelemetry {
+            r: rb.r,
+            r_dot: rb.r_dot,
+            r_ddot: rb.r_ddot,
+            y: m.beta_rad,
+            y_hat: obs.eta1_hat(),
+            rate_hat: obs.eta2_hat(),
+            f: fb,
+            f_prime: fb_p,
+            z1: lb.z1,
+            z2: lb.z2,
+            u: v_beta,
+        };
 
         let u1_raw = roll_rate_law(g.c_ps, sp.ps_radps, ps);
         let u1 = sat(u1_raw, g.u_max_radps2[0]);
         let u = Vector3::new(u1, u2, u3);
 
         // allocation: α̇ from the estimated q_s and the model's f_α
-        let alpha_dot = self.obs_alpha.eta2_hat() + fa;
-        let omega_dot_body = frames::body_accel_from_stab(m.alpha_rad, alpha_dot, &omega_stab, &u);
+        let alpha_dot = alpha.rate_hat + fa;
+        let omega_dot_body =
+            frames::body_accel_from_stab_sc(alpha_sc.sin, alpha_sc.cos, alpha_dot, &omega_stab, &u);
         let required =
             allocation::required_moment(&self.model.inertia_kgm2, &omega_body, &omega_dot_body);
-        let (aero, effectiveness) = self.model.moments(&fc, &m.omega_body_radps);
+        let (aero, effectiveness) = self
+            .model
+            .moments_at(&fc, &m.omega_body_radps, &coefficients);
+        let surfaces = &self.model.surfaces;
         let (surfaces_rad, clamped) =
-            DirectInverse.allocate(&(required - aero), &effectiveness, &self.model.surfaces);
-        let surfaces_norm = [0, 1, 2]
-            .map(|i| (surfaces_rad[i] / self.model.surfaces[i].norm_scale_rad).clamp(-1.0, 1.0));
+            DirectInverse.allocate_structured(&(required - aero), &effectiveness, surfaces);
+        let norm = |i: usize| (surfaces_rad[i] / surfaces[i].norm_scale_rad).clamp(-1.0, 1.0);
 
-        let telemetry = ControlTelemetry {
-            alpha: ChannelTelemetry {
-                r: ra.r,
-                r_dot: ra.r_dot,
-                r_ddot: ra.r_ddot,
-                y: m.alpha_rad,
-                y_hat: self.obs_alpha.eta1_hat(),
-                rate_hat: self.obs_alpha.eta2_hat(),
-                f: fa,
-                f_prime: fa_p,
-                z1: la.z1,
-                z2: la.z2,
-                u: u2,
-            },
-            beta: ChannelTelemetry {
-                r: rb.r,
-                r_dot: rb.r_dot,
-                r_ddot: rb.r_ddot,
-                y: m.beta_rad,
-                y_hat: self.obs_beta.eta1_hat(),
-                rate_hat: self.obs_beta.eta2_hat(),
-                f: fb,
-                f_prime: fb_p,
-                z1: lb.z1,
-                z2: lb.z2,
-                u: v_beta,
-            },
-            ps_ref_radps: sp.ps_radps,
-            ps_radps: ps,
-            u_ps: u1,
-        };
-
-        let commit = StateUpdate {
-            alpha_rad: m.alpha_rad,
-            f_alpha: fa,
-            u_alpha: u2,
-            beta_rad: m.beta_rad,
-            f_beta: fb,
-            u_beta: v_beta,
-        };
-        let out = ControlOutput {
+        ControlOutput {
             u_stab_radps2: [u1, u2, u3],
             surfaces_rad,
-            surfaces_norm,
+            surfaces_norm: [norm(0), norm(1), norm(2)],
             u_saturated: [u1 != u1_raw, u2 != la.u, v_beta != lb.u],
             surfaces_clamped: clamped,
             status: ControlStatus::Ok,
-            telemetry,
-        };
-        (out, commit)
+            telemetry: ControlTelemetry {
+                alpha,
+                beta,
+                ps_ref_radps: sp.ps_radps,
+                ps_radps: ps,
+                u_ps: u1,
+            },
+        }
     }
 
     /// ISA density at the measured altitude, recomputed only when it changes.
@@ -483,14 +514,27 @@ impl Controller {
     }
 }
 
-/// The observers' inputs of one sample, applied once the output is known to
-/// be good.
-#[derive(Debug, Clone, Copy)]
-struct StateUpdate {
-    alpha_rad: f64,
-    f_alpha: f64,
-    u_alpha: f64,
-    beta_rad: f64,
-    f_beta: f64,
-    u_beta: f64,
+/// Why this sample's inputs cannot be used, if they cannot.
+#[inline]
+fn first_invalid(m: &Measurements, sp: &Setpoint) -> Option<&'static str> {
+    // A sum of finite numbers is finite unless it overflows, and any NaN or
+    // ±∞ makes it NaN or ±∞: a finite sum clears all thirteen at once.
+    let sum = m.alpha_rad
+        + m.beta_rad
+        + m.omega_body_radps[0]
+        + m.omega_body_radps[1]
+        + m.omega_body_radps[2]
+        + m.roll_rad
+        + m.pitch_rad
+        + m.airspeed_mps
+        + m.altitude_m
+        + m.thrust_n
+        + sp.alpha_rad
+        + sp.beta_rad
+        + sp.ps_radps;
+    let in_range = m.airspeed_mps >= MIN_AIRSPEED_MPS && m.beta_rad.abs() <= MAX_BETA_RAD;
+    if sum.is_finite() && in_range {
+        return None;
+    }
+    m.first_invalid().or_else(|| sp.first_invalid())
 }

@@ -8,6 +8,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::allocation::ControlEffectiveness;
 use super::table::{GridTables, Spline, Table};
 
 /// Multipliers on the model for mismatch studies (1 = the airframe file).
@@ -110,14 +111,41 @@ pub struct FlightCondition {
 impl From<FlightData> for FlightCondition {
     #[inline]
     fn from(data: FlightData) -> Self {
+        Self::with_alpha(data, SinCos::of(data.alpha_rad))
+    }
+}
+
+impl FlightCondition {
+    /// The condition for `data`, with sin α and cos α already evaluated.
+    #[inline]
+    pub fn with_alpha(data: FlightData, alpha: SinCos) -> Self {
         Self {
-            alpha: SinCos::of(data.alpha_rad),
+            alpha,
             beta: SinCos::of(data.beta_rad),
             roll: SinCos::of(data.roll_rad),
             pitch: SinCos::of(data.pitch_rad),
             data,
         }
     }
+}
+
+/// Every α-dependent coefficient of the model at one α: the tables
+/// evaluated once per step and shared by f_α, f_β and the moment model.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AeroCoefficients {
+    /// C_L(α)
+    pub cl: f64,
+    /// ∂C_L/∂α (per radian)
+    pub cl_alpha_per_rad: f64,
+    /// C_Yβ(α) (per radian)
+    pub cy_beta_per_rad: f64,
+    /// C_m(α) at zero deflection
+    pub cm: f64,
+    /// [C_mq, C_mδe], as [`MomentModel::longitudinal`]
+    pub longitudinal: [f64; 2],
+    /// [C_lβ, C_lp, C_lr, C_nβ, C_np, C_nr, C_lδa, C_lδr, C_nδa, C_nδr], as
+    /// [`MomentModel::lateral`]
+    pub lateral: [f64; 10],
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -152,11 +180,32 @@ impl ControllerModel {
         m
     }
 
+    /// Every table at `alpha_rad`, one table at a time (the reference for
+    /// the controller's compiled tables, [`super::coefficients`]).
+    pub fn coefficients(&self, alpha_rad: f64) -> AeroCoefficients {
+        let (cl, cl_alpha_per_rad) = self.cl.eval(alpha_rad);
+        AeroCoefficients {
+            cl,
+            cl_alpha_per_rad,
+            cy_beta_per_rad: self.cy_beta.eval(alpha_rad),
+            cm: self.moments.cm.eval(alpha_rad).0,
+            longitudinal: self.moments.longitudinal.eval(alpha_rad),
+            lateral: self.moments.lateral.eval(alpha_rad),
+        }
+    }
+
     /// f_α = −p_s tan β + (−L(α) − F_T sin α + m g1)/(m V_T cos β) and
     /// ∂f_α/∂α at the condition's α (seed eq. 6 with g1, not the printed g2).
     #[inline]
     pub fn f_alpha(&self, fc: &FlightCondition) -> (f64, f64) {
-        let (cl, dcl) = self.cl.eval(fc.data.alpha_rad);
+        let (cl, cl_alpha) = self.cl.eval(fc.data.alpha_rad);
+        self.f_alpha_at(fc, cl, cl_alpha)
+    }
+
+    /// [`Self::f_alpha`] with C_L and ∂C_L/∂α already evaluated at the
+    /// condition's α.
+    #[inline]
+    pub fn f_alpha_at(&self, fc: &FlightCondition, cl: f64, cl_alpha_per_rad: f64) -> (f64, f64) {
         let (sa, ca) = (fc.alpha.sin, fc.alpha.cos);
         let (sb, cb) = (fc.beta.sin, fc.beta.cos);
         let (st, ct) = (fc.pitch.sin, fc.pitch.cos);
@@ -167,7 +216,7 @@ impl ControllerModel {
         let den = self.mass_kg * fc.data.airspeed_mps * cb;
         let f = -fc.data.ps_radps * sb / cb
             + (-qs * cl - fc.data.thrust_n * sa + self.mass_kg * g1) / den;
-        let df = (-qs * dcl - fc.data.thrust_n * ca + self.mass_kg * dg1) / den;
+        let df = (-qs * cl_alpha_per_rad - fc.data.thrust_n * ca + self.mass_kg * dg1) / den;
         (f, df)
     }
 
@@ -175,7 +224,13 @@ impl ControllerModel {
     /// condition's β (seed eq. 8 with g2, not the printed g3).
     #[inline]
     pub fn f_beta(&self, fc: &FlightCondition) -> (f64, f64) {
-        let cyb = self.cy_beta.eval(fc.data.alpha_rad);
+        self.f_beta_at(fc, self.cy_beta.eval(fc.data.alpha_rad))
+    }
+
+    /// [`Self::f_beta`] with C_Yβ already evaluated at the condition's α.
+    #[inline]
+    pub fn f_beta_at(&self, fc: &FlightCondition, cy_beta_per_rad: f64) -> (f64, f64) {
+        let cyb = cy_beta_per_rad;
         let (sb, cb) = (fc.beta.sin, fc.beta.cos);
         let (sa, ca) = (fc.alpha.sin, fc.alpha.cos);
         let (st, ct) = (fc.pitch.sin, fc.pitch.cos);
@@ -199,33 +254,42 @@ impl ControllerModel {
         fc: &FlightCondition,
         omega_body_radps: &[f64; 3],
     ) -> (Vector3<f64>, Matrix3<f64>) {
-        let a = fc.data.alpha_rad;
-        let (cm, _) = self.moments.cm.eval(a);
-        let [cm_q, cm_de] = self.moments.longitudinal.eval(a);
-        let [cl_b, cl_p, cl_r, cn_b, cn_p, cn_r, cl_da, cl_dr, cn_da, cn_dr] =
-            self.moments.lateral.eval(a);
+        let c = self.coefficients(fc.data.alpha_rad);
+        let (m0, eff) = self.moments_at(fc, omega_body_radps, &c);
+        (m0, eff.matrix())
+    }
+
+    /// [`Self::moments`] from coefficients already evaluated at the
+    /// condition's α, with ∂M/∂δ as its five structural non-zeros.
+    #[inline]
+    pub fn moments_at(
+        &self,
+        fc: &FlightCondition,
+        omega_body_radps: &[f64; 3],
+        coefficients: &AeroCoefficients,
+    ) -> (Vector3<f64>, ControlEffectiveness) {
+        let cm = coefficients.cm;
+        let [cm_q, cm_de] = coefficients.longitudinal;
+        let [cl_b, cl_p, cl_r, cn_b, cn_p, cn_r, cl_da, cl_dr, cn_da, cn_dr] = coefficients.lateral;
         let v2 = 2.0 * fc.data.airspeed_mps;
         let (b, c) = (self.b_ref_m, self.c_ref_m);
         let p_hat = omega_body_radps[0] * b / v2;
         let q_hat = omega_body_radps[1] * c / v2;
         let r_hat = omega_body_radps[2] * b / v2;
         let qs = fc.data.qbar_pa * self.s_ref_m2;
+        let (qsb, qsc) = (qs * b, qs * c);
         let m0 = Vector3::new(
-            qs * b * (cl_b * fc.data.beta_rad + cl_p * p_hat + cl_r * r_hat),
-            qs * c * (cm + cm_q * q_hat) + self.z_thrust_m * fc.data.thrust_n,
-            qs * b * (cn_b * fc.data.beta_rad + cn_p * p_hat + cn_r * r_hat),
+            qsb * (cl_b * fc.data.beta_rad + cl_p * p_hat + cl_r * r_hat),
+            qsc * (cm + cm_q * q_hat) + self.z_thrust_m * fc.data.thrust_n,
+            qsb * (cn_b * fc.data.beta_rad + cn_p * p_hat + cn_r * r_hat),
         );
-        let eff = Matrix3::new(
-            0.0,
-            qs * b * cl_da,
-            qs * b * cl_dr,
-            qs * c * cm_de,
-            0.0,
-            0.0,
-            0.0,
-            qs * b * cn_da,
-            qs * b * cn_dr,
-        );
+        let eff = ControlEffectiveness {
+            l_aileron_nmprad: qsb * cl_da,
+            l_rudder_nmprad: qsb * cl_dr,
+            m_elevator_nmprad: qsc * cm_de,
+            n_aileron_nmprad: qsb * cn_da,
+            n_rudder_nmprad: qsb * cn_dr,
+        };
         (m0, eff)
     }
 }
