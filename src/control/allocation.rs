@@ -150,12 +150,13 @@ pub fn solve3_structured(b: &ControlEffectiveness, m: &Vector3<f64>) -> Option<V
     let (n_a, n_r) = (b.n_aileron_nmprad, b.n_rudder_nmprad);
     let k = n_a * l_r - l_a * n_r;
     let det = m_e * k;
-    let scale = l_a
-        .abs()
-        .max(l_r.abs())
-        .max(m_e.abs())
-        .max(n_a.abs())
-        .max(n_r.abs());
+    // max |B_ij|; a NaN entry makes det NaN, refused before scale matters,
+    // so a plain comparison does (f64::max would also sort out NaNs)
+    let max = |a: f64, b: f64| if b > a { b } else { a };
+    let scale = max(
+        max(max(l_a.abs(), l_r.abs()), max(m_e.abs(), n_a.abs())),
+        n_r.abs(),
+    );
     if !det.is_finite() || det.abs() <= f64::EPSILON * scale * scale * scale {
         return None;
     }

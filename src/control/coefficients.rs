@@ -1,12 +1,13 @@
-//! The model's α tables compiled for the loop: every table on one grid is
-//! evaluated from a single interval search, and one row per interval holds
-//! all of that interval's columns with the widths, differences and Hermite
-//! slope terms precomputed.
+//! The model's α tables compiled for the loop: one interval search per
+//! step for all of them, and one row per interval that holds every column
+//! with the widths, differences and Hermite slope terms precomputed.
 //!
-//! The arithmetic is the tables' own, term for term (a precomputed
-//! difference or product is the same rounding done once), so
-//! [`CoefficientTables::eval`] gives [`ControllerModel::coefficients`]'s
-//! values to the bit.
+//! The longitudinal and the lateral tables have grids of their own; the
+//! search runs on the union of the two, each of whose intervals lies inside
+//! one interval of either grid, so its row carries both pieces. The
+//! arithmetic is the tables' own, term for term (a precomputed difference or
+//! product is the same rounding done once), so [`CoefficientTables::eval`]
+//! gives [`ControllerModel::coefficients`]'s values to the bit.
 
 use super::model::{AeroCoefficients, ControllerModel};
 use super::table::{hermite, interval, SplineEnd};
@@ -22,38 +23,46 @@ struct HermitePiece {
     m: [f64; 2],
 }
 
-/// One interval of the longitudinal grid.
+/// One interval of the union grid: the longitudinal and the lateral
+/// interval that hold it.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct LonRow {
-    x0_rad: f64,
-    h_rad: f64,
+struct Row {
+    /// start and width of the longitudinal interval
+    lon_x0_rad: f64,
+    lon_h_rad: f64,
     cl: HermitePiece,
     cm: HermitePiece,
     /// [C_mq, C_mδe] at the interval's start, and their differences across it
-    y0: [f64; 2],
-    dy: [f64; 2],
+    lon_y0: [f64; 2],
+    lon_dy: [f64; 2],
+    /// start and width of the lateral interval
+    lat_x0_rad: f64,
+    lat_h_rad: f64,
+    /// [C_Yβ, lateral…] at its start, and their differences across it
+    lat_y0: [f64; LAT_COLUMNS],
+    lat_dy: [f64; LAT_COLUMNS],
 }
 
-/// One interval of the lateral grid: [C_Yβ, lateral…] at its start and
-/// their differences across it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct LatRow {
-    x0_rad: f64,
-    h_rad: f64,
-    y0: [f64; LAT_COLUMNS],
-    dy: [f64; LAT_COLUMNS],
-}
-
-/// The α tables of a [`ControllerModel`] laid out for one search per grid.
+/// The α tables of a [`ControllerModel`] laid out for one search per step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CoefficientTables {
-    lon_grid_rad: Vec<f64>,
-    lon: Vec<LonRow>,
-    /// the tangent lines C_L and C_m continue along outside their grid
+    /// both grids' points, merged
+    grid_rad: Vec<f64>,
+    rows: Vec<Row>,
+    /// the grids' ends: the linear tables hold their end values beyond them
+    lon_range_rad: [f64; 2],
+    lat_range_rad: [f64; 2],
+    /// the tangent lines C_L and C_m continue along beyond their grid
     cl_ends: [SplineEnd; 2],
     cm_ends: [SplineEnd; 2],
-    lat_grid_rad: Vec<f64>,
-    lat: Vec<LatRow>,
+}
+
+/// The points of two strictly increasing grids, merged (each once).
+fn union(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut u: Vec<f64> = a.iter().chain(b).copied().collect();
+    u.sort_by(f64::total_cmp);
+    u.dedup();
+    u
 }
 
 impl CoefficientTables {
@@ -77,48 +86,50 @@ impl CoefficientTables {
         } else {
             return None;
         };
-
+        let mut lat_cols: [&[f64]; LAT_COLUMNS] = [&cy_column; LAT_COLUMNS];
+        for (c, col) in lat_cols.iter_mut().skip(1).enumerate() {
+            *col = mm.lateral.column(c);
+        }
+        let lon_cols = [mm.longitudinal.column(0), mm.longitudinal.column(1)];
         let (cl_y, cl_d) = (model.cl.values(), model.cl.slopes());
         let (cm_y, cm_d) = (mm.cm.values(), mm.cm.slopes());
-        let lon_cols = [mm.longitudinal.column(0), mm.longitudinal.column(1)];
-        let lon = (0..lon_grid.len() - 1)
-            .map(|i| {
+
+        let grid = union(lon_grid, lat_grid);
+        let rows = grid[..grid.len() - 1]
+            .iter()
+            .map(|&start| {
+                // every α of this union interval is in these intervals (no
+                // point of either grid lies inside it)
+                let i = interval(lon_grid, start);
+                let j = interval(lat_grid, start);
                 let h = lon_grid[i + 1] - lon_grid[i];
                 let piece = |y: &[f64], d: &[f64]| HermitePiece {
                     y: [y[i], y[i + 1]],
                     m: [d[i] * h, d[i + 1] * h],
                 };
-                LonRow {
-                    x0_rad: lon_grid[i],
-                    h_rad: h,
+                Row {
+                    lon_x0_rad: lon_grid[i],
+                    lon_h_rad: h,
                     cl: piece(cl_y, cl_d),
                     cm: piece(cm_y, cm_d),
-                    y0: lon_cols.map(|c| c[i]),
-                    dy: lon_cols.map(|c| c[i + 1] - c[i]),
+                    lon_y0: lon_cols.map(|c| c[i]),
+                    lon_dy: lon_cols.map(|c| c[i + 1] - c[i]),
+                    lat_x0_rad: lat_grid[j],
+                    lat_h_rad: lat_grid[j + 1] - lat_grid[j],
+                    lat_y0: lat_cols.map(|c| c[j]),
+                    lat_dy: lat_cols.map(|c| c[j + 1] - c[j]),
                 }
             })
             .collect();
 
-        let mut lat_cols: [&[f64]; LAT_COLUMNS] = [&cy_column; LAT_COLUMNS];
-        for (c, col) in lat_cols.iter_mut().skip(1).enumerate() {
-            *col = mm.lateral.column(c);
-        }
-        let lat = (0..lat_grid.len() - 1)
-            .map(|i| LatRow {
-                x0_rad: lat_grid[i],
-                h_rad: lat_grid[i + 1] - lat_grid[i],
-                y0: lat_cols.map(|c| c[i]),
-                dy: lat_cols.map(|c| c[i + 1] - c[i]),
-            })
-            .collect();
-
+        let ends = |g: &[f64]| [g[0], g[g.len() - 1]];
         Some(Self {
-            lon_grid_rad: lon_grid.to_vec(),
-            lon,
+            grid_rad: grid,
+            rows,
+            lon_range_rad: ends(lon_grid),
+            lat_range_rad: ends(lat_grid),
             cl_ends: [model.cl.end(false), model.cl.end(true)],
             cm_ends: [mm.cm.end(false), mm.cm.end(true)],
-            lat_grid_rad: lat_grid.to_vec(),
-            lat,
         })
     }
 
@@ -126,32 +137,34 @@ impl CoefficientTables {
     /// the C_L and C_m splines continued along their end tangents.
     #[inline]
     pub fn eval(&self, alpha_rad: f64) -> AeroCoefficients {
-        // longitudinal grid
-        let grid = &self.lon_grid_rad;
-        let (first, last) = (grid[0], grid[grid.len() - 1]);
-        let x = alpha_rad.clamp(first, last);
-        let row = &self.lon[interval(grid, x)];
-        let t = (x - row.x0_rad) / row.h_rad;
+        let grid = &self.grid_rad;
+        let x = alpha_rad.clamp(grid[0], grid[grid.len() - 1]);
+        let row = &self.rows[interval(grid, x)];
+
+        // longitudinal: t from α held to the grid, as each table does
+        let [first, last] = self.lon_range_rad;
+        let t = (alpha_rad.clamp(first, last) - row.lon_x0_rad) / row.lon_h_rad;
         let spline = |piece: &HermitePiece, ends: &[SplineEnd; 2]| {
             if alpha_rad < first {
                 ends[0].eval(alpha_rad)
             } else if alpha_rad > last {
                 ends[1].eval(alpha_rad)
             } else {
-                hermite(t, row.h_rad, piece.y, piece.m)
+                hermite(t, row.lon_h_rad, piece.y, piece.m)
             }
         };
         let (cl, cl_alpha_per_rad) = spline(&row.cl, &self.cl_ends);
         let (cm, _) = spline(&row.cm, &self.cm_ends);
-        let longitudinal = [row.y0[0] + t * row.dy[0], row.y0[1] + t * row.dy[1]];
+        let longitudinal = [
+            row.lon_y0[0] + t * row.lon_dy[0],
+            row.lon_y0[1] + t * row.lon_dy[1],
+        ];
 
-        // lateral grid
-        let grid = &self.lat_grid_rad;
-        let x = alpha_rad.clamp(grid[0], grid[grid.len() - 1]);
-        let row = &self.lat[interval(grid, x)];
-        let t = (x - row.x0_rad) / row.h_rad;
+        // lateral
+        let [first, last] = self.lat_range_rad;
+        let t = (alpha_rad.clamp(first, last) - row.lat_x0_rad) / row.lat_h_rad;
         let mut lat = [0.0; LAT_COLUMNS];
-        for ((v, y0), dy) in lat.iter_mut().zip(&row.y0).zip(&row.dy) {
+        for ((v, y0), dy) in lat.iter_mut().zip(&row.lat_y0).zip(&row.lat_dy) {
             *v = y0 + t * dy;
         }
         let [cy_beta_per_rad, lateral @ ..] = lat;

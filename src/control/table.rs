@@ -57,8 +57,10 @@ pub fn interval(grid: &[f64], x: f64) -> usize {
     if x >= last {
         return n - 2;
     }
-    // first < x < last: the guess is in 0..=n−2 (`as` saturates)
-    let guess = ((x - first) / (last - first) * (n - 1) as f64) as usize;
+    // first < x < last: the guess is in 0..=n−2 (`as` saturates; to u32,
+    // a third of the instructions of a saturating f64 → u64 on x86-64, and
+    // no grid has 2³² points)
+    let guess = ((x - first) / (last - first) * (n - 1) as f64) as u32 as usize;
     let mut i = guess.min(n - 2);
     while grid[i] > x {
         i -= 1;
