@@ -167,6 +167,70 @@ pub fn solve3_structured(b: &ControlEffectiveness, m: &Vector3<f64>) -> Option<V
     ))
 }
 
+/// The inertia tensor as the allocation multiplies by it every step: an
+/// airframe symmetric about its x–z plane (I_xy = I_yz = 0, as
+/// `inertia_tensor_kgm2` gives it) with the four zeros left out of the
+/// products, which leaves the same values; any other tensor in full.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Inertia {
+    /// entries (0,0), (0,2), (1,1), (2,0), (2,2) of
+    /// [[I_xx, 0, −I_xz], [0, I_yy, 0], [−I_xz, 0, I_zz]] (kg·m²)
+    PlaneSymmetric {
+        xx_kgm2: f64,
+        xz_kgm2: f64,
+        yy_kgm2: f64,
+        zx_kgm2: f64,
+        zz_kgm2: f64,
+    },
+    General(Matrix3<f64>),
+}
+
+impl Inertia {
+    pub fn new(inertia_kgm2: &Matrix3<f64>) -> Self {
+        let i = inertia_kgm2;
+        if [i[(0, 1)], i[(1, 0)], i[(1, 2)], i[(2, 1)]] == [0.0; 4] {
+            Self::PlaneSymmetric {
+                xx_kgm2: i[(0, 0)],
+                xz_kgm2: i[(0, 2)],
+                yy_kgm2: i[(1, 1)],
+                zx_kgm2: i[(2, 0)],
+                zz_kgm2: i[(2, 2)],
+            }
+        } else {
+            Self::General(*i)
+        }
+    }
+
+    /// I v, each row summed left to right as the matrix product does.
+    #[inline]
+    pub fn mul(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        match *self {
+            Self::PlaneSymmetric {
+                xx_kgm2,
+                xz_kgm2,
+                yy_kgm2,
+                zx_kgm2,
+                zz_kgm2,
+            } => Vector3::new(
+                xx_kgm2 * v.x + xz_kgm2 * v.z,
+                yy_kgm2 * v.y,
+                zx_kgm2 * v.x + zz_kgm2 * v.z,
+            ),
+            Self::General(i) => i * v,
+        }
+    }
+
+    /// [`required_moment`] with this tensor.
+    #[inline]
+    pub fn required_moment(
+        &self,
+        omega_body: &Vector3<f64>,
+        omega_dot_body: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        self.mul(omega_dot_body) + omega_body.cross(&self.mul(omega_body))
+    }
+}
+
 /// M = I ω̇ + ω × I ω (Euler's equations, body axes).
 #[inline]
 pub fn required_moment(
@@ -266,6 +330,29 @@ mod tests {
             assert_eq!(general, structured, "{e:?}, {m}");
         }
         assert!(solve3_structured(&parallel, &Vector3::x()).is_none());
+    }
+
+    /// The plane-symmetric products are the matrix products' values.
+    #[test]
+    fn inertia_without_its_zeros_gives_the_matrix_moment() {
+        let symmetric = Matrix3::new(2.1e4, 0.0, -1.3e3, 0.0, 8.1e4, 0.0, -1.3e3, 0.0, 9.9e4);
+        let general = Matrix3::new(2.1e4, 5.0, -1.3e3, 5.0, 8.1e4, -7.0, -1.3e3, -7.0, 9.9e4);
+        assert!(matches!(
+            Inertia::new(&symmetric),
+            Inertia::PlaneSymmetric { .. }
+        ));
+        assert!(matches!(Inertia::new(&general), Inertia::General(_)));
+        for k in 0..50 {
+            let t = k as f64;
+            let w = Vector3::new((0.3 * t).sin(), -(0.7 * t).cos(), 0.1 * t - 2.0);
+            let wd = Vector3::new(3.0 - 0.2 * t, (1.1 * t).sin() * 40.0, -(0.5 * t).cos());
+            for i in [symmetric, general] {
+                assert_eq!(
+                    Inertia::new(&i).required_moment(&w, &wd),
+                    required_moment(&i, &w, &wd)
+                );
+            }
+        }
     }
 
     #[test]

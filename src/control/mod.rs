@@ -24,7 +24,7 @@ pub mod zoh;
 
 use nalgebra::Vector3;
 
-pub use allocation::{Allocator, ControlEffectiveness, DirectInverse};
+pub use allocation::{Allocator, ControlEffectiveness, DirectInverse, Inertia};
 pub use backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput, ChannelLawOutput};
 pub use coefficients::CoefficientTables;
 pub use from_airframe::ModelError;
@@ -249,14 +249,16 @@ pub struct Controller {
     /// `model`'s tables compiled for the loop (`None`: evaluated table by
     /// table, for a model whose tables do not share two grids)
     tables: Option<CoefficientTables>,
+    /// `model`'s inertia tensor as the allocation multiplies by it
+    inertia: Inertia,
     gains: ControlGains,
     obs_alpha: Observer,
     obs_beta: Observer,
     ref_alpha: Prefilter,
     ref_beta: Prefilter,
     last_good: ControlOutput,
-    /// (altitude, ISA density) of the last sample
-    density_cache: (f64, f64),
+    /// (altitude, ½ ISA density) of the last sample
+    half_density_cache: (f64, f64),
 }
 
 impl Controller {
@@ -265,6 +267,7 @@ impl Controller {
         let scaled = model.scaled(&gains.model_scales);
         Self {
             tables: CoefficientTables::new(&scaled),
+            inertia: Inertia::new(&scaled.inertia_kgm2),
             model: scaled,
             base_model: model,
             gains: *gains,
@@ -273,7 +276,7 @@ impl Controller {
             ref_alpha: Prefilter::new(gains.prefilter, dt),
             ref_beta: Prefilter::new(gains.prefilter, dt),
             last_good: ControlOutput::neutral(),
-            density_cache: (f64::NAN, f64::NAN),
+            half_density_cache: (f64::NAN, f64::NAN),
         }
     }
 
@@ -296,6 +299,7 @@ impl Controller {
         if gains.model_scales != self.gains.model_scales {
             self.model = self.base_model.scaled(&gains.model_scales);
             self.tables = CoefficientTables::new(&self.model);
+            self.inertia = Inertia::new(&self.model.inertia_kgm2);
         }
         self.gains = *gains;
     }
@@ -377,7 +381,7 @@ impl Controller {
     /// saturated u of each channel).
     #[inline]
     fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
-        let rho = self.density_kgm3(m.altitude_m);
+        let half_rho = self.half_density_kgm3(m.altitude_m);
         let g = &self.gains;
         let omega_body = Vector3::from(m.omega_body_radps);
         let alpha_sc = SinCos::of(m.alpha_rad);
@@ -392,7 +396,7 @@ impl Controller {
                 roll_rad: m.roll_rad,
                 pitch_rad: m.pitch_rad,
                 thrust_n: m.thrust_n,
-                qbar_pa: 0.5 * rho * m.airspeed_mps * m.airspeed_mps,
+                qbar_pa: half_rho * m.airspeed_mps * m.airspeed_mps,
             },
             alpha_sc,
         );
@@ -478,8 +482,7 @@ impl Controller {
         let alpha_dot = alpha.rate_hat + fa;
         let omega_dot_body =
             frames::body_accel_from_stab_sc(alpha_sc.sin, alpha_sc.cos, alpha_dot, &omega_stab, &u);
-        let required =
-            allocation::required_moment(&self.model.inertia_kgm2, &omega_body, &omega_dot_body);
+        let required = self.inertia.required_moment(&omega_body, &omega_dot_body);
         let (aero, effectiveness) = self
             .model
             .moments_at(&fc, &m.omega_body_radps, &coefficients);
@@ -505,12 +508,14 @@ impl Controller {
         }
     }
 
-    /// ISA density at the measured altitude, recomputed only when it changes.
-    fn density_kgm3(&mut self, altitude_m: f64) -> f64 {
-        if altitude_m != self.density_cache.0 {
-            self.density_cache = (altitude_m, backstep_sitl::isa(altitude_m).density_kgm3);
+    /// Half the ISA density at the measured altitude (q̄ = ½ ρ V², with the
+    /// product rounded as written), recomputed only when the altitude changes.
+    fn half_density_kgm3(&mut self, altitude_m: f64) -> f64 {
+        if altitude_m != self.half_density_cache.0 {
+            let rho = backstep_sitl::isa(altitude_m).density_kgm3;
+            self.half_density_cache = (altitude_m, 0.5 * rho);
         }
-        self.density_cache.1
+        self.half_density_cache.1
     }
 }
 
