@@ -87,13 +87,8 @@ fn round_for_cast(v: f64) -> f64 {
     }
     let t = (v as i64) as f64;
     let dropped = v - t;
-    if dropped >= 0.5 {
-        t + 1.0
-    } else if dropped <= -0.5 {
-        t - 1.0
-    } else {
-        t
-    }
+    // branch-free: +1 when the dropped part is ≥ ½, −1 when ≤ −½
+    t + f64::from(u8::from(dropped >= 0.5)) - f64::from(u8::from(dropped <= -0.5))
 }
 
 /// A frame's `time_usec` for `time_s` (rounded; 0 before the start or for
@@ -230,20 +225,23 @@ pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> Decod
     let (lat, lon) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
     let cms = |v: f64| f64::from(sat_i16(v * 100.0)) / 100.0;
     let f32_of = |v: f64| f64::from(v as f32);
+    let [p, q, r] = s.omega_body_radps;
+    let [qw, qx, qy, qz] = s.quaternion;
+    let [vn, ve, vd] = s.velocity_ned_mps;
     DecodedSensors {
         time_s: time_usec as f64 * 1e-6,
         vane_time_s: usec(s.vane_time_s) as f64 * 1e-6,
         alpha_rad: f64::from(s.alpha_rad.to_degrees() as f32).to_radians(),
         beta_rad: f64::from(s.beta_rad.to_degrees() as f32).to_radians(),
-        omega_body_radps: s.omega_body_radps.map(f32_of),
+        omega_body_radps: [f32_of(p), f32_of(q), f32_of(r)],
         roll_rad: f32_of(roll_rad),
         pitch_rad: f32_of(pitch_rad),
-        quaternion: s.quaternion.map(f32_of),
+        quaternion: [f32_of(qw), f32_of(qx), f32_of(qy), f32_of(qz)],
         airspeed_mps: f64::from(sat_u16(s.airspeed_mps * 100.0)) / 100.0,
         altitude_m: f64::from(sat_i32(-s.position_ned_m[2] * 1000.0)) / 1000.0,
         lat_deg: f64::from(sat_i32(lat * 1e7)) * 1e-7,
         lon_deg: f64::from(sat_i32(lon * 1e7)) * 1e-7,
-        velocity_ned_mps: s.velocity_ned_mps.map(cms),
+        velocity_ned_mps: [cms(vn), cms(ve), cms(vd)],
     }
 }
 
