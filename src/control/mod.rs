@@ -30,7 +30,7 @@ pub use coefficients::CoefficientTables;
 pub use from_airframe::ModelError;
 pub use model::{
     AeroCoefficients, ControllerModel, FlightCondition, FlightData, ModelScales, MomentModel,
-    SinCos, SurfaceLimits,
+    SinCos, SinCosMemo, SurfaceLimits,
 };
 pub use observer::{Observer, ObserverGains};
 pub use reference::{Prefilter, PrefilterGains, Reference};
@@ -259,6 +259,8 @@ pub struct Controller {
     last_good: ControlOutput,
     /// (altitude, ½ ISA density) of the last sample
     half_density_cache: (f64, f64),
+    /// sin and cos of the last β, roll and pitch (α changes every sample)
+    trig_cache: [SinCosMemo; 3],
 }
 
 impl Controller {
@@ -277,6 +279,7 @@ impl Controller {
             ref_beta: Prefilter::new(gains.prefilter, dt),
             last_good: ControlOutput::neutral(),
             half_density_cache: (f64::NAN, f64::NAN),
+            trig_cache: [SinCosMemo::default(); 3],
         }
     }
 
@@ -387,8 +390,9 @@ impl Controller {
         let alpha_sc = SinCos::of(m.alpha_rad);
         let omega_stab = frames::body_to_stab_rates_sc(alpha_sc.sin, alpha_sc.cos, &omega_body);
         let ps = omega_stab.x;
-        let fc = FlightCondition::with_alpha(
-            FlightData {
+        let [beta_memo, roll_memo, pitch_memo] = &mut self.trig_cache;
+        let fc = FlightCondition {
+            data: FlightData {
                 alpha_rad: m.alpha_rad,
                 beta_rad: m.beta_rad,
                 ps_radps: ps,
@@ -398,8 +402,11 @@ impl Controller {
                 thrust_n: m.thrust_n,
                 qbar_pa: half_rho * m.airspeed_mps * m.airspeed_mps,
             },
-            alpha_sc,
-        );
+            alpha: alpha_sc,
+            beta: beta_memo.of(m.beta_rad),
+            roll: roll_memo.of(m.roll_rad),
+            pitch: pitch_memo.of(m.pitch_rad),
+        };
         let coefficients = self.coefficients(m.alpha_rad);
         let sat = |v: f64, lim: f64| v.clamp(-lim, lim);
 

@@ -84,6 +84,37 @@ impl SinCos {
     }
 }
 
+/// The sine and cosine of the last angle asked for, reused while the angle
+/// repeats to the bit: samples held by a sensor slower than the loop, or the
+/// ideal model's constant attitude, cost no libm call. (Bits, not `==`: −0
+/// and 0 have different sines.)
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SinCosMemo {
+    angle_bits: u64,
+    value: SinCos,
+}
+
+impl Default for SinCosMemo {
+    fn default() -> Self {
+        Self {
+            angle_bits: f64::NAN.to_bits(),
+            value: SinCos::of(f64::NAN),
+        }
+    }
+}
+
+impl SinCosMemo {
+    /// `SinCos::of(angle_rad)`.
+    #[inline]
+    pub fn of(&mut self, angle_rad: f64) -> SinCos {
+        if angle_rad.to_bits() != self.angle_bits {
+            self.angle_bits = angle_rad.to_bits();
+            self.value = SinCos::of(angle_rad);
+        }
+        self.value
+    }
+}
+
 /// The measured part of a [`FlightCondition`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightData {
@@ -291,5 +322,26 @@ impl ControllerModel {
             n_rudder_nmprad: qsb * cn_dr,
         };
         (m0, eff)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The memo gives `SinCos::of` for every angle, repeated or not, and
+    /// tells −0 from 0.
+    #[test]
+    fn memo_gives_the_sine_and_cosine_of_each_angle() {
+        let mut memo = SinCosMemo::default();
+        for a in [0.3, 0.3, -0.0, 0.0, 0.0, -0.0, 1.2, -1.2, -1.2, 0.3] {
+            let got = memo.of(a);
+            let want = SinCos::of(a);
+            assert_eq!(
+                (got.sin.to_bits(), got.cos.to_bits()),
+                (want.sin.to_bits(), want.cos.to_bits()),
+                "at {a}"
+            );
+        }
     }
 }
