@@ -104,8 +104,10 @@ fn clamp_to_limits(delta: Option<Vector3<f64>>, limits: &[SurfaceLimits; 3]) -> 
     let mut clamped = false;
     for i in 0..3 {
         let v = if delta[i].is_finite() { delta[i] } else { 0.0 };
-        out[i] = v.clamp(limits[i].min_rad, limits[i].max_rad);
-        clamped |= out[i] != v;
+        let (min, max) = (limits[i].min_rad, limits[i].max_rad);
+        out[i] = v.clamp(min, max);
+        // v is finite here: clamped exactly when it lies outside
+        clamped |= v < min || v > max;
     }
     (out, clamped)
 }

@@ -213,7 +213,8 @@ impl ControlOutput {
     }
 
     /// Whether every command and every estimate is finite (the surfaces are
-    /// clamped, but a 0/0 in the normalisation is not).
+    /// clamped, but a 0/0 in the normalisation is not; the telemetry's u are
+    /// the u_stab_radps2 again).
     #[inline]
     fn all_finite(&self) -> bool {
         let t = &self.telemetry;
@@ -229,11 +230,8 @@ impl ControlOutput {
             self.surfaces_norm[0],
             self.surfaces_norm[1],
             self.surfaces_norm[2],
-            t.alpha.u,
             t.alpha.rate_hat,
-            t.beta.u,
             t.beta.rate_hat,
-            t.u_ps,
         ];
         let sum = terms.iter().fold(0.0, |acc, v| acc + v);
         sum.is_finite() || terms.iter().all(|v| v.is_finite())

@@ -51,15 +51,16 @@ fn validate(x: &[f64], y: &[f64]) -> Result<(), TableError> {
 pub fn interval(grid: &[f64], x: f64) -> usize {
     let n = grid.len();
     let (first, last) = (grid[0], grid[n - 1]);
-    if x.is_nan() || x <= first {
+    if x <= first {
         return 0;
     }
     if x >= last {
         return n - 2;
     }
-    // first < x < last: the guess is in 0..=n−2 (`as` saturates; to u32,
-    // a third of the instructions of a saturating f64 → u64 on x86-64, and
-    // no grid has 2³² points)
+    // first < x < last: the guess is in 0..=n−2 (`as` saturates, and takes
+    // NaN to 0, where neither walk moves; to u32, a third of the
+    // instructions of a saturating f64 → u64 on x86-64, and no grid has 2³²
+    // points)
     let guess = ((x - first) / (last - first) * (n - 1) as f64) as u32 as usize;
     let mut i = guess.min(n - 2);
     while grid[i] > x {
