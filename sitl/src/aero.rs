@@ -6,7 +6,8 @@
 //! C_m likewise with C_mq, C_mα̇, C_mδe; C_Y, C_l, C_n = β, p̂, r̂, β̇̂, δa, δr derivatives at α.
 //! Hats: p̂ = p b/(2V), q̂ = q c/(2V), r̂ = r b/(2V), α̇̂ = α̇ c/(2V), β̇̂ = β̇ b/(2V).
 
-use crate::airframe::{Airframe, LateralAt, LongitudinalAt};
+use crate::airframe::{Airframe, LateralAt, LateralTables, LongitudinalAt, LongitudinalTables};
+use crate::table::{Grid, GridPoint};
 
 const RAD_PER_DEG: f64 = std::f64::consts::PI / 180.0;
 /// The aileron/rudder drag increments in the file are given at this deflection.
@@ -109,6 +110,203 @@ fn unsteady(lon: &LongitudinalAt, lat: &LateralAt) -> UnsteadyDerivatives {
     }
 }
 
+/// Four tables on one interval, lane by lane: the lower node's values and the increments to
+/// the upper node (the same `v1 − v0` that [`crate::table::interp`] computes). Aligned so
+/// that a lane-wise loop compiles to paired (SSE2) loads and arithmetic.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(align(16))]
+struct Lanes {
+    lower: [f64; 4],
+    increment: [f64; 4],
+}
+
+impl Lanes {
+    /// `tables[k]` at interval `i` in lane k (fewer than four tables leave zeros).
+    fn new(tables: &[&[f64]], i: usize) -> Lanes {
+        let mut l = Lanes::default();
+        for (k, t) in tables.iter().enumerate() {
+            l.lower[k] = t[i];
+            l.increment[k] = t[i + 1] - t[i];
+        }
+        l
+    }
+}
+
+/// One interval of the longitudinal tables, as [`quasi_steady`] combines them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(align(16))]
+struct LongitudinalRow {
+    /// C_L and C_m (lanes 0 and 1): the interval's cubic Hermite in powers of the fraction
+    /// f, y0 + f (m0 + f (c2 + f c3)), with m0, m1 the node slopes × width,
+    /// c2 = 3 (y1 − y0) − 2 m0 − m1 and c3 = 2 (y0 − y1) + m0 + m1 (the same cubic as the
+    /// Hermite basis form, three multiply-adds to evaluate).
+    cubic: [[f64; 4]; 2],
+    /// Lanes (C_L, C_m, C_D): per unit q̂ (C_D has none) and per unit δe; and
+    /// (C_D, C_Lα̇, C_mα̇) themselves.
+    per_q: Lanes,
+    per_elevator: Lanes,
+    values: Lanes,
+}
+
+/// c0 + f (c1 + f (c2 + f c3)).
+#[inline(always)]
+fn cubic_at(c: &[f64; 4], f: f64) -> f64 {
+    c[0] + f * (c[1] + f * (c[2] + f * c[3]))
+}
+
+/// One interval of the lateral tables.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(align(16))]
+struct LateralRow {
+    /// Lanes (C_Y, C_l, C_n) per unit of β, p̂, r̂, δa, δr.
+    per_input: [Lanes; 5],
+    /// (C_Yβ̇, C_lβ̇, C_nβ̇, ΔC_D(δa)) and (ΔC_D(δr)).
+    values: [Lanes; 2],
+}
+
+/// The aerodynamic tables laid out for the plant's hot loop: per α interval, the tables that
+/// [`quasi_steady`] multiplies by the same input side by side, so that an evaluation reads
+/// one longitudinal and one lateral row. The same tables and interpolation as
+/// [`quasi_steady`], equal to round-off (checked by a test): the linear tables and the
+/// build-up are the same operations in the same order, the Hermite cubics are evaluated in
+/// powers of the fraction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PackedAeroTables {
+    longitudinal_grid: Grid,
+    lateral_grid: Grid,
+    longitudinal: Vec<LongitudinalRow>,
+    lateral: Vec<LateralRow>,
+}
+
+impl PackedAeroTables {
+    pub(crate) fn new(lon: &LongitudinalTables, lat: &LateralTables) -> PackedAeroTables {
+        let none = vec![0.0; lon.cl.len()];
+        let longitudinal = (0..lon.grid.points_rad().len() - 1)
+            .map(|i| {
+                let h = lon.grid.spacing_rad(i);
+                let cubic = |y: &[f64], slope: &[f64]| {
+                    let (y0, y1) = (y[i], y[i + 1]);
+                    let (m0, m1) = (slope[i] * h, slope[i + 1] * h);
+                    [
+                        y0,
+                        m0,
+                        3.0 * (y1 - y0) - 2.0 * m0 - m1,
+                        2.0 * (y0 - y1) + m0 + m1,
+                    ]
+                };
+                LongitudinalRow {
+                    cubic: [
+                        cubic(&lon.cl, &lon.cl_alpha_per_rad),
+                        cubic(&lon.cm, &lon.cm_alpha_per_rad),
+                    ],
+                    per_q: Lanes::new(&[&lon.cl_q, &lon.cm_q, &none], i),
+                    per_elevator: Lanes::new(
+                        &[&lon.cl_de_per_rad, &lon.cm_de_per_rad, &lon.cd_de_per_rad],
+                        i,
+                    ),
+                    values: Lanes::new(&[&lon.cd, &lon.cl_alphadot, &lon.cm_alphadot], i),
+                }
+            })
+            .collect();
+        let lateral = (0..lat.grid.points_rad().len() - 1)
+            .map(|i| LateralRow {
+                per_input: [
+                    [
+                        &lat.cy_beta_per_rad,
+                        &lat.cl_roll_beta_per_rad,
+                        &lat.cn_beta_per_rad,
+                    ],
+                    [&lat.cy_p, &lat.cl_roll_p, &lat.cn_p],
+                    [&lat.cy_r, &lat.cl_roll_r, &lat.cn_r],
+                    [
+                        &lat.cy_da_per_rad,
+                        &lat.cl_roll_da_per_rad,
+                        &lat.cn_da_per_rad,
+                    ],
+                    [
+                        &lat.cy_dr_per_rad,
+                        &lat.cl_roll_dr_per_rad,
+                        &lat.cn_dr_per_rad,
+                    ],
+                ]
+                .map(|t| Lanes::new(&t.map(|v| &v[..]), i)),
+                values: [
+                    Lanes::new(
+                        &[
+                            &lat.cy_betadot,
+                            &lat.cl_roll_betadot,
+                            &lat.cn_betadot,
+                            &lat.cd_da_2deg,
+                        ],
+                        i,
+                    ),
+                    Lanes::new(&[&lat.cd_dr_2deg], i),
+                ],
+            })
+            .collect();
+        PackedAeroTables {
+            longitudinal_grid: lon.grid.clone(),
+            lateral_grid: lat.grid.clone(),
+            longitudinal,
+            lateral,
+        }
+    }
+
+    /// C_L(α) alone, as [`quasi_steady`] has it.
+    #[inline(always)]
+    pub fn cl(&self, alpha_rad: f64) -> f64 {
+        let GridPoint { index, fraction } = self.longitudinal_grid.locate(alpha_rad);
+        cubic_at(&self.longitudinal[index].cubic[0], fraction)
+    }
+
+    /// [`quasi_steady`] (the same values to round-off).
+    #[inline(always)]
+    pub fn quasi_steady(&self, i: &AeroInput) -> (AeroCoefficients, UnsteadyDerivatives) {
+        let GridPoint { index, fraction: f } = self.longitudinal_grid.locate(i.alpha_rad);
+        let lon = &self.longitudinal[index];
+        let curve = |k: usize| cubic_at(&lon.cubic[k], f);
+        let lin = |l: &Lanes, k: usize| l.lower[k] + f * l.increment[k];
+        let (q_hat, de) = (i.q_hat, i.elevator_rad);
+        let cl = curve(0) + lin(&lon.per_q, 0) * q_hat + lin(&lon.per_elevator, 0) * de;
+        let cm = curve(1) + lin(&lon.per_q, 1) * q_hat + lin(&lon.per_elevator, 1) * de;
+        let cd_lon = lin(&lon.values, 0) + lin(&lon.per_elevator, 2) * de;
+        let (cl_alphadot, cm_alphadot) = (lin(&lon.values, 1), lin(&lon.values, 2));
+
+        let GridPoint { index, fraction: g } = self.lateral_grid.locate(i.alpha_rad);
+        let lat = &self.lateral[index];
+        let x = [i.beta_rad, i.p_hat, i.r_hat, i.aileron_rad, i.rudder_rad];
+        let c = &lat.per_input;
+        // Σ_j (table_j at α) x_j in the build-up's order (β, p̂, r̂, δa, δr).
+        let side = |k: usize| {
+            let t = |j: usize| c[j].lower[k] + g * c[j].increment[k];
+            t(0) * x[0] + t(1) * x[1] + t(2) * x[2] + t(3) * x[3] + t(4) * x[4]
+        };
+        let v = &lat.values;
+        let lat_lin = |l: &Lanes, k: usize| l.lower[k] + g * l.increment[k];
+        let da_rel = i.aileron_rad / DRAG_INCREMENT_REF_RAD;
+        let dr_rel = i.rudder_rad / DRAG_INCREMENT_REF_RAD;
+        (
+            AeroCoefficients {
+                cl,
+                cd: cd_lon
+                    + lat_lin(&v[0], 3) * da_rel * da_rel
+                    + lat_lin(&v[1], 0) * dr_rel * dr_rel,
+                cm,
+                cy: side(0),
+                cl_roll: side(1),
+                cn: side(2),
+            },
+            UnsteadyDerivatives {
+                cl_alphadot,
+                cm_alphadot,
+                cy_betadot: lat_lin(&v[0], 0),
+                cl_roll_betadot: lat_lin(&v[0], 1),
+                cn_betadot: lat_lin(&v[0], 2),
+            },
+        )
+    }
+}
+
 /// Body-axis force coefficients (C_X forward, C_Z down) from wind-axis lift and drag,
 /// as ADMIRE does (C_X = −C_T, C_Z = −C_N; independent of β).
 #[inline]
@@ -177,6 +375,59 @@ mod tests {
         assert!(da.cl_roll > c0.cl_roll, "Cl_da > 0");
         assert!(dr.cn < c0.cn, "Cn_dr < 0: rudder TE left yaws nose left");
         assert!(da.cd > c0.cd && dr.cd > c0.cd, "drag increments are even");
+    }
+
+    #[test]
+    fn packed_tables_give_the_values_of_quasi_steady() {
+        /// Round-off allowance (the coefficients are of order one).
+        const PACKED_TOL: f64 = 1e-14;
+        let af = Airframe::builtin("gam").expect("builtin gam");
+        let packed = &af.aero.packed;
+        // A reproducible spread of inputs over (and beyond) the α grid, NaN included.
+        let mut x = 0.5_f64;
+        let mut next = || {
+            x = (x * 3.7 + 0.123).fract();
+            x - 0.5
+        };
+        let mut alphas: Vec<f64> = (0..3000).map(|_| 1.6 * next()).collect();
+        alphas.extend([-0.5, 0.0, 30_f64.to_radians(), 2.0, f64::NAN]);
+        for alpha_rad in alphas {
+            let input = AeroInput {
+                alpha_rad,
+                beta_rad: 0.2 * next(),
+                p_hat: 0.1 * next(),
+                q_hat: 0.1 * next(),
+                r_hat: 0.1 * next(),
+                alphadot_hat: 0.0,
+                betadot_hat: 0.0,
+                elevator_rad: 0.5 * next(),
+                aileron_rad: 0.5 * next(),
+                rudder_rad: 0.5 * next(),
+            };
+            let (c0, u0) = quasi_steady(&af, &input);
+            let (c1, u1) = packed.quasi_steady(&input);
+            let all = |c: &AeroCoefficients, u: &UnsteadyDerivatives| {
+                [
+                    c.cl,
+                    c.cd,
+                    c.cm,
+                    c.cy,
+                    c.cl_roll,
+                    c.cn,
+                    u.cl_alphadot,
+                    u.cm_alphadot,
+                    u.cy_betadot,
+                    u.cl_roll_betadot,
+                    u.cn_betadot,
+                ]
+            };
+            // Equal to round-off: coefficients of order one, a few ulp.
+            for (k, (a, b)) in all(&c0, &u0).iter().zip(all(&c1, &u1)).enumerate() {
+                assert!((a - b).abs() <= PACKED_TOL, "#{k}: {a} vs {b} at {input:?}");
+            }
+            let cl = af.aero.packed.cl(input.alpha_rad);
+            assert!((cl - af.aero.cl(input.alpha_rad)).abs() <= PACKED_TOL);
+        }
     }
 
     #[test]

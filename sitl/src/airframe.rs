@@ -3,7 +3,8 @@
 //! error names the offending field (`aero.longitudinal.alpha_deg: not strictly
 //! increasing at index 4`), so a bad file is fixed from the message alone.
 
-use crate::table::{hermite, interp, Grid, GridPoint, InterleavedTables};
+use crate::aero::PackedAeroTables;
+use crate::table::{interp, Grid, GridPoint, HermiteTables, InterleavedTables};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -193,9 +194,12 @@ pub struct IdealSpec {
 
 /// Generates, for one block of α-tables, the file struct, the validated struct with
 /// per-rad values on a rad grid, and the "all tables at one α" struct.
+/// `hermite { value / slope, ... }` names the curves that are cubic Hermite through their
+/// node slopes (their rows are prepared once, see [`HermiteTables`]).
 macro_rules! aero_block {
     ($section:literal, $Raw:ident, $Tables:ident, $At:ident,
-     { $($(#[doc = $doc:literal])* $field:ident <- $raw:ident * $scale:expr;)* }) => {
+     { $($(#[doc = $doc:literal])* $field:ident <- $raw:ident * $scale:expr;)* }
+     hermite { $($hvalue:ident / $hslope:ident),* }) => {
         #[derive(Debug, Deserialize)]
         #[serde(deny_unknown_fields)]
         struct $Raw {
@@ -214,6 +218,8 @@ macro_rules! aero_block {
             $($(#[doc = $doc])* pub $field: Vec<f64>,)*
             /// The same tables interval by interval, for the plant's all-at-one-α lookup.
             interleaved: InterleavedTables<{ $Tables::COUNT }>,
+            /// The Hermite curves interval by interval.
+            curves: HermiteTables<{ $Tables::CURVES }>,
         }
 
         #[doc = concat!("Every `[", $section, "]` table interpolated at one α.")]
@@ -225,6 +231,8 @@ macro_rules! aero_block {
         impl $Tables {
             /// How many tables the block holds.
             const COUNT: usize = [$(stringify!($field)),*].len();
+            /// How many of them are Hermite curves.
+            const CURVES: usize = <[&str]>::len(&[$(stringify!($hvalue)),*]);
 
             fn from_raw(raw: $Raw, origin: &str) -> Result<$Tables, AirframeError> {
                 let grid = check_grid(&raw.alpha_deg, concat!($section, ".alpha_deg"), origin)?;
@@ -242,7 +250,8 @@ macro_rules! aero_block {
                         .into_iter().map(|v| v * $scale).collect();
                 )*
                 let interleaved = InterleavedTables::new([$(&$field[..]),*]);
-                Ok($Tables { grid, real_data, $($field,)* interleaved })
+                let curves = HermiteTables::new(&grid, [$((&$hvalue[..], &$hslope[..])),*]);
+                Ok($Tables { grid, real_data, $($field,)* interleaved, curves })
             }
 
             /// All tables at a located α, linearly interpolated.
@@ -280,7 +289,8 @@ aero_block!("aero.longitudinal", RawLongitudinal, LongitudinalTables, Longitudin
     cd_de_per_rad <- cd_de_per_deg * DEG_PER_RAD;
     /// Elevator pitch effectiveness, per rad.
     cm_de_per_rad <- cm_de_per_deg * DEG_PER_RAD;
-});
+}
+hermite { cl / cl_alpha_per_rad, cm / cm_alpha_per_rad });
 
 aero_block!("aero.lateral", RawLateral, LateralTables, LateralAt, {
     /// Side force (+ right) per rad of β.
@@ -323,9 +333,13 @@ aero_block!("aero.lateral", RawLateral, LateralTables, LateralAt, {
     cd_da_2deg <- cd_da_2deg * 1.0;
     /// Drag increment at 2° of rudder (scaled with (δr/2°)²).
     cd_dr_2deg <- cd_dr_2deg * 1.0;
-});
+}
+hermite {});
 
 impl LongitudinalTables {
+    /// Index of C_L among the Hermite curves (`hermite { cl / …, cm / … }` above).
+    const CL_CURVE: usize = 0;
+
     /// All tables at `alpha_rad`, held constant outside the grid. `cl` and `cm` are cubic
     /// Hermite through the node values and node slopes (the 2.5° grid is coarser than
     /// GAM's own breakpoints, see gam.toml), `cl_alpha_per_rad`/`cm_alpha_per_rad` are
@@ -334,9 +348,7 @@ impl LongitudinalTables {
     pub fn at(&self, alpha_rad: f64) -> LongitudinalAt {
         let g = self.grid.locate(alpha_rad);
         let mut at = self.at_linear(g);
-        let h = self.grid.spacing_rad(g.index);
-        (at.cl, at.cl_alpha_per_rad) = hermite(&self.cl, &self.cl_alpha_per_rad, g, h);
-        (at.cm, at.cm_alpha_per_rad) = hermite(&self.cm, &self.cm_alpha_per_rad, g, h);
+        [(at.cl, at.cl_alpha_per_rad), (at.cm, at.cm_alpha_per_rad)] = self.curves.eval_all(g);
         if !self.grid.contains(alpha_rad) {
             // Held constant outside the data: no slope there.
             at.cl_alpha_per_rad = 0.0;
@@ -365,6 +377,8 @@ impl LateralTables {
 pub struct AeroTables {
     pub longitudinal: LongitudinalTables,
     pub lateral: LateralTables,
+    /// The same tables laid out for the plant's evaluation at every RK4 stage.
+    pub packed: PackedAeroTables,
 }
 
 impl AeroTables {
@@ -391,14 +405,8 @@ impl AeroTables {
     #[inline]
     pub fn cl(&self, alpha_rad: f64) -> f64 {
         let lon = &self.longitudinal;
-        let g = lon.grid.locate(alpha_rad);
-        hermite(
-            &lon.cl,
-            &lon.cl_alpha_per_rad,
-            g,
-            lon.grid.spacing_rad(g.index),
-        )
-        .0
+        lon.curves
+            .value(LongitudinalTables::CL_CURVE, lon.grid.locate(alpha_rad))
     }
     /// C_D(α) (linear).
     #[inline]
@@ -492,9 +500,12 @@ impl Airframe {
         ] {
             validate_transfer_function(tf, &format!("sensors.{name}"), origin)?;
         }
+        let longitudinal = LongitudinalTables::from_raw(raw.aero.longitudinal, origin)?;
+        let lateral = LateralTables::from_raw(raw.aero.lateral, origin)?;
         let aero = AeroTables {
-            longitudinal: LongitudinalTables::from_raw(raw.aero.longitudinal, origin)?,
-            lateral: LateralTables::from_raw(raw.aero.lateral, origin)?,
+            packed: PackedAeroTables::new(&longitudinal, &lateral),
+            longitudinal,
+            lateral,
         };
         if !aero.longitudinal.real_data.iter().any(|&r| r) {
             return Err(invalid(

@@ -14,6 +14,12 @@ pub struct GridPoint {
 pub struct Grid {
     points_rad: Vec<f64>,
     uniform_step_rad: Option<f64>,
+    /// `1 / uniform_step_rad` (the same reciprocal `locate` used to compute at every call).
+    inv_step_per_rad: f64,
+    /// The last interval's index, `len − 2`, as a float (the clamp of a uniform locate).
+    last_index: f64,
+    /// `points_rad[0]`.
+    first_point_rad: f64,
 }
 
 /// Relative spacing tolerance below which a grid counts as uniform (degree grids converted to rad).
@@ -28,8 +34,11 @@ impl Grid {
             .windows(2)
             .all(|w| ((w[1] - w[0]) - step).abs() <= UNIFORM_REL_TOL * step.abs());
         Grid {
-            points_rad,
             uniform_step_rad: uniform.then_some(step),
+            inv_step_per_rad: 1.0 / step,
+            last_index: (n - 2) as f64,
+            first_point_rad: points_rad[0],
+            points_rad,
         }
     }
 
@@ -60,18 +69,26 @@ impl Grid {
     /// Locates `x_rad`, clamped to the grid ends (NaN lands on the first node).
     #[inline]
     pub fn locate(&self, x_rad: f64) -> GridPoint {
-        let n = self.points_rad.len();
-        if let Some(step) = self.uniform_step_rad {
-            // O(1) and division-free apart from one multiply by the reciprocal step.
-            let s = (x_rad - self.points_rad[0]) * (1.0 / step);
-            // `as usize` saturates: negatives and NaN give 0.
-            let index = (s.max(0.0) as usize).min(n - 2);
-            let fraction = (s - index as f64).clamp(0.0, 1.0);
-            return GridPoint {
-                index,
-                fraction: if fraction.is_nan() { 0.0 } else { fraction },
-            };
+        if self.uniform_step_rad.is_none() {
+            return self.locate_by_search(x_rad);
         }
+        // O(1) and division-free: one multiply by the reciprocal step.
+        let s = (x_rad - self.first_point_rad) * self.inv_step_per_rad;
+        // Clamped to [0, last] before truncating (`max` turns NaN into 0), which is the
+        // same index as truncating first and clamping after; a grid of fewer than 2³²
+        // nodes converts through u32, cheaper than a saturating usize conversion.
+        let index = s.max(0.0).min(self.last_index) as u32;
+        let fraction = (s - f64::from(index)).clamp(0.0, 1.0);
+        GridPoint {
+            index: index as usize,
+            fraction: if fraction.is_nan() { 0.0 } else { fraction },
+        }
+    }
+
+    /// [`Grid::locate`] on a non-uniform grid (binary search).
+    #[inline(never)]
+    fn locate_by_search(&self, x_rad: f64) -> GridPoint {
+        let n = self.points_rad.len();
         let index = self
             .points_rad
             .partition_point(|&p| p <= x_rad)
@@ -145,6 +162,84 @@ impl<const K: usize> InterleavedTables<K> {
     }
 }
 
+/// `K` cubic Hermite curves on one grid, stored interval by interval: the node values and
+/// the node slopes already multiplied by the interval width, and the width. Evaluating all
+/// `K` at one located point reads one row and shares the basis polynomials; each curve
+/// gets the same bits as [`hermite`] on its own tables (same operations, same order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HermiteTables<const K: usize> {
+    rows: Vec<HermiteRow<K>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HermiteRow<const K: usize> {
+    y0: [f64; K],
+    y1: [f64; K],
+    /// Slope × width at the lower and upper node.
+    m0: [f64; K],
+    m1: [f64; K],
+    width_rad: f64,
+}
+
+impl<const K: usize> HermiteTables<K> {
+    /// `curves[j]` = (values, slopes per rad) of curve j at every node of `grid`.
+    pub fn new(grid: &Grid, curves: [(&[f64], &[f64]); K]) -> HermiteTables<K> {
+        let rows = (0..grid.points_rad().len().saturating_sub(1))
+            .map(|i| {
+                let h = grid.spacing_rad(i);
+                HermiteRow {
+                    y0: std::array::from_fn(|j| curves[j].0[i]),
+                    y1: std::array::from_fn(|j| curves[j].0[i + 1]),
+                    m0: std::array::from_fn(|j| curves[j].1[i] * h),
+                    m1: std::array::from_fn(|j| curves[j].1[i + 1] * h),
+                    width_rad: h,
+                }
+            })
+            .collect();
+        HermiteTables { rows }
+    }
+
+    /// (value, slope) of every curve at a located point (as [`hermite`] on each).
+    #[inline]
+    pub fn eval_all(&self, at: GridPoint) -> [(f64, f64); K] {
+        let r = &self.rows[at.index];
+        let f = at.fraction;
+        let f2 = f * f;
+        let f3 = f2 * f;
+        let (h00, h10, h01, h11) = (
+            2.0 * f3 - 3.0 * f2 + 1.0,
+            f3 - 2.0 * f2 + f,
+            -2.0 * f3 + 3.0 * f2,
+            f3 - f2,
+        );
+        let (d00, d10, d01, d11) = (
+            6.0 * f2 - 6.0 * f,
+            3.0 * f2 - 4.0 * f + 1.0,
+            -6.0 * f2 + 6.0 * f,
+            3.0 * f2 - 2.0 * f,
+        );
+        std::array::from_fn(|j| {
+            let value = h00 * r.y0[j] + h10 * r.m0[j] + h01 * r.y1[j] + h11 * r.m1[j];
+            let slope =
+                (d00 * r.y0[j] + d10 * r.m0[j] + d01 * r.y1[j] + d11 * r.m1[j]) / r.width_rad;
+            (value, slope)
+        })
+    }
+
+    /// The value alone of curve `j` (the slope is not computed).
+    #[inline]
+    pub fn value(&self, j: usize, at: GridPoint) -> f64 {
+        let r = &self.rows[at.index];
+        let f = at.fraction;
+        let f2 = f * f;
+        let f3 = f2 * f;
+        (2.0 * f3 - 3.0 * f2 + 1.0) * r.y0[j]
+            + (f3 - 2.0 * f2 + f) * r.m0[j]
+            + (-2.0 * f3 + 3.0 * f2) * r.y1[j]
+            + (f3 - f2) * r.m1[j]
+    }
+}
+
 /// Linear interpolation of `values` (one per grid node) at a located point.
 #[inline]
 pub fn interp(values: &[f64], at: GridPoint) -> f64 {
@@ -185,6 +280,23 @@ mod tests {
             assert_eq!(interp(&v, g.locate(7.0)), 30.0);
             assert_eq!(interp(&v, g.locate(3.0)), 30.0);
             assert_eq!(interp(&v, g.locate(f64::NAN)), 0.0);
+        }
+    }
+
+    #[test]
+    fn hermite_rows_give_the_bits_of_hermite() {
+        let g = Grid::new(vec![0.0, 0.5, 1.0, 1.5, 2.0]);
+        let (v, m) = ([0.0, 1.0, 0.5, -0.25, 2.0], [1.0, -0.5, 0.25, 3.0, -1.0]);
+        let (w, n) = ([1.0, 2.0, 3.0, 2.0, 1.0], [0.0, 1.0, 0.0, -1.0, 0.0]);
+        let rows = HermiteTables::new(&g, [(&v[..], &m[..]), (&w[..], &n[..])]);
+        for x in [-1.0, 0.0, 0.1, 0.5, 0.77, 1.3, 1.99, 2.0, 3.0, f64::NAN] {
+            let at = g.locate(x);
+            let h = g.spacing_rad(at.index);
+            let [a, b] = rows.eval_all(at);
+            let bits = |(y, s): (f64, f64)| (y.to_bits(), s.to_bits());
+            assert_eq!(bits(a), bits(hermite(&v, &m, at, h)), "{x}");
+            assert_eq!(bits(b), bits(hermite(&w, &n, at, h)), "{x}");
+            assert_eq!(rows.value(0, at).to_bits(), a.0.to_bits());
         }
     }
 
