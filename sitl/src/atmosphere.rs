@@ -48,6 +48,67 @@ pub fn isa(altitude_m: f64) -> Atmosphere {
     }
 }
 
+/// The troposphere's pressure ratio p/p0 = (T/T0)^n (n = g/(R L)) near a reference
+/// temperature whose power libm computed: (T/T0)^n = (T_ref/T0)^n (1 + ε)^n with
+/// ε = (T − T_ref)/T_ref, the binomial series summed while |ε| ≤ 2⁻¹³ (an altitude change
+/// of about 5 m), where its first omitted term, C(n, 5) ε⁵ < 10⁻¹⁹, is far below
+/// round-off. The plant re-evaluates the ISA at every step's new altitude, a few
+/// centimetres from the last, and saves the `powf` (equal to round-off).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PressureRatioRef {
+    temperature_k: f64,
+    ratio: f64,
+}
+
+/// Largest |ε| for which [`PressureRatioRef`] sums the series.
+const PRESSURE_RATIO_MAX_EPS: f64 = 1.0 / 8192.0;
+/// n = g / (R L), the troposphere's pressure exponent.
+const PRESSURE_EXPONENT: f64 = G_ISA_MPS2 / (R_AIR_JPKGK * LAPSE_KPM);
+/// Binomial coefficients C(n, k) of the series, k = 1 … 4.
+const BINOMIAL_1: f64 = PRESSURE_EXPONENT;
+const BINOMIAL_2: f64 = BINOMIAL_1 * (PRESSURE_EXPONENT - 1.0) / 2.0;
+const BINOMIAL_3: f64 = BINOMIAL_2 * (PRESSURE_EXPONENT - 2.0) / 3.0;
+const BINOMIAL_4: f64 = BINOMIAL_3 * (PRESSURE_EXPONENT - 3.0) / 4.0;
+
+impl PressureRatioRef {
+    pub(crate) fn new(temperature_k: f64) -> PressureRatioRef {
+        PressureRatioRef {
+            temperature_k,
+            ratio: (temperature_k / T0_K).powf(PRESSURE_EXPONENT),
+        }
+    }
+
+    /// (T/T0)^n, taking T as the new reference when it is out of the series' reach.
+    #[inline]
+    fn ratio_updating(&mut self, temperature_k: f64) -> f64 {
+        // Exact (Sterbenz) for nearby temperatures.
+        let eps = (temperature_k - self.temperature_k) / self.temperature_k;
+        if eps.abs() <= PRESSURE_RATIO_MAX_EPS {
+            let series = 1.0
+                + eps * (BINOMIAL_1 + eps * (BINOMIAL_2 + eps * (BINOMIAL_3 + eps * BINOMIAL_4)));
+            self.ratio * series
+        } else {
+            *self = PressureRatioRef::new(temperature_k);
+            self.ratio
+        }
+    }
+}
+
+/// [`isa`] with the troposphere's pressure ratio evaluated near `r` (equal to round-off).
+pub(crate) fn isa_near(altitude_m: f64, r: &mut PressureRatioRef) -> Atmosphere {
+    if altitude_m.is_nan() || altitude_m > TROPOPAUSE_M {
+        return isa(altitude_m);
+    }
+    let temperature_k = isa_temperature_k(altitude_m);
+    let pressure_pa = P0_PA * r.ratio_updating(temperature_k);
+    Atmosphere {
+        temperature_k,
+        pressure_pa,
+        density_kgm3: pressure_pa / (R_AIR_JPKGK * temperature_k),
+        speed_of_sound_mps: speed_of_sound_at_mps(temperature_k),
+    }
+}
+
 /// ISA temperature at `altitude_m` (the lapse rate, then isothermal above the tropopause).
 #[inline]
 fn isa_temperature_k(altitude_m: f64) -> f64 {
@@ -116,6 +177,29 @@ mod tests {
                 isa(h).speed_of_sound_mps.to_bits(),
                 "{h}"
             );
+        }
+    }
+
+    #[test]
+    fn isa_near_a_reference_matches_the_isa_to_round_off() {
+        // Relative agreement with `isa` (powf), a few ulp.
+        const REL_TOL: f64 = 1e-15;
+        let mut r = PressureRatioRef::new(isa_temperature_k(1000.0));
+        // A climb and a descent in small steps (the series), then jumps (new references),
+        // and the tropopause (no reference).
+        let path = (0..2000)
+            .map(|k| 1000.0 + 0.37 * k as f64)
+            .chain((0..2000).map(|k| 1740.0 - 0.61 * k as f64))
+            .chain([5000.0, -200.0, 10_999.9, 11_000.0, 12_000.0]);
+        for h in path {
+            let (near, exact) = (isa_near(h, &mut r), isa(h));
+            let rel = |a: f64, b: f64| ((a - b) / b).abs();
+            assert!(rel(near.pressure_pa, exact.pressure_pa) < REL_TOL, "{h} m");
+            assert!(
+                rel(near.density_kgm3, exact.density_kgm3) < REL_TOL,
+                "{h} m"
+            );
+            assert_eq!(near.temperature_k, exact.temperature_k);
         }
     }
 

@@ -30,6 +30,7 @@ pub mod rigid_body;
 pub mod sensors;
 pub mod state;
 pub mod table;
+mod trig;
 pub mod trim;
 
 pub use actuators::ActuatorCommands;
