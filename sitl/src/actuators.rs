@@ -84,6 +84,8 @@ pub struct SurfaceActuator {
     min_rad: f64,
     max_rad: f64,
     max_step_rad: f64,
+    /// [`ActuatorSpec::full_scale_rad`], for normalised commands.
+    full_scale_rad: f64,
 }
 
 impl SurfaceActuator {
@@ -100,6 +102,7 @@ impl SurfaceActuator {
             min_rad: spec.min_rad(),
             max_rad: spec.max_rad(),
             max_step_rad: 0.0,
+            full_scale_rad: spec.full_scale_rad(),
         };
         a.set_dt(dt_s);
         a
@@ -115,6 +118,13 @@ impl SurfaceActuator {
     /// Current surface rate (rad/s).
     pub fn rate_radps(&self) -> f64 {
         (self.rate_limited_rad - self.position_rad) / self.spec.tau_s
+    }
+
+    /// [`SurfaceActuator::step`] towards a normalised command, mapped as
+    /// [`ActuatorSpec::norm_to_rad`] does (same bits) with the spec's figures converted once.
+    #[inline]
+    pub fn step_normalised(&mut self, command_norm: f64) -> (f64, f64) {
+        self.step((command_norm * self.full_scale_rad).clamp(self.min_rad, self.max_rad))
     }
 
     /// Advances one step towards `command_rad`; returns the positions at dt/2 and dt.

@@ -11,6 +11,7 @@
 //! so a derivative costs one table lookup and a few trig calls (10 kHz paper runs).
 
 use crate::airframe::Airframe;
+use crate::trig::{rotated_sin_cos, SinCosRef};
 
 /// The five states of the reduced model.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -37,6 +38,13 @@ impl IdealState {
     /// Body rates: p = p_s cos α − r_s sin α, q = q_s, r = p_s sin α + r_s cos α.
     pub fn omega_body_radps(&self) -> [f64; 3] {
         let (s, c) = self.alpha_rad.sin_cos();
+        self.omega_body_radps_with(s, c)
+    }
+
+    /// [`IdealState::omega_body_radps`] with sin α and cos α already known.
+    #[inline]
+    pub(crate) fn omega_body_radps_with(&self, sin_alpha: f64, cos_alpha: f64) -> [f64; 3] {
+        let (s, c) = (sin_alpha, cos_alpha);
         [
             self.p_s_radps * c - self.r_s_radps * s,
             self.q_s_radps,
@@ -65,12 +73,12 @@ pub struct IdealModel {
     /// F_T / (m V_T).
     thrust_over_mv: f64,
     /// g / V_T.
-    g_over_v: f64,
-    cy_beta_per_rad: f64,
-    sin_theta: f64,
-    cos_theta: f64,
-    sin_phi: f64,
-    cos_phi: f64,
+    /// The products of constants in f_α and f_β: (g/V_T) cos θ cos φ, (g/V_T) sin θ −
+    /// F_T/(m V_T), (g/V_T) cos θ sin φ and q̄ S C_Yβ / (m V_T).
+    g_cos_theta_cos_phi: f64,
+    g_sin_theta_less_thrust: f64,
+    g_cos_theta_sin_phi: f64,
+    side_force_per_rad: f64,
 }
 
 impl IdealModel {
@@ -80,16 +88,17 @@ impl IdealModel {
         let qbar = 0.5 * condition.density_kgm3 * v * v;
         let (sin_theta, cos_theta) = condition.theta_rad.sin_cos();
         let (sin_phi, cos_phi) = condition.phi_rad.sin_cos();
+        let qs_over_mv = qbar * af.geometry.s_ref_m2 / (m * v);
+        let thrust_over_mv = condition.thrust_n / (m * v);
+        let g_over_v = af.mass.g_mps2 / v;
         IdealModel {
             condition,
-            qs_over_mv: qbar * af.geometry.s_ref_m2 / (m * v),
-            thrust_over_mv: condition.thrust_n / (m * v),
-            g_over_v: af.mass.g_mps2 / v,
-            cy_beta_per_rad: af.ideal.map_or(0.0, |i| i.cy_beta_per_rad),
-            sin_theta,
-            cos_theta,
-            sin_phi,
-            cos_phi,
+            qs_over_mv,
+            thrust_over_mv,
+            g_cos_theta_cos_phi: g_over_v * cos_theta * cos_phi,
+            g_sin_theta_less_thrust: g_over_v * sin_theta - thrust_over_mv,
+            g_cos_theta_sin_phi: g_over_v * cos_theta * sin_phi,
+            side_force_per_rad: qs_over_mv * af.ideal.map_or(0.0, |i| i.cy_beta_per_rad),
         }
     }
 
@@ -102,18 +111,47 @@ impl IdealModel {
         beta_rad: f64,
         p_s_radps: f64,
     ) -> (f64, f64) {
-        let cl = af.aero.cl(alpha_rad);
-        let (sa, ca) = alpha_rad.sin_cos();
-        let (sb, cb) = beta_rad.sin_cos();
-        let g1_over_g = ca * self.cos_theta * self.cos_phi + sa * self.sin_theta;
-        let g2_over_g = cb * self.cos_theta * self.sin_phi + sb * ca * self.sin_theta
-            - sa * sb * self.cos_theta * self.cos_phi;
-        let f_alpha = -p_s_radps * sb / cb
-            + (-self.qs_over_mv * cl - self.thrust_over_mv * sa + self.g_over_v * g1_over_g) / cb;
-        let f_beta = self.qs_over_mv * self.cy_beta_per_rad * beta_rad
-            - self.thrust_over_mv * ca * sb
-            + self.g_over_v * g2_over_g;
+        let angles = FlowAngles::of(alpha_rad, beta_rad);
+        self.f_alpha_beta_at(af, &angles, p_s_radps)
+    }
+
+    /// [`IdealModel::f_alpha_beta`] with the sines and cosines already known. The terms
+    /// are grouped by sine and cosine around the folded constants:
+    ///   f_α = (−p_s sin β − q̄S/(mV) C_L + (g/V) cos θ cos φ cos α
+    ///          + ((g/V) sin θ − F_T/(mV)) sin α) / cos β,
+    ///   f_β = q̄S C_Yβ/(mV) β + (g/V) cos θ sin φ cos β
+    ///          + sin β (((g/V) sin θ − F_T/(mV)) cos α − (g/V) cos θ cos φ sin α).
+    #[inline(always)]
+    fn f_alpha_beta_at(&self, af: &Airframe, a: &FlowAngles, p_s_radps: f64) -> (f64, f64) {
+        let cl = af.aero.packed.cl(a.alpha_rad);
+        let (sa, ca) = (a.sin_alpha, a.cos_alpha);
+        let (sb, cb) = (a.sin_beta, a.cos_beta);
+        let (k_cc, k_s, k_cs) = (
+            self.g_cos_theta_cos_phi,
+            self.g_sin_theta_less_thrust,
+            self.g_cos_theta_sin_phi,
+        );
+        let f_alpha = (-p_s_radps * sb - self.qs_over_mv * cl + k_cc * ca + k_s * sa) / cb;
+        let f_beta = self.side_force_per_rad * a.beta_rad + k_cs * cb + sb * (k_s * ca - k_cc * sa);
         (f_alpha, f_beta)
+    }
+
+    #[inline(always)]
+    fn derivative_at(
+        &self,
+        af: &Airframe,
+        s: &IdealState,
+        a: &FlowAngles,
+        u: &[f64; 3],
+    ) -> IdealState {
+        let (f_alpha, f_beta) = self.f_alpha_beta_at(af, a, s.p_s_radps);
+        IdealState {
+            p_s_radps: u[0],
+            alpha_rad: s.q_s_radps + f_alpha,
+            q_s_radps: u[1],
+            beta_rad: -s.r_s_radps + f_beta,
+            r_s_radps: u[2],
+        }
     }
 
     #[inline]
@@ -136,5 +174,107 @@ impl IdealModel {
         let k4 = self.derivative(af, &s.plus(&k3, dt_s), u);
         let sum = k1.plus(&k2, 2.0).plus(&k3, 2.0).plus(&k4, 1.0);
         s.plus(&sum, dt_s / 6.0)
+    }
+
+    /// [`IdealModel::rk4_step`] from `start` (the state's sines and cosines already known)
+    /// with the stages' sines and cosines evaluated near `refs` (equal to round-off).
+    pub(crate) fn rk4_step_near(
+        &self,
+        af: &Airframe,
+        s: &IdealState,
+        start: &FlowAngles,
+        u: &[f64; 3],
+        dt_s: f64,
+        refs: &FlowSinCosRefs,
+    ) -> IdealState {
+        let near = |x: &IdealState| start.advanced(x.alpha_rad, x.beta_rad, refs);
+        let k1 = self.derivative_at(af, s, start, u);
+        let s2 = s.plus(&k1, 0.5 * dt_s);
+        let k2 = self.derivative_at(af, &s2, &near(&s2), u);
+        let s3 = s.plus(&k2, 0.5 * dt_s);
+        let k3 = self.derivative_at(af, &s3, &near(&s3), u);
+        let s4 = s.plus(&k3, dt_s);
+        let k4 = self.derivative_at(af, &s4, &near(&s4), u);
+        let sum = k1.plus(&k2, 2.0).plus(&k3, 2.0).plus(&k4, 1.0);
+        s.plus(&sum, dt_s / 6.0)
+    }
+}
+
+/// α and β with their sines and cosines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FlowAngles {
+    pub alpha_rad: f64,
+    pub sin_alpha: f64,
+    pub cos_alpha: f64,
+    pub beta_rad: f64,
+    pub sin_beta: f64,
+    pub cos_beta: f64,
+}
+
+impl FlowAngles {
+    /// libm's sines and cosines.
+    #[inline]
+    pub(crate) fn of(alpha_rad: f64, beta_rad: f64) -> FlowAngles {
+        let (sin_alpha, cos_alpha) = alpha_rad.sin_cos();
+        let (sin_beta, cos_beta) = beta_rad.sin_cos();
+        FlowAngles {
+            alpha_rad,
+            sin_alpha,
+            cos_alpha,
+            beta_rad,
+            sin_beta,
+            cos_beta,
+        }
+    }
+
+    /// The angles of a nearby state (an RK4 stage): its sines and cosines by a small
+    /// rotation from these, or near `refs` further away.
+    #[inline(always)]
+    fn advanced(&self, alpha_rad: f64, beta_rad: f64, refs: &FlowSinCosRefs) -> FlowAngles {
+        let (sin_alpha, cos_alpha) =
+            rotated_sin_cos(self.alpha_rad, self.sin_alpha, self.cos_alpha, alpha_rad)
+                .unwrap_or_else(|| refs.alpha.sin_cos(alpha_rad));
+        let (sin_beta, cos_beta) =
+            rotated_sin_cos(self.beta_rad, self.sin_beta, self.cos_beta, beta_rad)
+                .unwrap_or_else(|| refs.beta.sin_cos(beta_rad));
+        FlowAngles {
+            alpha_rad,
+            sin_alpha,
+            cos_alpha,
+            beta_rad,
+            sin_beta,
+            cos_beta,
+        }
+    }
+}
+
+/// sin/cos references that follow the reduced model's α and β (see [`crate::trig`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FlowSinCosRefs {
+    alpha: SinCosRef,
+    beta: SinCosRef,
+}
+
+impl FlowSinCosRefs {
+    pub(crate) fn new(s: &IdealState) -> FlowSinCosRefs {
+        FlowSinCosRefs {
+            alpha: SinCosRef::new(s.alpha_rad),
+            beta: SinCosRef::new(s.beta_rad),
+        }
+    }
+
+    /// The state's angles with sines and cosines, the references following the state.
+    #[inline]
+    pub(crate) fn angles_updating(&mut self, s: &IdealState) -> FlowAngles {
+        let (sin_alpha, cos_alpha) = self.alpha.sin_cos_updating(s.alpha_rad);
+        let (sin_beta, cos_beta) = self.beta.sin_cos_updating(s.beta_rad);
+        FlowAngles {
+            alpha_rad: s.alpha_rad,
+            sin_alpha,
+            cos_alpha,
+            beta_rad: s.beta_rad,
+            sin_beta,
+            cos_beta,
+        }
     }
 }

@@ -2,20 +2,21 @@
 //! in fixed physics steps. Pure: no clock, no I/O; time is the count of steps taken.
 
 use crate::actuators::{ActuatorCommands, DelayLine, Engine, SurfaceActuator};
-use crate::aero::body_force_coefficients;
+use crate::aero::body_force_coefficients_sin_cos;
 use crate::airframe::{Airframe, AirframeKind};
-use crate::atmosphere::{isa, speed_of_sound_mps};
-use crate::ideal::{IdealCondition, IdealModel, IdealState};
+use crate::atmosphere::{isa, speed_of_sound_mps, PressureRatioRef};
+use crate::ideal::{FlowAngles, FlowSinCosRefs, IdealCondition, IdealModel, IdealState};
 use crate::options::{FaultSpec, PlantOptions};
 use crate::rigid_body::{
-    BodyDerivative, BodyState, ForceInputs, LocalDensity, PhysicsSwitches, RigidBody,
+    BodyDerivative, BodyState, FlowAngleRefs, ForceInputs, LocalDensity, PhysicsSwitches, RigidBody,
 };
 use crate::sensors::{
-    add_bias_and_noise, apply_fault, channel_values, SensorDynamics, SensorSignals,
+    add_bias_and_noise_with, apply_fault, channel_values, SensorBias, SensorDynamics, SensorSignals,
 };
 use crate::state::{AircraftState, EffectorPositions};
+use crate::trig::{AngleRef, SinCosRef};
 use crate::trim::{trim, trim_body_state, TrimCondition, TrimError, TrimPoint};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Physics rates accepted (Hz): slow enough to be meaningful, fast enough for the paper's 10 kHz.
 pub const PHYSICS_HZ_RANGE: (f64, f64) = (100.0, 100_000.0);
@@ -95,6 +96,13 @@ struct SixDofPlant {
     /// both the next step's first RK4 stage and the accelerometer's reading, so it is
     /// evaluated once per step; whatever changes one of its inputs must call `refresh`.
     derivative_now: BodyDerivative,
+    /// References following the current α, β, Euler angles and ISA pressure ratio, near
+    /// which the stages and steps evaluate them without libm (`crate::trig`).
+    flow_refs: FlowAngleRefs,
+    euler_refs: EulerRefs,
+    pressure_ref: PressureRatioRef,
+    /// The truth's Euler angles (set with it by `truth`).
+    euler_rad: (f64, f64, f64),
 }
 
 impl SixDofPlant {
@@ -108,14 +116,111 @@ impl SixDofPlant {
 
     /// Re-evaluates `air_now` and `derivative_now` for the current state.
     fn refresh(&mut self, af: &Airframe, wind_ned_mps: Vector3<f64>) {
-        self.air_now = LocalDensity::isa_at(-self.state.position_ned_m.z);
+        self.air_now = LocalDensity::isa_near(-self.state.position_ned_m.z, &mut self.pressure_ref);
         let inputs = ForceInputs {
             effectors: self.effectors(),
             thrust_n: self.engine.thrust_n,
             wind_ned_mps,
             air: self.air_now,
         };
-        self.derivative_now = self.body.derivative(af, &self.state, &inputs);
+        self.derivative_now = self
+            .body
+            .derivative_near(af, &self.state, &inputs, &self.flow_refs);
+        self.flow_refs.follow(&self.derivative_now);
+    }
+
+    /// Brings the truth `t` (which holds the wind) to the state after `refresh`, in place:
+    /// its air data are those `derivative_now` computed, its Euler angles are evaluated near
+    /// `euler_refs` (which follow them).
+    fn update_truth(&mut self, t: &mut AircraftState) {
+        let attitude = UnitQuaternion::new_unchecked(self.state.attitude);
+        t.position_ned_m = self.state.position_ned_m;
+        t.velocity_body_mps = self.state.velocity_body_mps;
+        t.attitude = attitude;
+        t.omega_body_radps = self.state.omega_body_radps;
+        t.effectors = self.effectors();
+        t.thrust_n = self.engine.thrust_n;
+        self.euler_rad = self.euler_refs.euler_updating(&attitude);
+        let d = &self.derivative_now;
+        // Ṗ_ned = R v is the NED velocity.
+        t.attach_derived(
+            (d.airspeed_mps, d.alpha_rad, d.beta_rad),
+            self.euler_rad,
+            d.position_ned_mps,
+        );
+    }
+}
+
+/// Beyond this |sin θ| (θ ≈ ±82°) the Euler angles come from nalgebra's own formulas,
+/// whose special cases handle the gimbal lock.
+const EULER_NEAR_MAX_SIN_PITCH: f64 = 0.99;
+
+/// References near which roll, pitch and yaw are evaluated (ZYX Euler angles as nalgebra's
+/// `euler_angles`: φ = atan2(R₂₁, R₂₂), θ = −asin R₂₀, ψ = atan2(R₁₀, R₀₀)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct EulerRefs {
+    roll: AngleRef,
+    pitch: AngleRef,
+    yaw: AngleRef,
+}
+
+impl EulerRefs {
+    /// References at nothing in particular: the first `euler_updating` takes its own.
+    fn unset() -> EulerRefs {
+        let none = AngleRef::with_angle(f64::NAN, f64::NAN, f64::NAN);
+        EulerRefs {
+            roll: none,
+            pitch: none,
+            yaw: none,
+        }
+    }
+
+    /// (roll, pitch, yaw) of `q`, the references following them.
+    fn euler_updating(&mut self, q: &UnitQuaternion<f64>) -> (f64, f64, f64) {
+        let rot = q.to_rotation_matrix();
+        let r = rot.matrix();
+        let (r00, r10, r20, r21, r22) = (r[(0, 0)], r[(1, 0)], r[(2, 0)], r[(2, 1)], r[(2, 2)]);
+        if r20.is_nan() || r20.abs() >= EULER_NEAR_MAX_SIN_PITCH {
+            return q.euler_angles();
+        }
+        // cos θ ≥ 0, as the length of the third row's other two entries.
+        let cos_pitch = (r21 * r21 + r22 * r22).sqrt();
+        (
+            self.roll.near_updating(r21, r22, || r21.atan2(r22)),
+            self.pitch.near_updating(-r20, cos_pitch, || -r20.asin()),
+            self.yaw.near_updating(r10, r00, || r10.atan2(r00)),
+        )
+    }
+}
+
+/// sin/cos references at half the truth's Euler angles, for the quaternion the sensors
+/// build from the reported roll, pitch and yaw (which stay within a few degrees of the
+/// truth: filter lag, bias, noise; beyond that libm is called).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HalfAngleRefs([SinCosRef; 3]);
+
+impl HalfAngleRefs {
+    fn new((roll, pitch, yaw): (f64, f64, f64)) -> HalfAngleRefs {
+        HalfAngleRefs([roll, pitch, yaw].map(|a| SinCosRef::new(0.5 * a)))
+    }
+
+    fn follow(&mut self, (roll, pitch, yaw): (f64, f64, f64)) {
+        for (r, a) in self.0.iter_mut().zip([roll, pitch, yaw]) {
+            r.follow(0.5 * a);
+        }
+    }
+
+    /// `UnitQuaternion::from_euler_angles(roll, pitch, yaw)` (the same products).
+    fn quaternion(&self, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+        let (sr, cr) = self.0[0].sin_cos(roll * 0.5);
+        let (sp, cp) = self.0[1].sin_cos(pitch * 0.5);
+        let (sy, cy) = self.0[2].sin_cos(yaw * 0.5);
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
     }
 }
 
@@ -124,12 +229,18 @@ struct IdealPlant {
     model: IdealModel,
     state: IdealState,
     attitude: UnitQuaternion<f64>,
+    /// The frozen attitude's Euler angles and rotation matrix.
+    euler_rad: (f64, f64, f64),
+    rotation: Matrix3<f64>,
+    /// α and β of `state` with their sines and cosines, and references following them.
+    angles: FlowAngles,
+    refs: FlowSinCosRefs,
 }
 
 #[derive(Debug, Clone, PartialEq)]
 enum Model {
     SixDof(Box<SixDofPlant>),
-    Ideal(IdealPlant),
+    Ideal(Box<IdealPlant>),
 }
 
 /// The flight-dynamics plant. See the crate docs for what it models.
@@ -145,10 +256,18 @@ pub struct Plant {
     /// Time at the last physics-rate change, and steps since (exact time without drift).
     time_base_s: f64,
     steps_since_base: u64,
+    /// `time_base_s + steps_since_base × dt_s`, updated with them (read several times a step).
+    time_now_s: f64,
     /// Steps since start: the noise stream index.
     step_index: u64,
     /// Channel values captured when the active fault began.
     fault_held: Option<[f64; 3]>,
+    /// Follow the truth's attitude, for the sensors' quaternion.
+    half_angle_refs: HalfAngleRefs,
+    /// The options' sensor biases, converted once.
+    bias: SensorBias,
+    /// `af.aero.alpha_valid_range_rad()`, found once.
+    alpha_valid_range_rad: (f64, f64),
 }
 
 fn validate_options(o: &PlantOptions) -> Result<(), PlantError> {
@@ -272,9 +391,15 @@ impl Plant {
                     // Evaluated by `refresh` just below, on the finished plant.
                     air_now: LocalDensity::isa_at(-state.position_ned_m.z),
                     derivative_now: BodyDerivative::default(),
+                    // Out of reach until `refresh` and `truth` take their own.
+                    flow_refs: FlowAngleRefs::new(&Vector3::new(f64::NAN, f64::NAN, f64::NAN)),
+                    euler_refs: EulerRefs::unset(),
+                    pressure_ref: PressureRatioRef::new(f64::NAN),
+                    euler_rad: (f64::NAN, f64::NAN, f64::NAN),
                 };
                 plant.refresh(&af, wind);
-                let truth = six_dof_truth(&plant, wind);
+                let mut truth = AircraftState::at_rest(wind);
+                plant.update_truth(&mut truth);
                 (Model::SixDof(Box::new(plant)), truth)
             }
             AirframeKind::Ideal => {
@@ -286,25 +411,33 @@ impl Plant {
                     density_kgm3: isa(trim.altitude_m).density_kgm3,
                     thrust_n: trim.thrust_n,
                 };
-                let plant = IdealPlant {
-                    model: IdealModel::new(&af, condition),
-                    state: IdealState {
-                        alpha_rad: trim.alpha_rad,
-                        ..Default::default()
-                    },
-                    attitude: UnitQuaternion::from_euler_angles(
-                        condition.phi_rad,
-                        condition.theta_rad,
-                        0.0,
-                    ),
+                let state = IdealState {
+                    alpha_rad: trim.alpha_rad,
+                    ..Default::default()
                 };
-                let truth = ideal_truth(&plant, wind, 0.0);
-                (Model::Ideal(plant), truth)
+                let attitude =
+                    UnitQuaternion::from_euler_angles(condition.phi_rad, condition.theta_rad, 0.0);
+                let mut plant = IdealPlant {
+                    model: IdealModel::new(&af, condition),
+                    state,
+                    attitude,
+                    euler_rad: attitude.euler_angles(),
+                    rotation: *attitude.to_rotation_matrix().matrix(),
+                    angles: FlowAngles::of(state.alpha_rad, state.beta_rad),
+                    refs: FlowSinCosRefs::new(&state),
+                };
+                let mut truth = AircraftState::at_rest(wind);
+                update_ideal_truth(&mut plant, &mut truth, 0.0);
+                (Model::Ideal(Box::new(plant)), truth)
             }
         };
         let signals = true_signals_of(&model, &truth);
         let sensors = SensorDynamics::new(&af.sensors, dt_s, &signals);
+        let half_angle_refs = HalfAngleRefs::new(truth.euler_rad());
         Ok(Plant {
+            half_angle_refs,
+            alpha_valid_range_rad: af.aero.alpha_valid_range_rad(),
+            bias: SensorBias::new(&opts.noise),
             af,
             opts,
             trim,
@@ -314,6 +447,7 @@ impl Plant {
             dt_s,
             time_base_s: 0.0,
             steps_since_base: 0,
+            time_now_s: 0.0,
             step_index: 0,
             fault_held: None,
         })
@@ -333,12 +467,9 @@ impl Plant {
                     wind_ned_mps: wind,
                     air,
                 };
-                let a = &self.af.actuators;
-                let (el_mid, el_end) = p
-                    .elevator
-                    .step(a.elevator.norm_to_rad(applied.elevator_norm));
-                let (ai_mid, ai_end) = p.aileron.step(a.aileron.norm_to_rad(applied.aileron_norm));
-                let (ru_mid, ru_end) = p.rudder.step(a.rudder.norm_to_rad(applied.rudder_norm));
+                let (el_mid, el_end) = p.elevator.step_normalised(applied.elevator_norm);
+                let (ai_mid, ai_end) = p.aileron.step_normalised(applied.aileron_norm);
+                let (ru_mid, ru_end) = p.rudder.step_normalised(applied.rudder_norm);
                 let (t_mid, t_end) = p.engine.step(applied.throttle);
                 let at = |e, r, ru, t| ForceInputs {
                     effectors: EffectorPositions {
@@ -355,23 +486,34 @@ impl Plant {
                     at(el_mid, ai_mid, ru_mid, t_mid),
                     at(el_end, ai_end, ru_end, t_end),
                 ];
-                let k1 = p.derivative_now;
-                p.state = p.body.rk4_step_from(&self.af, &p.state, &k1, &inputs, dt);
+                p.state = p.body.rk4_step_from_near(
+                    &self.af,
+                    &p.state,
+                    &p.derivative_now,
+                    &inputs,
+                    dt,
+                    &p.flow_refs,
+                );
                 p.refresh(&self.af, wind);
-                self.truth = six_dof_truth(p, wind);
+                p.update_truth(&mut self.truth);
+                self.half_angle_refs.follow(p.euler_rad);
             }
             Model::Ideal(p) => {
                 // A NaN input must not poison the state: treat it as no acceleration.
                 let u = cmd
                     .omega_dot_stab_radps2
                     .map(|v| if v.is_finite() { v } else { 0.0 });
-                p.state = p.model.rk4_step(&self.af, &p.state, &u, dt);
+                p.state = p
+                    .model
+                    .rk4_step_near(&self.af, &p.state, &p.angles, &u, dt, &p.refs);
             }
         }
         self.steps_since_base += 1;
+        self.time_now_s = self.time_base_s + self.steps_since_base as f64 * self.dt_s;
         self.step_index += 1;
-        if let Model::Ideal(p) = &self.model {
-            self.truth = ideal_truth(p, self.truth.wind_ned_mps, self.time_s());
+        let time_s = self.time_s();
+        if let Model::Ideal(p) = &mut self.model {
+            update_ideal_truth(p, &mut self.truth, time_s);
         }
         if self.opts.sensor_dynamics && matches!(self.model, Model::SixDof(_)) {
             let signals = true_signals_of(&self.model, &self.truth);
@@ -412,7 +554,13 @@ impl Plant {
         } else {
             true_signals_of(&self.model, &self.truth)
         };
-        add_bias_and_noise(&mut s, &self.opts.noise, self.opts.seed, self.step_index);
+        add_bias_and_noise_with(
+            &mut s,
+            &self.bias,
+            &self.opts.noise,
+            self.opts.seed,
+            self.step_index,
+        );
         s
     }
 
@@ -426,8 +574,13 @@ impl Plant {
                 .unwrap_or_else(|| channel_values(&s, f.sensor));
             fresh = apply_fault(&mut s, f, held);
         }
-        let q = UnitQuaternion::from_euler_angles(s.roll_rad, s.pitch_rad, s.yaw_rad);
-        let v_ned = self.truth.velocity_ned_mps();
+        let q = self
+            .half_angle_refs
+            .quaternion(s.roll_rad, s.pitch_rad, s.yaw_rad);
+        let v_ned = self
+            .truth
+            .attached_derived()
+            .map_or_else(|| self.truth.velocity_ned_mps(), |d| d.velocity_ned_mps);
         SensorReadings {
             time_s: self.time_s(),
             alpha_rad: s.alpha_rad,
@@ -438,7 +591,7 @@ impl Plant {
             roll_rad: s.roll_rad,
             pitch_rad: s.pitch_rad,
             yaw_rad: s.yaw_rad,
-            quaternion: [q.w, q.i, q.j, q.k],
+            quaternion: q,
             position_ned_m: self.truth.position_ned_m.into(),
             velocity_ned_mps: v_ned.into(),
             accel_body_mps2: self.specific_force_body_mps2().into(),
@@ -464,8 +617,9 @@ impl Plant {
                 let c = &p.model.condition;
                 let qbar_s =
                     0.5 * c.density_kgm3 * c.airspeed_mps.powi(2) * self.af.geometry.s_ref_m2;
-                let cl = self.af.aero.cl(p.state.alpha_rad);
-                let (cx, cz) = body_force_coefficients(cl, 0.0, p.state.alpha_rad);
+                let cl = self.af.aero.packed.cl(p.state.alpha_rad);
+                let a = &p.angles;
+                let (cx, cz) = body_force_coefficients_sin_cos(cl, 0.0, a.sin_alpha, a.cos_alpha);
                 let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
                 Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s)
                     / self.af.mass.mass_kg
@@ -568,7 +722,7 @@ impl Plant {
     }
 
     pub fn time_s(&self) -> f64 {
-        self.time_base_s + self.steps_since_base as f64 * self.dt_s
+        self.time_now_s
     }
 
     pub fn dt_s(&self) -> f64 {
@@ -594,6 +748,7 @@ impl Plant {
         if opts.physics_hz != self.opts.physics_hz {
             self.time_base_s = self.time_s();
             self.steps_since_base = 0;
+            self.time_now_s = self.time_base_s;
             self.dt_s = 1.0 / opts.physics_hz;
             self.sensors.set_dt(self.dt_s);
             if let Model::SixDof(p) = &mut self.model {
@@ -626,8 +781,14 @@ impl Plant {
             }
         }
         self.truth.wind_ned_mps = Vector3::from(opts.wind_ned_mps);
-        if let Model::SixDof(p) = &mut self.model {
-            p.refresh(&self.af, self.truth.wind_ned_mps);
+        match &mut self.model {
+            Model::SixDof(p) => {
+                p.refresh(&self.af, self.truth.wind_ned_mps);
+                p.update_truth(&mut self.truth);
+            }
+            // The velocity takes the new wind at the next step; until then the air data
+            // are computed from the fields.
+            Model::Ideal(_) => self.truth.clear_derived(),
         }
         if opts.sensor_dynamics && !self.opts.sensor_dynamics {
             // Switching the dynamics on starts the filters at rest on the current truth.
@@ -635,6 +796,7 @@ impl Plant {
                 .reset_to(&true_signals_of(&self.model, &self.truth));
         }
         self.opts = opts;
+        self.bias = SensorBias::new(&self.opts.noise);
         self.fault_held = None;
         self.update_fault_hold();
         Ok(())
@@ -642,10 +804,11 @@ impl Plant {
 
     /// True when α is outside the airframe's real data (e.g. above 30° for gam).
     pub fn out_of_model(&self) -> bool {
-        let (lo, hi) = self.af.aero.alpha_valid_range_rad();
+        let (lo, hi) = self.alpha_valid_range_rad;
         let alpha = match &self.model {
             Model::Ideal(p) => p.state.alpha_rad,
-            Model::SixDof(_) => self.truth.alpha_rad(),
+            // The truth's α.
+            Model::SixDof(p) => p.derivative_now.alpha_rad,
         };
         !(lo..=hi).contains(&alpha)
     }
@@ -683,7 +846,7 @@ impl Plant {
                     omega_body_radps: state.omega_body_radps,
                 };
                 p.refresh(&self.af, self.truth.wind_ned_mps);
-                self.truth = six_dof_truth(p, self.truth.wind_ned_mps);
+                p.update_truth(&mut self.truth);
                 self.sensors
                     .reset_to(&true_signals_of(&self.model, &self.truth));
                 Ok(())
@@ -703,11 +866,7 @@ impl Plant {
         match &mut self.model {
             Model::Ideal(p) => {
                 p.state = *state;
-                self.truth = ideal_truth(
-                    p,
-                    self.truth.wind_ned_mps,
-                    self.time_base_s + self.steps_since_base as f64 * self.dt_s,
-                );
+                update_ideal_truth(p, &mut self.truth, self.time_now_s);
                 Ok(())
             }
             Model::SixDof(_) => Err(PlantError::Unsupported {
@@ -718,46 +877,56 @@ impl Plant {
     }
 }
 
-fn six_dof_truth(p: &SixDofPlant, wind_ned_mps: Vector3<f64>) -> AircraftState {
-    AircraftState {
-        position_ned_m: p.state.position_ned_m,
-        velocity_body_mps: p.state.velocity_body_mps,
-        attitude: UnitQuaternion::new_unchecked(p.state.attitude),
-        omega_body_radps: p.state.omega_body_radps,
-        effectors: p.effectors(),
-        thrust_n: p.engine.thrust_n,
-        wind_ned_mps,
-    }
-}
-
-/// The reduced model seen as an aircraft: velocity from (V_T, α, β) with the air mass,
-/// rates from stability axes, the frozen attitude, a straight track at V_T.
-fn ideal_truth(p: &IdealPlant, wind_ned_mps: Vector3<f64>, time_s: f64) -> AircraftState {
+/// The reduced model seen as an aircraft, written into the truth `t` (which holds the
+/// wind): velocity from (V_T, α, β) with the air mass, rates from stability axes, the
+/// frozen attitude, a straight track at V_T. Its air data are the model's own V_T, α, β
+/// (what atan2 and asin of that velocity give, to round-off).
+fn update_ideal_truth(p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
+    p.angles = p.refs.angles_updating(&p.state);
     let c = &p.model.condition;
     let s = &p.state;
-    let (sa, ca) = s.alpha_rad.sin_cos();
-    let (sb, cb) = s.beta_rad.sin_cos();
+    let a = &p.angles;
+    let (sa, ca) = (a.sin_alpha, a.cos_alpha);
+    let (sb, cb) = (a.sin_beta, a.cos_beta);
+    let wind_ned_mps = t.wind_ned_mps;
     let v_air = Vector3::new(ca * cb, sb, sa * cb) * c.airspeed_mps;
-    AircraftState {
-        position_ned_m: Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m)
-            + wind_ned_mps * time_s,
-        velocity_body_mps: v_air + p.attitude.inverse_transform_vector(&wind_ned_mps),
-        attitude: p.attitude,
-        omega_body_radps: Vector3::from(s.omega_body_radps()),
-        effectors: EffectorPositions::default(),
-        thrust_n: c.thrust_n,
-        wind_ned_mps,
-    }
+    t.velocity_body_mps = if wind_ned_mps == Vector3::zeros() {
+        v_air
+    } else {
+        v_air + p.attitude.inverse_transform_vector(&wind_ned_mps)
+    };
+    t.position_ned_m =
+        Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m) + wind_ned_mps * time_s;
+    t.attitude = p.attitude;
+    t.omega_body_radps = Vector3::from(s.omega_body_radps_with(sa, ca));
+    t.effectors = EffectorPositions::default();
+    t.thrust_n = c.thrust_n;
+    let v_ned = p.rotation * t.velocity_body_mps;
+    t.attach_derived(
+        (c.airspeed_mps, s.alpha_rad, s.beta_rad),
+        p.euler_rad,
+        v_ned,
+    );
 }
 
+/// What ideal sensors read: the truth's air data and Euler angles, as the model computed
+/// them with the truth `t`.
 fn true_signals_of(model: &Model, t: &AircraftState) -> SensorSignals {
-    let (roll, pitch, yaw) = t.euler_rad();
-    let (airspeed, alpha, beta) = match model {
-        Model::Ideal(p) => (t.airspeed_mps(), p.state.alpha_rad, p.state.beta_rad),
+    let ((airspeed, alpha, beta), (roll, pitch, yaw)) = match model {
+        // (V_T of the truth's velocity, which holds the wind of the last step.)
+        Model::Ideal(p) => (
+            (
+                t.attached_derived()
+                    .map_or_else(|| t.airspeed_mps(), |d| d.airspeed_mps),
+                p.state.alpha_rad,
+                p.state.beta_rad,
+            ),
+            p.euler_rad,
+        ),
         // The derivative at the current state has computed them already.
         Model::SixDof(p) => {
             let d = &p.derivative_now;
-            (d.airspeed_mps, d.alpha_rad, d.beta_rad)
+            ((d.airspeed_mps, d.alpha_rad, d.beta_rad), p.euler_rad)
         }
     };
     SensorSignals {

@@ -7,11 +7,12 @@
 //! dependence is linear, so it is solved in closed form instead of being neglected
 //! (the short-period root depends on C_mα̇, gam_m05.toml [trim.short_period]).
 
-use crate::aero::{body_force_coefficients_sin_cos, quasi_steady, AeroInput};
+use crate::aero::{body_force_coefficients_sin_cos, AeroInput};
 use crate::airframe::Airframe;
-use crate::atmosphere::{density_gradient_kgm4, isa};
+use crate::atmosphere::{density_gradient_kgm4, isa, isa_near, PressureRatioRef};
 use crate::state::EffectorPositions;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use crate::trig::AngleRef;
+use nalgebra::{Matrix3, Quaternion, Vector3};
 
 /// Below this airspeed the aerodynamic model (which divides by V) is switched off.
 const MIN_AERO_AIRSPEED_MPS: f64 = 1.0;
@@ -58,6 +59,8 @@ pub struct BodyDerivative {
     pub airspeed_mps: f64,
     pub alpha_rad: f64,
     pub beta_rad: f64,
+    /// The air-relative velocity (u, v, w) in body axes they come from.
+    pub air_velocity_body_mps: Vector3<f64>,
     /// Non-gravitational acceleration (what an accelerometer at the c.g. reads).
     pub specific_force_body_mps2: Vector3<f64>,
 }
@@ -94,9 +97,64 @@ impl LocalDensity {
         }
     }
 
+    /// [`LocalDensity::isa_at`] with the ISA's power evaluated near `r` (see
+    /// [`PressureRatioRef`]; equal to round-off).
+    pub(crate) fn isa_near(altitude_m: f64, r: &mut PressureRatioRef) -> LocalDensity {
+        let a = isa_near(altitude_m, r);
+        LocalDensity {
+            altitude_m,
+            density_kgm3: a.density_kgm3,
+            gradient_kgm4: density_gradient_kgm4(&a, altitude_m),
+        }
+    }
+
     #[inline]
     pub fn density_kgm3(&self, altitude_m: f64) -> f64 {
         self.density_kgm3 + self.gradient_kgm4 * (altitude_m - self.altitude_m)
+    }
+}
+
+/// References near which α and β are evaluated (see [`crate::trig`]): the plant keeps
+/// them at the current state, so that each RK4 stage and each step's new state get α and
+/// β from a short series instead of libm's atan2 and asin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct FlowAngleRefs {
+    /// Direction (u, w), angle α.
+    alpha: AngleRef,
+    /// Direction (√(u² + w²), v), angle β.
+    beta: AngleRef,
+}
+
+impl FlowAngleRefs {
+    /// References at the air-relative velocity `v_air`.
+    pub(crate) fn new(v_air: &Vector3<f64>) -> FlowAngleRefs {
+        let (u, v, w) = (v_air.x, v_air.y, v_air.z);
+        let uw = (u * u + w * w).sqrt();
+        FlowAngleRefs {
+            alpha: AngleRef::new(w, u),
+            beta: AngleRef::with_angle(v, uw, exact_beta(v, v_air.norm())),
+        }
+    }
+
+    /// Moves a reference to the derivative's state once that state has drifted half way to
+    /// the end of the reference's reach (a new libm evaluation, not the derivative's value,
+    /// so that no error is carried from one reference to the next).
+    pub(crate) fn follow(&mut self, d: &BodyDerivative) {
+        let a = &d.air_velocity_body_mps;
+        let (u, v, w) = (a.x, a.y, a.z);
+        self.alpha.near_updating(w, u, || w.atan2(u));
+        self.beta
+            .near_updating(v, (u * u + w * w).sqrt(), || exact_beta(v, d.airspeed_mps));
+    }
+}
+
+/// β = asin(v / V_T) (0 at rest).
+#[inline]
+fn exact_beta(v: f64, vt: f64) -> f64 {
+    if vt > 0.0 {
+        (v / vt).clamp(-1.0, 1.0).asin()
+    } else {
+        0.0
     }
 }
 
@@ -142,104 +200,205 @@ impl RigidBody {
 
     /// The state derivative (6-DOF equations above).
     pub fn derivative(&self, af: &Airframe, s: &BodyState, inp: &ForceInputs) -> BodyDerivative {
-        let rot = UnitQuaternion::new_unchecked(s.attitude).to_rotation_matrix();
-        let rot = rot.matrix();
-        let vel = s.velocity_body_mps;
-        let omega = s.omega_body_radps;
-        let gravity_body = if self.switches.gravity {
-            rot.transpose() * Vector3::new(0.0, 0.0, self.g_mps2)
-        } else {
-            Vector3::zeros()
-        };
-        let mut force_n = Vector3::zeros();
-        let mut moment_nm = Vector3::zeros();
-        if self.switches.thrust {
-            force_n.x += inp.thrust_n;
-            moment_nm.y += self.thrust_z_from_cg_m * inp.thrust_n;
-        }
-        let mut vdot = gravity_body - omega.cross(&vel) + force_n / self.mass_kg;
-        let mut alphadot = 0.0;
-        let mut betadot = 0.0;
+        self.evaluate(af, s, inp, None)
+    }
 
-        let wind_body = rot.transpose() * inp.wind_ned_mps;
-        let v_air = vel - wind_body;
-        let vt = v_air.norm();
-        let (u, v, w) = (v_air.x, v_air.y, v_air.z);
-        let alpha = w.atan2(u);
-        let beta = if vt > 0.0 {
-            (v / vt).clamp(-1.0, 1.0).asin()
-        } else {
-            0.0
+    /// [`RigidBody::derivative`] with α and β evaluated near `refs` (equal to round-off).
+    pub(crate) fn derivative_near(
+        &self,
+        af: &Airframe,
+        s: &BodyState,
+        inp: &ForceInputs,
+        refs: &FlowAngleRefs,
+    ) -> BodyDerivative {
+        self.evaluate(af, s, inp, Some(refs))
+    }
+
+    /// The equations above in scalars. The α̇/β̇ solve uses the closed forms of the
+    /// products its vectors reduce to: with ∂α/∂v_air = (−w, 0, u)/(u² + w²),
+    /// ∂β/∂v_air = (−u v, u² + w², −w v)/(V² √(u² + w²)) and the accelerations per unit
+    /// α̇ and β̇ along (sin α, 0, −cos α) and e_y, ∂α/∂v_air · (sin α, 0, −cos α) =
+    /// −1/√(u² + w²), ∂β/∂v_air · (sin α, 0, −cos α) = 0 and ∂β/∂v_air · e_y = √(u² + w²)/V².
+    #[inline(always)]
+    fn evaluate(
+        &self,
+        af: &Airframe,
+        s: &BodyState,
+        inp: &ForceInputs,
+        refs: Option<&FlowAngleRefs>,
+    ) -> BodyDerivative {
+        // Rotation body → NED from the (unit) quaternion, as nalgebra's `to_rotation_matrix`.
+        let (qw, qx, qy, qz) = (s.attitude.w, s.attitude.i, s.attitude.j, s.attitude.k);
+        let rotation = || {
+            let (ww, xx, yy, zz) = (qw * qw, qx * qx, qy * qy, qz * qz);
+            let (xy, wz, wy) = (2.0 * qx * qy, 2.0 * qw * qz, 2.0 * qw * qy);
+            let (xz, yz, wx) = (2.0 * qx * qz, 2.0 * qy * qz, 2.0 * qw * qx);
+            Matrix3::new(
+                ww + xx - yy - zz,
+                xy - wz,
+                wy + xz,
+                wz + xy,
+                ww - xx + yy - zz,
+                yz - wx,
+                xz - wy,
+                wx + yz,
+                ww - xx - yy + zz,
+            )
         };
-        if self.switches.aerodynamics && vt > MIN_AERO_AIRSPEED_MPS {
-            let g = &af.geometry;
-            let uw2 = u * u + w * w;
-            let uw = uw2.sqrt();
-            // sin α and cos α straight from the velocity: two fewer transcendental calls
-            // per RK4 stage than sin_cos(atan2(w, u)), equal to round-off.
-            let (sa, ca) = (w / uw, u / uw);
-            let rho = inp.air.density_kgm3(-s.position_ned_m.z);
-            let qbar_s = 0.5 * rho * vt * vt * g.s_ref_m2;
-            let half_b_over_v = g.b_ref_m / (2.0 * vt);
-            let half_c_over_v = g.c_ref_m / (2.0 * vt);
+        let (ug, vg, wg) = (
+            s.velocity_body_mps.x,
+            s.velocity_body_mps.y,
+            s.velocity_body_mps.z,
+        );
+        let (p, q, rr) = (
+            s.omega_body_radps.x,
+            s.omega_body_radps.y,
+            s.omega_body_radps.z,
+        );
+        let m = self.mass_kg;
+
+        // Rᵀ w, none in still air (where it is a zero vector: the air-relative velocity is
+        // the inertial one).
+        let wn = &inp.wind_ned_mps;
+        let wind_body = (*wn != Vector3::zeros()).then(|| rotation().tr_mul(wn));
+        let (u, v, w) = match wind_body {
+            Some(wb) => (ug - wb.x, vg - wb.y, wg - wb.z),
+            None => (ug, vg, wg),
+        };
+        let uw2 = u * u + w * w;
+        let uw = uw2.sqrt();
+        let vt2 = uw2 + v * v;
+        let vt = vt2.sqrt();
+        let (alpha, beta) = match refs {
+            Some(r) => (
+                r.alpha.near(w, u).unwrap_or_else(|| w.atan2(u)),
+                if vt > 0.0 {
+                    r.beta.near(v, uw).unwrap_or_else(|| exact_beta(v, vt))
+                } else {
+                    0.0
+                },
+            ),
+            None => (w.atan2(u), exact_beta(v, vt)),
+        };
+        let aero_on = self.switches.aerodynamics && vt > MIN_AERO_AIRSPEED_MPS;
+        let g = &af.geometry;
+        let half_b_over_v = g.b_ref_m / (2.0 * vt);
+        let half_c_over_v = g.c_ref_m / (2.0 * vt);
+        // The coefficients first, while little else is live.
+        let coefficients = aero_on.then(|| {
             let e = &inp.effectors;
-            let input = AeroInput {
+            af.aero.packed.quasi_steady(&AeroInput {
                 alpha_rad: alpha,
                 beta_rad: beta,
-                p_hat: omega.x * half_b_over_v,
-                q_hat: omega.y * half_c_over_v,
-                r_hat: omega.z * half_b_over_v,
+                p_hat: p * half_b_over_v,
+                q_hat: q * half_c_over_v,
+                r_hat: rr * half_b_over_v,
                 alphadot_hat: 0.0,
                 betadot_hat: 0.0,
                 elevator_rad: e.elevator_rad,
                 aileron_rad: e.aileron_rad,
                 rudder_rad: e.rudder_rad,
-            };
-            let (c, uns) = quasi_steady(af, &input);
-            let (cx, cz) = body_force_coefficients_sin_cos(c.cl, c.cd, sa, ca);
-            let f_qs = Vector3::new(cx, c.cy, cz) * qbar_s;
-            vdot += f_qs / self.mass_kg;
+            })
+        });
 
-            // Acceleration per unit α̇ (lift acts at −z of the wind axes) and per unit β̇.
-            let a_ad = Vector3::new(sa, 0.0, -ca)
-                * (qbar_s / self.mass_kg * half_c_over_v * uns.cl_alphadot);
-            let a_bd = Vector3::new(0.0, 1.0, 0.0)
-                * (qbar_s / self.mass_kg * half_b_over_v * uns.cy_betadot);
-            // Air-relative acceleration (constant NED wind seen from rotating axes).
-            let b0 = vdot + omega.cross(&wind_body);
-            let g_alpha = Vector3::new(-w, 0.0, u) / uw2;
-            let g_beta = (Vector3::new(0.0, vt * vt, 0.0) - v_air * v) / (vt * vt * uw);
-            alphadot = g_alpha.dot(&b0) / (1.0 - g_alpha.dot(&a_ad));
-            betadot = (g_beta.dot(&b0) + g_beta.dot(&a_ad) * alphadot) / (1.0 - g_beta.dot(&a_bd));
-            let a_unsteady = a_ad * alphadot + a_bd * betadot;
-            vdot += a_unsteady;
+        let r = rotation();
+        // Gravity and the transport term, Rᵀ (0, 0, g) − ω × v.
+        let (gx, gy, gz) = if self.switches.gravity {
+            let g = self.g_mps2;
+            (r[(2, 0)] * g, r[(2, 1)] * g, r[(2, 2)] * g)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        let kin_x = gx - (q * wg - rr * vg);
+        let kin_y = gy - (rr * ug - p * wg);
+        let kin_z = gz - (p * vg - q * ug);
+        // Non-gravitational acceleration (the accelerometer's) and moment, term by term.
+        let (mut sfx, mut sfy, mut sfz) = (0.0, 0.0, 0.0);
+        let (mut mx, mut my, mut mz) = (0.0, 0.0, 0.0);
+        if self.switches.thrust {
+            sfx = inp.thrust_n / m;
+            my = self.thrust_z_from_cg_m * inp.thrust_n;
+        }
+        let mut alphadot = 0.0;
+        let mut betadot = 0.0;
+        if let Some((c, uns)) = coefficients {
+            // sin α and cos α straight from the velocity.
+            let (sa, ca) = (w / uw, u / uw);
+            let rho = inp.air.density_kgm3(-s.position_ned_m.z);
+            let qbar_s = 0.5 * rho * vt2 * g.s_ref_m2;
+            let qbar_s_over_m = qbar_s / m;
+            let (cx, cz) = body_force_coefficients_sin_cos(c.cl, c.cd, sa, ca);
+            // Quasi-steady aerodynamic acceleration.
+            let (ax, ay, az) = (cx * qbar_s_over_m, c.cy * qbar_s_over_m, cz * qbar_s_over_m);
+
+            // Accelerations per unit α̇, along (sin α, 0, −cos α), and per unit β̇, along e_y.
+            let k_ad = qbar_s_over_m * half_c_over_v * uns.cl_alphadot;
+            let k_bd = qbar_s_over_m * half_b_over_v * uns.cy_betadot;
+            // Air-relative acceleration without the α̇, β̇ terms (constant NED wind seen
+            // from rotating axes: + ω × w_body).
+            let (mut b0x, mut b0y, mut b0z) = (kin_x + sfx + ax, kin_y + ay, kin_z + az);
+            if let Some(wb) = wind_body {
+                b0x += q * wb.z - rr * wb.y;
+                b0y += rr * wb.x - p * wb.z;
+                b0z += p * wb.y - q * wb.x;
+            }
+            alphadot = (u * b0z - w * b0x) / (uw * (uw + k_ad));
+            betadot = (uw2 * b0y - v * (u * b0x + w * b0z)) / (uw * (vt2 - uw * k_bd));
+            // Aerodynamic acceleration, α̇ and β̇ terms included.
+            let fx = ax + sa * k_ad * alphadot;
+            let fy = ay + k_bd * betadot;
+            let fz = az - ca * k_ad * alphadot;
+            sfx += fx;
+            sfy += fy;
+            sfz += fz;
 
             let ad_hat = alphadot * half_c_over_v;
             let bd_hat = betadot * half_b_over_v;
-            let m_arp = Vector3::new(
-                g.b_ref_m * (c.cl_roll + uns.cl_roll_betadot * bd_hat),
-                g.c_ref_m * (c.cm + uns.cm_alphadot * ad_hat),
-                g.b_ref_m * (c.cn + uns.cn_betadot * bd_hat),
-            ) * qbar_s;
-            let f_aero = f_qs + a_unsteady * self.mass_kg;
-            // Transfer from the ARP to the c.g.: M_cg = M_arp + (r_arp − r_cg) × F.
-            moment_nm += m_arp - self.cg_from_arp_m.cross(&f_aero);
-            force_n += f_aero;
+            // Moments about the ARP, moved to the c.g.: M_cg = M_arp + (r_arp − r_cg) × F,
+            // with r_cg − r_arp = (x_cg, 0, z_cg) and F = m (fx, fy, fz).
+            let (x_cg, z_cg) = (self.cg_from_arp_m.x, self.cg_from_arp_m.z);
+            mx += g.b_ref_m * (c.cl_roll + uns.cl_roll_betadot * bd_hat) * qbar_s + z_cg * fy * m;
+            my += g.c_ref_m * (c.cm + uns.cm_alphadot * ad_hat) * qbar_s
+                - (z_cg * fx - x_cg * fz) * m;
+            mz += g.b_ref_m * (c.cn + uns.cn_betadot * bd_hat) * qbar_s - x_cg * fy * m;
         }
 
-        let omega_dot = self.inertia_inv * (moment_nm - omega.cross(&(self.inertia_kgm2 * omega)));
-        let attitude_per_s = s.attitude * Quaternion::new(0.0, omega.x, omega.y, omega.z) * 0.5;
+        // I ω and I⁻¹ M with the tensor's zeros skipped: I = [[Ixx, 0, −Ixz], [0, Iyy, 0],
+        // [−Ixz, 0, Izz]] and its inverse has the same pattern.
+        let (i, ii) = (&self.inertia_kgm2, &self.inertia_inv);
+        let (hx, hy, hz) = (
+            i[(0, 0)] * p + i[(0, 2)] * rr,
+            i[(1, 1)] * q,
+            i[(2, 0)] * p + i[(2, 2)] * rr,
+        );
+        let (nx, ny, nz) = (
+            mx - (q * hz - rr * hy),
+            my - (rr * hx - p * hz),
+            mz - (p * hy - q * hx),
+        );
+        // ½ q ⊗ (0, ω), the product written out without the zero real part.
+        let (hp, hq, hr) = (0.5 * p, 0.5 * q, 0.5 * rr);
         BodyDerivative {
-            position_ned_mps: rot * vel,
-            velocity_body_mps2: vdot,
-            attitude_per_s,
-            omega_body_radps2: omega_dot,
+            position_ned_mps: r * s.velocity_body_mps,
+            velocity_body_mps2: Vector3::new(kin_x + sfx, kin_y + sfy, kin_z + sfz),
+            attitude_per_s: Quaternion::new(
+                -qx * hp - qy * hq - qz * hr,
+                qw * hp + qy * hr - qz * hq,
+                qw * hq - qx * hr + qz * hp,
+                qw * hr + qx * hq - qy * hp,
+            ),
+            omega_body_radps2: Vector3::new(
+                ii[(0, 0)] * nx + ii[(0, 2)] * nz,
+                ii[(1, 1)] * ny,
+                ii[(2, 0)] * nx + ii[(2, 2)] * nz,
+            ),
             alphadot_radps: alphadot,
             betadot_radps: betadot,
             airspeed_mps: vt,
             alpha_rad: alpha,
             beta_rad: beta,
-            specific_force_body_mps2: force_n / self.mass_kg,
+            air_velocity_body_mps: Vector3::new(u, v, w),
+            specific_force_body_mps2: Vector3::new(sfx, sfy, sfz),
         }
     }
 
@@ -267,9 +426,35 @@ impl RigidBody {
         inputs: &[ForceInputs; 3],
         dt_s: f64,
     ) -> BodyState {
-        let k2 = self.derivative(af, &s.plus(k1, 0.5 * dt_s), &inputs[1]);
-        let k3 = self.derivative(af, &s.plus(&k2, 0.5 * dt_s), &inputs[1]);
-        let k4 = self.derivative(af, &s.plus(&k3, dt_s), &inputs[2]);
+        self.rk4_stages(af, s, k1, inputs, dt_s, None)
+    }
+
+    /// [`RigidBody::rk4_step_from`] with each stage's α and β evaluated near `refs`.
+    pub(crate) fn rk4_step_from_near(
+        &self,
+        af: &Airframe,
+        s: &BodyState,
+        k1: &BodyDerivative,
+        inputs: &[ForceInputs; 3],
+        dt_s: f64,
+        refs: &FlowAngleRefs,
+    ) -> BodyState {
+        self.rk4_stages(af, s, k1, inputs, dt_s, Some(refs))
+    }
+
+    #[inline(always)]
+    fn rk4_stages(
+        &self,
+        af: &Airframe,
+        s: &BodyState,
+        k1: &BodyDerivative,
+        inputs: &[ForceInputs; 3],
+        dt_s: f64,
+        refs: Option<&FlowAngleRefs>,
+    ) -> BodyState {
+        let k2 = self.evaluate(af, &s.plus(k1, 0.5 * dt_s), &inputs[1], refs);
+        let k3 = self.evaluate(af, &s.plus(&k2, 0.5 * dt_s), &inputs[1], refs);
+        let k4 = self.evaluate(af, &s.plus(&k3, dt_s), &inputs[2], refs);
         let sixth = dt_s / 6.0;
         let q = s.attitude
             + (k1.attitude_per_s

@@ -307,16 +307,55 @@ impl RngCore for StepNoise {
 
 /// Adds bias and this step's white noise (a pure function of seed and step index).
 pub fn add_bias_and_noise(s: &mut SensorSignals, noise: &NoiseOptions, seed: u64, step_index: u64) {
-    s.alpha_rad += noise.alpha_bias_deg * RAD_PER_DEG;
-    s.beta_rad += noise.beta_bias_deg * RAD_PER_DEG;
-    s.airspeed_mps += noise.airspeed_bias_mps;
-    s.altitude_m += noise.altitude_bias_m;
-    for (w, b) in s.omega_body_radps.iter_mut().zip(noise.gyro_bias_dps) {
-        *w += b * RAD_PER_DEG;
+    add_bias_and_noise_with(s, &SensorBias::new(noise), noise, seed, step_index);
+}
+
+/// The options' biases in SI units (as [`add_bias_and_noise`] converts them) and whether
+/// any channel is noisy, found once per set of options rather than at every read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct SensorBias {
+    alpha_rad: f64,
+    beta_rad: f64,
+    airspeed_mps: f64,
+    altitude_m: f64,
+    omega_body_radps: [f64; 3],
+    attitude_rad: f64,
+    any_noise: bool,
+}
+
+impl SensorBias {
+    pub(crate) fn new(noise: &NoiseOptions) -> SensorBias {
+        SensorBias {
+            alpha_rad: noise.alpha_bias_deg * RAD_PER_DEG,
+            beta_rad: noise.beta_bias_deg * RAD_PER_DEG,
+            airspeed_mps: noise.airspeed_bias_mps,
+            altitude_m: noise.altitude_bias_m,
+            omega_body_radps: noise.gyro_bias_dps.map(|b| b * RAD_PER_DEG),
+            attitude_rad: noise.attitude_bias_deg * RAD_PER_DEG,
+            any_noise: noise.any_noise(),
+        }
     }
-    s.roll_rad += noise.attitude_bias_deg * RAD_PER_DEG;
-    s.pitch_rad += noise.attitude_bias_deg * RAD_PER_DEG;
-    if !noise.any_noise() {
+}
+
+/// [`add_bias_and_noise`] with the biases converted (`bias` from the same `noise`).
+#[inline]
+pub(crate) fn add_bias_and_noise_with(
+    s: &mut SensorSignals,
+    bias: &SensorBias,
+    noise: &NoiseOptions,
+    seed: u64,
+    step_index: u64,
+) {
+    s.alpha_rad += bias.alpha_rad;
+    s.beta_rad += bias.beta_rad;
+    s.airspeed_mps += bias.airspeed_mps;
+    s.altitude_m += bias.altitude_m;
+    for (w, b) in s.omega_body_radps.iter_mut().zip(bias.omega_body_radps) {
+        *w += b;
+    }
+    s.roll_rad += bias.attitude_rad;
+    s.pitch_rad += bias.attitude_rad;
+    if !bias.any_noise {
         return;
     }
     let mut rng = StepNoise::new(seed, step_index);
