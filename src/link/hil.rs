@@ -87,8 +87,13 @@ fn round_for_cast(v: f64) -> f64 {
     }
     let t = (v as i64) as f64;
     let dropped = v - t;
-    // branch-free: +1 when the dropped part is ≥ ½, −1 when ≤ −½
-    t + f64::from(u8::from(dropped >= 0.5)) - f64::from(u8::from(dropped <= -0.5))
+    if dropped >= 0.5 {
+        t + 1.0
+    } else if dropped <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    }
 }
 
 /// A frame's `time_usec` for `time_s` (rounded; 0 before the start or for
@@ -214,22 +219,22 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
 }
 
 /// The values [`decode_sensors`] reads out of [`encode_sensors`]`(s)`, without
-/// building the frame: every field crosses the seam's quantisation (µs time,
-/// f32 angles and rates, cm/s, mm, degE7) through the same conversions. Only
-/// roll and pitch differ: they are the f32-rounded Euler angles `roll_rad`,
+/// building the frame. Everything the control step reads crosses the seam's
+/// quantisation through the same conversions (µs time, f32 angles and rates,
+/// cm/s airspeed, mm altitude), so the law sees what it would see over the
+/// link. Roll and pitch are the f32-rounded Euler angles `roll_rad`,
 /// `pitch_rad` of the sample's own attitude rather than angles re-derived
-/// (two libm calls) from the f32 quaternion, so they agree with the frame's
-/// to f32 round-off (≈ 1e-7 rad). `backstep fly` reads its plant this way.
+/// (two libm calls) from the f32 quaternion: they agree with the frame's to
+/// f32 round-off (≈ 1e-7 rad). Position and velocity, which only telemetry
+/// reads (and rounds to its own integer fields), are passed at full
+/// precision. `backstep fly` reads its plant this way.
 pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> DecodedSensors {
-    let time_usec = usec(s.time_s);
-    let (lat, lon) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
-    let cms = |v: f64| f64::from(sat_i16(v * 100.0)) / 100.0;
     let f32_of = |v: f64| f64::from(v as f32);
     let [p, q, r] = s.omega_body_radps;
     let [qw, qx, qy, qz] = s.quaternion;
-    let [vn, ve, vd] = s.velocity_ned_mps;
+    let (lat_deg, lon_deg) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
     DecodedSensors {
-        time_s: time_usec as f64 * 1e-6,
+        time_s: usec(s.time_s) as f64 * 1e-6,
         vane_time_s: usec(s.vane_time_s) as f64 * 1e-6,
         alpha_rad: f64::from(s.alpha_rad.to_degrees() as f32).to_radians(),
         beta_rad: f64::from(s.beta_rad.to_degrees() as f32).to_radians(),
@@ -239,9 +244,9 @@ pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> Decod
         quaternion: [f32_of(qw), f32_of(qx), f32_of(qy), f32_of(qz)],
         airspeed_mps: f64::from(sat_u16(s.airspeed_mps * 100.0)) / 100.0,
         altitude_m: f64::from(sat_i32(-s.position_ned_m[2] * 1000.0)) / 1000.0,
-        lat_deg: f64::from(sat_i32(lat * 1e7)) * 1e-7,
-        lon_deg: f64::from(sat_i32(lon * 1e7)) * 1e-7,
-        velocity_ned_mps: [cms(vn), cms(ve), cms(vd)],
+        lat_deg,
+        lon_deg,
+        velocity_ned_mps: s.velocity_ned_mps,
     }
 }
 
@@ -349,6 +354,10 @@ mod tests {
 
     /// f32 round-off of an angle near π, the largest roll or yaw there is
     const F32_ANGLE_TOL_RAD: f64 = 4e-7;
+    /// half a unit of HIL_STATE_QUATERNION's lat/lon (degE7), with round-off
+    const DEG_E7: f64 = 0.51e-7;
+    /// half a unit of its velocities (cm/s)
+    const CM_S: f64 = 0.0051;
 
     #[test]
     fn quantise_sensors_gives_the_frames_values() {
@@ -374,10 +383,21 @@ mod tests {
             let quick = quantise_sensors(&s, roll, pitch);
             assert!((quick.roll_rad - framed.roll_rad).abs() < F32_ANGLE_TOL_RAD);
             assert!((quick.pitch_rad - framed.pitch_rad).abs() < F32_ANGLE_TOL_RAD);
+            // position and velocity within the frame's integer steps
+            assert!(
+                (quick.lat_deg - framed.lat_deg).abs() <= DEG_E7
+                    && (quick.lon_deg - framed.lon_deg).abs() <= DEG_E7
+            );
+            for i in 0..3 {
+                assert!((quick.velocity_ned_mps[i] - framed.velocity_ned_mps[i]).abs() <= CM_S);
+            }
             // every other field is the frame's, bit for bit
             let same = DecodedSensors {
                 roll_rad: framed.roll_rad,
                 pitch_rad: framed.pitch_rad,
+                lat_deg: framed.lat_deg,
+                lon_deg: framed.lon_deg,
+                velocity_ned_mps: framed.velocity_ned_mps,
                 ..quick
             };
             assert_eq!(same, framed, "attitude {k}");
