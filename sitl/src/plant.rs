@@ -101,7 +101,7 @@ struct SixDofPlant {
     flow_refs: FlowAngleRefs,
     euler_refs: EulerRefs,
     pressure_ref: PressureRatioRef,
-    /// The truth's Euler angles (set with it by `truth`).
+    /// The truth's Euler angles (set with it by `update_truth`).
     euler_rad: (f64, f64, f64),
 }
 
@@ -262,7 +262,7 @@ pub struct Plant {
     step_index: u64,
     /// Channel values captured when the active fault began.
     fault_held: Option<[f64; 3]>,
-    /// Follow the truth's attitude, for the sensors' quaternion.
+    /// References that follow the truth's attitude, for the sensors' quaternion.
     half_angle_refs: HalfAngleRefs,
     /// The options' sensor biases, converted once.
     bias: SensorBias,
@@ -391,7 +391,7 @@ impl Plant {
                     // Evaluated by `refresh` just below, on the finished plant.
                     air_now: LocalDensity::isa_at(-state.position_ned_m.z),
                     derivative_now: BodyDerivative::default(),
-                    // Out of reach until `refresh` and `truth` take their own.
+                    // Out of reach until `refresh` and `update_truth` take their own.
                     flow_refs: FlowAngleRefs::new(&Vector3::new(f64::NAN, f64::NAN, f64::NAN)),
                     euler_refs: EulerRefs::unset(),
                     pressure_ref: PressureRatioRef::new(f64::NAN),

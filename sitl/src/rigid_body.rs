@@ -302,6 +302,8 @@ impl RigidBody {
         });
 
         let r = rotation();
+        // Ṗ_ned = R v, done with R at once.
+        let position_ned_mps = r * s.velocity_body_mps;
         // Gravity and the transport term, Rᵀ (0, 0, g) − ω × v.
         let (gx, gy, gz) = if self.switches.gravity {
             let g = self.g_mps2;
@@ -379,7 +381,7 @@ impl RigidBody {
         // ½ q ⊗ (0, ω), the product written out without the zero real part.
         let (hp, hq, hr) = (0.5 * p, 0.5 * q, 0.5 * rr);
         BodyDerivative {
-            position_ned_mps: r * s.velocity_body_mps,
+            position_ned_mps,
             velocity_body_mps2: Vector3::new(kin_x + sfx, kin_y + sfy, kin_z + sfz),
             attitude_per_s: Quaternion::new(
                 -qx * hp - qy * hq - qz * hr,

@@ -28,6 +28,9 @@ pub struct LinearFilter {
     x: Vector2<f64>,
     u_prev: f64,
     dc_gain: f64,
+    /// Order ≤ 1: the second state is the unexcited pad (its row and column of the
+    /// discrete matrices are exact zeros), so a step updates the first state alone.
+    single_state: bool,
 }
 
 impl LinearFilter {
@@ -84,6 +87,7 @@ impl LinearFilter {
             x: Vector2::zeros(),
             u_prev: 0.0,
             dc_gain: tf.dc_gain(),
+            single_state: tf.den.len() < 3,
         };
         f.set_dt(dt_s);
         f
@@ -113,7 +117,12 @@ impl LinearFilter {
     /// Advances one step: the previous sample was held over the step, `u` is the new sample.
     #[inline]
     pub fn step(&mut self, u: f64) -> f64 {
-        self.x = self.ad * self.x + self.bd * self.u_prev;
+        if self.single_state {
+            // The full update with its exact-zero terms left out (same value).
+            self.x.x = self.ad[(0, 0)] * self.x.x + self.bd.x * self.u_prev;
+        } else {
+            self.x = self.ad * self.x + self.bd * self.u_prev;
+        }
         self.u_prev = u;
         self.output()
     }

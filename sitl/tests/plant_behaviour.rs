@@ -308,3 +308,77 @@ fn ideal_airframe_flies_the_reduced_model_behind_the_same_api() {
     let s = plant.ideal_state().copied().expect("ideal state");
     assert!((s.alpha_rad - trim.alpha_rad).abs() < 1e-12);
 }
+
+/// Round-off allowance between the truth's served air data and Euler angles and the same
+/// quantities computed here from its fields (angles in rad, speeds in m/s).
+const DERIVED_TOL: f64 = 1e-12;
+
+/// α, β, V_T, Euler angles and NED velocity computed from the fields alone, as the
+/// accessors define them.
+fn derived_from_fields(t: &backstep_sitl::AircraftState) -> [f64; 9] {
+    let v = t.velocity_body_mps - t.attitude.inverse_transform_vector(&t.wind_ned_mps);
+    let vt = v.norm();
+    let (roll, pitch, yaw) = t.attitude.euler_angles();
+    let v_ned = t.attitude.transform_vector(&t.velocity_body_mps);
+    [
+        v.z.atan2(v.x),
+        (v.y / vt).asin(),
+        vt,
+        roll,
+        pitch,
+        yaw,
+        v_ned.x,
+        v_ned.y,
+        v_ned.z,
+    ]
+}
+
+fn served(t: &backstep_sitl::AircraftState) -> [f64; 9] {
+    let (roll, pitch, yaw) = t.euler_rad();
+    let v_ned = t.velocity_ned_mps();
+    [
+        t.alpha_rad(),
+        t.beta_rad(),
+        t.airspeed_mps(),
+        roll,
+        pitch,
+        yaw,
+        v_ned.x,
+        v_ned.y,
+        v_ned.z,
+    ]
+}
+
+#[test]
+fn truth_air_data_follow_the_fields_also_after_an_edit() {
+    for name in ["gam", "ideal"] {
+        let opts = PlantOptions {
+            wind_ned_mps: [3.0, -4.0, 1.0],
+            ..Default::default()
+        };
+        let mut plant =
+            Plant::new(Airframe::builtin(name).expect(name), opts, &M05_1000M).expect("plant");
+        // A rolling, sideslipping pull-up, so that every angle moves.
+        let cmd = ActuatorCommands {
+            elevator_norm: plant.trim_point().commands.elevator_norm - 0.05,
+            aileron_norm: 0.2,
+            rudder_norm: 0.1,
+            omega_dot_stab_radps2: [2.0, 0.5, 0.3],
+            ..plant.trim_point().commands
+        };
+        for _ in 0..5 {
+            plant.advance(&cmd, 0.1);
+            let t = *plant.truth();
+            for (k, (a, b)) in served(&t).iter().zip(derived_from_fields(&t)).enumerate() {
+                assert!((a - b).abs() < DERIVED_TOL, "{name} #{k}: {a} vs {b}");
+            }
+            // An edited copy serves its own values, not the plant's.
+            let mut edited = t;
+            edited.velocity_body_mps.z += 7.0;
+            edited.velocity_body_mps.y -= 3.0;
+            edited.attitude = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0);
+            edited.wind_ned_mps.x += 2.0;
+            assert_eq!(served(&edited), derived_from_fields(&edited), "{name}");
+        }
+    }
+}
