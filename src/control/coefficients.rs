@@ -10,7 +10,7 @@
 //! gives [`ControllerModel::coefficients`]'s values to the bit.
 
 use super::model::{AeroCoefficients, ControllerModel};
-use super::table::{hermite, interval, SplineEnd};
+use super::table::{hermite, interval, interval_scaled, intervals_per_unit, SplineEnd};
 
 /// Number of linear columns on the lateral grid: C_Yβ and the ten of
 /// [`super::model::MomentModel::lateral`].
@@ -48,6 +48,8 @@ struct Row {
 pub struct CoefficientTables {
     /// both grids' points, merged
     grid_rad: Vec<f64>,
+    /// its [`intervals_per_unit`] (per rad)
+    intervals_per_rad: f64,
     rows: Vec<Row>,
     /// the grids' ends: the linear tables hold their end values beyond them
     lon_range_rad: [f64; 2],
@@ -124,6 +126,7 @@ impl CoefficientTables {
 
         let ends = |g: &[f64]| [g[0], g[g.len() - 1]];
         Some(Self {
+            intervals_per_rad: intervals_per_unit(&grid),
             grid_rad: grid,
             rows,
             lon_range_rad: ends(lon_grid),
@@ -139,7 +142,7 @@ impl CoefficientTables {
     pub fn eval(&self, alpha_rad: f64) -> AeroCoefficients {
         let grid = &self.grid_rad;
         let x = alpha_rad.clamp(grid[0], grid[grid.len() - 1]);
-        let row = &self.rows[interval(grid, x)];
+        let row = &self.rows[interval_scaled(grid, x, self.intervals_per_rad)];
 
         // longitudinal: t from α held to the grid, as each table does
         let [first, last] = self.lon_range_rad;

@@ -49,6 +49,21 @@ fn validate(x: &[f64], y: &[f64]) -> Result<(), TableError> {
 /// at O(1) for the (near-)uniform ones the loop sees.
 #[inline]
 pub fn interval(grid: &[f64], x: f64) -> usize {
+    interval_scaled(grid, x, intervals_per_unit(grid))
+}
+
+/// (n − 1)/(last − first) of a grid: the guess's scale in [`interval_scaled`].
+pub fn intervals_per_unit(grid: &[f64]) -> f64 {
+    let n = grid.len();
+    (n - 1) as f64 / (grid[n - 1] - grid[0])
+}
+
+/// [`interval`] with the grid's [`intervals_per_unit`] kept by the caller:
+/// the guess is then a multiply, not a divide on the loop's critical path.
+/// Any positive scale gives the same interval (the walks settle it); a good
+/// one gives it at once.
+#[inline]
+pub fn interval_scaled(grid: &[f64], x: f64, intervals_per_unit: f64) -> usize {
     let n = grid.len();
     let (first, last) = (grid[0], grid[n - 1]);
     if x <= first {
@@ -57,11 +72,10 @@ pub fn interval(grid: &[f64], x: f64) -> usize {
     if x >= last {
         return n - 2;
     }
-    // first < x < last: the guess is in 0..=n−2 (`as` saturates, and takes
-    // NaN to 0, where neither walk moves; to u32, a third of the
-    // instructions of a saturating f64 → u64 on x86-64, and no grid has 2³²
-    // points)
-    let guess = ((x - first) / (last - first) * (n - 1) as f64) as u32 as usize;
+    // first < x < last: `as` saturates, and takes NaN to 0, where neither
+    // walk moves; to u32, a third of the instructions of a saturating
+    // f64 → u64 on x86-64, and no grid has 2³² points
+    let guess = ((x - first) * intervals_per_unit) as u32 as usize;
     let mut i = guess.min(n - 2);
     while grid[i] > x {
         i -= 1;
@@ -429,8 +443,13 @@ mod tests {
             for &g in grid.iter() {
                 xs.extend([g, g.next_down(), g.next_up()]);
             }
+            let k = intervals_per_unit(grid);
             for x in xs {
                 assert_eq!(interval(grid, x), binary(grid, x), "x = {x} on {grid:?}");
+                // a poor guess only costs steps
+                for scale in [0.37 * k, 3.0 * k, 1e-9] {
+                    assert_eq!(interval_scaled(grid, x, scale), binary(grid, x));
+                }
             }
         }
     }
