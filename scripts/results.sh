@@ -97,8 +97,9 @@ autopilot holds trim α with the wings level.
 ### All scripts
 
 Speed on this machine: \`alpha-steps\` $(speed alpha-steps)× real time (1 kHz physics,
-400 Hz control), \`paper\` $(speed paper)× (10 kHz); the lockstep loop alone, without
-writing the outputs.
+400 Hz control), \`paper\` $(speed paper)× (10 kHz): the lockstep loop alone, while it
+keeps every step's record for run.csv; without run.csv and plots
+(\`bash scripts/speed.sh\`) it is faster, see [Benchmarks](#benchmarks).
 
 MD
   cat "$OUT/table.md"
