@@ -278,3 +278,68 @@ impl FlowSinCosRefs {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::atmosphere::isa;
+
+    /// Round-off a 2 s open-loop flight may gather between two exact forms
+    /// of the same RK4 step (rad, rad/s).
+    const ROUND_OFF_TOL: f64 = 1e-12;
+
+    /// The plant's step (sines and cosines near references, rotated between
+    /// the RK4 stages) against the plain step with libm's sin_cos: the same
+    /// trajectory to round-off while α sweeps across many references.
+    #[test]
+    fn stepping_near_references_follows_the_libm_step() {
+        let af = Airframe::builtin("ideal").expect("built-in ideal airframe");
+        let model = IdealModel::new(
+            &af,
+            IdealCondition {
+                airspeed_mps: 170.0,
+                theta_rad: 0.05,
+                phi_rad: 0.0,
+                altitude_m: 1000.0,
+                density_kgm3: isa(1000.0).density_kgm3,
+                thrust_n: 10_000.0,
+            },
+        );
+        let start = IdealState {
+            alpha_rad: 0.05,
+            ..IdealState::default()
+        };
+        let (mut plain, mut near) = (start, start);
+        let mut refs = FlowSinCosRefs::new(&near);
+        let dt_s = 1e-4;
+        let (mut alpha_lo, mut alpha_hi) = (start.alpha_rad, start.alpha_rad);
+        for k in 0..20_000 {
+            let t = k as f64 * dt_s;
+            let u = [
+                3.0 * (5.0 * t).sin(),
+                0.6 * (3.0 * t).cos(),
+                -0.3 * (4.0 * t).sin(),
+            ];
+            let angles = refs.angles_updating(&near);
+            near = model.rk4_step_near(&af, &near, &angles, &u, dt_s, &refs);
+            plain = model.rk4_step(&af, &plain, &u, dt_s);
+            alpha_lo = alpha_lo.min(plain.alpha_rad);
+            alpha_hi = alpha_hi.max(plain.alpha_rad);
+        }
+        assert!(
+            (alpha_hi - alpha_lo).to_degrees() > 3.0,
+            "α swept {:.2}°..{:.2}°",
+            alpha_lo.to_degrees(),
+            alpha_hi.to_degrees()
+        );
+        for (name, a, b) in [
+            ("p_s", plain.p_s_radps, near.p_s_radps),
+            ("alpha", plain.alpha_rad, near.alpha_rad),
+            ("q_s", plain.q_s_radps, near.q_s_radps),
+            ("beta", plain.beta_rad, near.beta_rad),
+            ("r_s", plain.r_s_radps, near.r_s_radps),
+        ] {
+            assert!((a - b).abs() <= ROUND_OFF_TOL, "{name}: {a} vs {b}");
+        }
+    }
+}
