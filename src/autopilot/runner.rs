@@ -149,7 +149,7 @@ pub fn run(
         if let Some(sp) = &setpoint {
             stats.record_latency(sp.received.elapsed());
         }
-        link.send_actuators(&result.answer)?;
+        link.send_actuators(&vehicle.answer(&result))?;
         steps += 1;
         stats.steps.store(steps, Ordering::Relaxed);
 

@@ -98,8 +98,9 @@ pub struct StepResult {
     pub output: ControlOutput,
     /// The setpoint the controller tracked this step.
     pub setpoint: Setpoint,
-    /// HIL answer for the plant.
-    pub answer: apm::HIL_ACTUATOR_CONTROLS_DATA,
+    /// the sensor frame's stamp, which the HIL answer repeats
+    /// ([`Vehicle::answer`])
+    pub time_usec: u64,
 }
 
 /// Modes, failsafes, setpoints and the controller.
@@ -516,14 +517,19 @@ impl Vehicle {
             }
         };
         self.autothrottle.track_thrust(commands.throttle, dt);
-        let answer = hil::encode_actuators(&commands, time_usec, self.mode_flags());
         StepResult {
             sensors: d,
             commands,
             output,
             setpoint: sp,
-            answer,
+            time_usec,
         }
+    }
+
+    /// The HIL answer to the frame of step `r`: its commands with the mode
+    /// flags, stamped with the frame's time.
+    pub fn answer(&self, r: &StepResult) -> apm::HIL_ACTUATOR_CONTROLS_DATA {
+        hil::encode_actuators(&r.commands, r.time_usec, self.mode_flags())
     }
 
     fn manual_commands(&self) -> EffectorCommands {

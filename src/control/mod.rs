@@ -147,12 +147,13 @@ impl Setpoint {
 }
 
 /// Whether this step's output is fresh or the last good command held.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ControlStatus {
     Ok,
     /// Non-finite or out-of-model input (or output): the last good command
-    /// is held and the controller's state is not advanced.
-    HeldLastGood(String),
+    /// is held and the controller's state is not advanced. The text says
+    /// which input (or "non-finite result").
+    HeldLastGood(&'static str),
 }
 
 /// One channel's signals, as the controller evaluated them (SI units; the
@@ -184,7 +185,7 @@ pub struct ControlTelemetry {
     pub u_ps: f64,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlOutput {
     /// u = ω̇_s = [u1, u2, u3] after saturation (rad/s²)
     pub u_stab_radps2: [f64; 3],
@@ -345,11 +346,11 @@ impl Controller {
     /// was.
     pub fn step(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
         if let Some(reason) = first_invalid(m, sp) {
-            return self.hold(reason.to_string());
+            return self.hold(reason);
         }
         let out = self.compute(m, sp);
         if !out.all_finite() {
-            return self.hold("non-finite result".to_string());
+            return self.hold("non-finite result");
         }
         // advance the observers with the applied (saturated) inputs and the
         // prefilters with the held commands — only after a good step
@@ -358,12 +359,12 @@ impl Controller {
         self.obs_beta.update(t.beta.y, t.beta.f, t.beta.u);
         self.ref_alpha.advance(sp.alpha_rad);
         self.ref_beta.advance(sp.beta_rad);
-        self.last_good.clone_from(&out);
+        self.last_good = out;
         out
     }
 
-    fn hold(&self, reason: String) -> ControlOutput {
-        let mut out = self.last_good.clone();
+    fn hold(&self, reason: &'static str) -> ControlOutput {
+        let mut out = self.last_good;
         out.status = ControlStatus::HeldLastGood(reason);
         out
     }

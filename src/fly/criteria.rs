@@ -220,9 +220,10 @@ impl Trace {
         Self::with_columns(n, Columns::ALL)
     }
 
-    /// Room for `n` samples of the signals `c` names; the others stay empty.
+    /// Room for `n` samples of the signals `c` names, already resident
+    /// ([`super::resident_vec`]); the others stay empty.
     pub fn with_columns(n: usize, c: Columns) -> Self {
-        let v = |want: bool| Vec::with_capacity(if want { n } else { 0 });
+        let v = |want: bool| super::resident_vec(if want { n } else { 0 });
         Trace {
             columns: c,
             t_s: v(true),

@@ -14,7 +14,10 @@
 //! control step, only the signals the script's criteria read; the full
 //! 55-column record of every step is kept only when run.csv is written
 //! (10 s at 10 kHz is 44 MB of records), otherwise an evenly thinned set of
-//! a few thousand feeds the plots.
+//! a few thousand feeds the plots. Those buffers are sized for the whole
+//! flight and touched before the loop starts ([`resident_vec`]), as a
+//! real-time loop's memory is: the loop itself takes no page faults, which
+//! at 10 kHz had cost more than the trace's own pushes.
 //!
 //! Pure parts: [`script`], [`timeline`], [`criteria`]. The runner owns the
 //! lockstep loop; [`cli`] owns files, progress and the exit code.
@@ -30,3 +33,30 @@ pub mod script;
 pub mod timeline;
 
 pub use script::{Expect, Script};
+
+/// An empty vector with room for `n` elements whose memory is already
+/// written once, so that pushing up to `n` elements takes no page faults
+/// (a fresh allocation is mapped lazily: its first write to each page
+/// traps into the kernel).
+pub fn resident_vec<T: Copy + Default>(n: usize) -> Vec<T> {
+    let mut v = Vec::with_capacity(n);
+    v.resize(n, T::default());
+    // the writes are what is wanted: keep them from being optimised away
+    std::hint::black_box(v.as_mut_slice());
+    v.clear();
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resident_vec_is_empty_with_the_room_asked_for() {
+        for n in [0usize, 1, 4096, 100_001] {
+            let v: Vec<f64> = resident_vec(n);
+            assert!(v.is_empty(), "n = {n}");
+            assert!(v.capacity() >= n, "n = {n}: capacity {}", v.capacity());
+        }
+    }
+}

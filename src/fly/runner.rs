@@ -307,7 +307,7 @@ impl Thinned {
             cap: cap.max(2),
             stride: 1,
             seen: 0,
-            kept: Vec::with_capacity(cap.max(2)),
+            kept: super::resident_vec(cap.max(2)),
         }
     }
 
@@ -533,7 +533,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
     let dt = 1.0 / setup.loop_hz;
     let steps = (script.duration_s * setup.loop_hz).round() as usize + 1;
     let fault_scripted = setup.plant_options.fault.is_some();
-    let mut records = Vec::with_capacity(if keep.records { steps } else { 0 });
+    let mut records = super::resident_vec(if keep.records { steps } else { 0 });
     let mut thinned = Thinned::new(if keep.records { 0 } else { PLOT_RECORDS });
     let mut trace = Trace::with_columns(steps, Columns::of_all(&script.criteria));
     let mut last = None;
