@@ -206,6 +206,132 @@ pub struct Sample {
     pub mode: f64,
 }
 
+/// How many signals [`Sample::values`] lists.
+const SIGNALS: usize = 22;
+
+impl Sample {
+    /// Every signal in one order (the time first), with the stability-axis
+    /// rates (q_s, r_s) from the gyros: the order of [`Columns::flags`] and
+    /// of [`Trace`]'s columns.
+    #[inline]
+    fn values(&self, qs: f64, rs: f64) -> [f64; SIGNALS] {
+        [
+            self.t_s,
+            self.cmd[0],
+            self.cmd[1],
+            self.cmd[2],
+            self.r_alpha,
+            self.r_beta,
+            self.alpha,
+            self.beta,
+            self.ps,
+            self.roll,
+            self.pitch,
+            self.airspeed,
+            qs,
+            rs,
+            self.alpha_hat,
+            self.beta_hat,
+            self.qs_hat,
+            self.rs_hat,
+            self.u[0],
+            self.u[1],
+            self.u[2],
+            self.mode,
+        ]
+    }
+}
+
+impl Columns {
+    /// Which of [`Sample::values`] are kept (the time always).
+    fn flags(&self) -> [bool; SIGNALS] {
+        [
+            true,
+            self.cmd[0],
+            self.cmd[1],
+            self.cmd[2],
+            self.r_alpha,
+            self.r_beta,
+            self.alpha,
+            self.beta,
+            self.ps,
+            self.roll,
+            self.pitch,
+            self.airspeed,
+            self.qs,
+            self.rs,
+            self.alpha_hat,
+            self.beta_hat,
+            self.qs_hat,
+            self.rs_hat,
+            self.u[0],
+            self.u[1],
+            self.u[2],
+            self.mode,
+        ]
+    }
+}
+
+/// What the lockstep loop records a [`Trace`] with: each control step's
+/// kept signals as one row of a flat buffer, sized for the flight and
+/// resident ([`super::resident_vec`]), so that a step costs one capacity
+/// check and one write stream however many signals are kept (a column
+/// apiece had cost more than the trace was worth at 10 kHz).
+/// [`TraceRecorder::finish`] turns the rows into the trace's columns.
+#[derive(Debug, Clone)]
+pub struct TraceRecorder {
+    columns: Columns,
+    /// indices into [`Sample::values`] of the kept signals, in order
+    kept: Vec<usize>,
+    /// whether q_s or r_s is kept (the gyros' stability-axis rates)
+    stab: bool,
+    rows: Vec<f64>,
+}
+
+impl TraceRecorder {
+    /// Room for `n` steps of the signals `columns` names.
+    pub fn new(n: usize, columns: Columns) -> Self {
+        let kept: Vec<usize> = (0..SIGNALS).filter(|&i| columns.flags()[i]).collect();
+        TraceRecorder {
+            columns,
+            stab: columns.qs || columns.rs,
+            rows: super::resident_vec(n * kept.len()),
+            kept,
+        }
+    }
+
+    /// Record one control step. `stab_rates()` gives the stability-axis
+    /// (q_s, r_s) from the gyros; it is called only when a column wants them.
+    #[inline]
+    pub fn push(&mut self, s: &Sample, stab_rates: impl FnOnce() -> (f64, f64)) {
+        let (qs, rs) = if self.stab { stab_rates() } else { (0.0, 0.0) };
+        let v = s.values(qs, rs);
+        self.rows.extend(self.kept.iter().map(|&i| v[i]));
+    }
+
+    /// Steps recorded.
+    pub fn len(&self) -> usize {
+        self.rows.len() / self.kept.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// The recorded rows as a trace's columns.
+    pub fn finish(self) -> Trace {
+        let n = self.len();
+        let width = self.kept.len();
+        let mut trace = Trace::with_columns(0, self.columns);
+        for (slot, &i) in self.kept.iter().enumerate() {
+            let col = trace.column_mut(i);
+            col.reserve_exact(n);
+            col.extend(self.rows.chunks_exact(width).map(|row| row[slot]));
+        }
+        trace
+    }
+}
+
 /// Values of the trim point that `about = "trim"` refers to (SI).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TrimValues {
@@ -220,10 +346,9 @@ impl Trace {
         Self::with_columns(n, Columns::ALL)
     }
 
-    /// Room for `n` samples of the signals `c` names, already resident
-    /// ([`super::resident_vec`]); the others stay empty.
+    /// Room for `n` samples of the signals `c` names; the others stay empty.
     pub fn with_columns(n: usize, c: Columns) -> Self {
-        let v = |want: bool| super::resident_vec(if want { n } else { 0 });
+        let v = |want: bool| Vec::with_capacity(if want { n } else { 0 });
         Trace {
             columns: c,
             t_s: v(true),
@@ -247,39 +372,28 @@ impl Trace {
         }
     }
 
-    /// Append one control step to the kept columns. `stab_rates()` gives the
-    /// stability-axis (q_s, r_s) from the gyros; it is called only when a
-    /// column wants them.
-    pub fn push(&mut self, s: &Sample, stab_rates: impl FnOnce() -> (f64, f64)) {
-        let c = self.columns;
-        let put = |want: bool, col: &mut Vec<f64>, v: f64| {
-            if want {
-                col.push(v);
-            }
-        };
-        self.t_s.push(s.t_s);
-        for i in 0..3 {
-            put(c.cmd[i], &mut self.cmd[i], s.cmd[i]);
-            put(c.u[i], &mut self.u[i], s.u[i]);
+    /// The column of signal `i`, in [`Sample::values`]'s order.
+    fn column_mut(&mut self, i: usize) -> &mut Vec<f64> {
+        match i {
+            0 => &mut self.t_s,
+            1..=3 => &mut self.cmd[i - 1],
+            4 => &mut self.r_alpha,
+            5 => &mut self.r_beta,
+            6 => &mut self.alpha,
+            7 => &mut self.beta,
+            8 => &mut self.ps,
+            9 => &mut self.roll,
+            10 => &mut self.pitch,
+            11 => &mut self.airspeed,
+            12 => &mut self.qs,
+            13 => &mut self.rs,
+            14 => &mut self.alpha_hat,
+            15 => &mut self.beta_hat,
+            16 => &mut self.qs_hat,
+            17 => &mut self.rs_hat,
+            18..=20 => &mut self.u[i - 18],
+            _ => &mut self.mode,
         }
-        put(c.r_alpha, &mut self.r_alpha, s.r_alpha);
-        put(c.r_beta, &mut self.r_beta, s.r_beta);
-        put(c.alpha, &mut self.alpha, s.alpha);
-        put(c.beta, &mut self.beta, s.beta);
-        put(c.ps, &mut self.ps, s.ps);
-        put(c.roll, &mut self.roll, s.roll);
-        put(c.pitch, &mut self.pitch, s.pitch);
-        put(c.airspeed, &mut self.airspeed, s.airspeed);
-        if c.qs || c.rs {
-            let (qs, rs) = stab_rates();
-            put(c.qs, &mut self.qs, qs);
-            put(c.rs, &mut self.rs, rs);
-        }
-        put(c.alpha_hat, &mut self.alpha_hat, s.alpha_hat);
-        put(c.beta_hat, &mut self.beta_hat, s.beta_hat);
-        put(c.qs_hat, &mut self.qs_hat, s.qs_hat);
-        put(c.rs_hat, &mut self.rs_hat, s.rs_hat);
-        put(c.mode, &mut self.mode, s.mode);
     }
 
     pub fn len(&self) -> usize {
@@ -626,6 +740,67 @@ mod tests {
             rs_hat: keep(c.rs_hat, &tr.rs_hat),
             u: [0, 1, 2].map(|i| keep(c.u[i], &tr.u[i])),
             mode: keep(c.mode, &tr.mode),
+        }
+    }
+
+    /// The recorder's rows, turned into columns, are the samples' values
+    /// column by column: every kept signal in step order, the others empty,
+    /// and the stability-axis rates asked for only when kept.
+    #[test]
+    fn recorded_rows_become_the_kept_columns() {
+        let sample = |k: usize| {
+            let x = |j: usize| (k * 100 + j) as f64;
+            Sample {
+                t_s: x(0),
+                cmd: [x(1), x(2), x(3)],
+                r_alpha: x(4),
+                r_beta: x(5),
+                alpha: x(6),
+                beta: x(7),
+                ps: x(8),
+                roll: x(9),
+                pitch: x(10),
+                airspeed: x(11),
+                alpha_hat: x(14),
+                beta_hat: x(15),
+                qs_hat: x(16),
+                rs_hat: x(17),
+                u: [x(18), x(19), x(20)],
+                mode: x(21),
+            }
+        };
+        let stab = |k: usize| ((k * 100 + 12) as f64, (k * 100 + 13) as f64);
+        let some = Columns {
+            cmd: [true, false, true],
+            alpha: true,
+            qs: true,
+            u: [false, true, false],
+            mode: true,
+            ..Columns::default()
+        };
+        for columns in [Columns::default(), some, Columns::ALL] {
+            const N: usize = 37;
+            let mut rec = TraceRecorder::new(N, columns);
+            let mut asked = 0;
+            for k in 0..N {
+                rec.push(&sample(k), || {
+                    asked += 1;
+                    stab(k)
+                });
+            }
+            assert_eq!(rec.len(), N);
+            assert_eq!(asked, if columns.qs || columns.rs { N } else { 0 });
+            let mut tr = rec.finish();
+            assert_eq!(tr.columns, columns);
+            let flags = columns.flags();
+            for (i, kept) in flags.iter().enumerate() {
+                let want: Vec<f64> = if *kept {
+                    (0..N).map(|k| (k * 100 + i) as f64).collect()
+                } else {
+                    Vec::new()
+                };
+                assert_eq!(tr.column_mut(i), &want, "signal {i} of {columns:?}");
+            }
         }
     }
 

@@ -34,16 +34,24 @@ pub mod timeline;
 
 pub use script::{Expect, Script};
 
-/// An empty vector with room for `n` elements whose memory is already
-/// written once, so that pushing up to `n` elements takes no page faults
-/// (a fresh allocation is mapped lazily: its first write to each page
-/// traps into the kernel).
+/// An empty vector with room for `n` elements whose pages are already
+/// mapped, so that pushing up to `n` elements takes no page faults (a fresh
+/// allocation is mapped lazily: the first write to each page traps into the
+/// kernel). One element per page is written, into the spare capacity.
 pub fn resident_vec<T: Copy + Default>(n: usize) -> Vec<T> {
+    /// The smallest page size of the platforms the project runs on.
+    const PAGE_BYTES: usize = 4096;
     let mut v = Vec::with_capacity(n);
-    v.resize(n, T::default());
+    let size = std::mem::size_of::<T>();
+    if size == 0 {
+        return v; // nothing is stored, nothing to map
+    }
+    let per_page = (PAGE_BYTES / size).max(1);
+    for slot in v.spare_capacity_mut()[..n].iter_mut().step_by(per_page) {
+        slot.write(T::default());
+    }
     // the writes are what is wanted: keep them from being optimised away
-    std::hint::black_box(v.as_mut_slice());
-    v.clear();
+    std::hint::black_box(v.spare_capacity_mut());
     v
 }
 
@@ -53,10 +61,14 @@ mod tests {
 
     #[test]
     fn resident_vec_is_empty_with_the_room_asked_for() {
-        for n in [0usize, 1, 4096, 100_001] {
-            let v: Vec<f64> = resident_vec(n);
+        for n in [0usize, 1, 511, 512, 513, 100_001] {
+            let mut v: Vec<f64> = resident_vec(n);
             assert!(v.is_empty(), "n = {n}");
             assert!(v.capacity() >= n, "n = {n}: capacity {}", v.capacity());
+            v.extend((0..n).map(|k| k as f64));
+            assert!(v.iter().enumerate().all(|(k, x)| *x == k as f64), "n = {n}");
         }
+        let empty: Vec<()> = resident_vec(10);
+        assert!(empty.is_empty());
     }
 }

@@ -15,7 +15,7 @@ use backstep_sitl::{
 };
 use nalgebra::Vector3;
 
-use super::criteria::{Columns, Sample, Trace, TrimValues};
+use super::criteria::{Columns, Sample, Trace, TraceRecorder, TrimValues};
 use super::record::Record;
 use super::script::{FaultSensor, FaultType, Script};
 use crate::control::{frames, ControlOutput, ControlStatus, Setpoint};
@@ -391,7 +391,7 @@ impl Flight {
 
 /// Append one control step to the criteria's trace: what the sensors read
 /// and what the law computed (as the record shows them).
-fn push_trace(t: &mut Trace, s: &SensorReadings, out: &DriverStep) {
+fn push_trace(t: &mut TraceRecorder, s: &SensorReadings, out: &DriverStep) {
     let c = &out.control.telemetry;
     let sample = Sample {
         t_s: s.time_s,
@@ -535,7 +535,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
     let fault_scripted = setup.plant_options.fault.is_some();
     let mut records = super::resident_vec(if keep.records { steps } else { 0 });
     let mut thinned = Thinned::new(if keep.records { 0 } else { PLOT_RECORDS });
-    let mut trace = Trace::with_columns(steps, Columns::of_all(&script.criteria));
+    let mut trace = TraceRecorder::new(steps, Columns::of_all(&script.criteria));
     let mut last = None;
     let mut divergence = None;
     let mut saturation = SaturationWatch::default();
@@ -606,7 +606,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         steps: trace.len(),
         records,
         thinned,
-        trace,
+        trace: trace.finish(),
         divergence,
         trim,
         sim_s,
