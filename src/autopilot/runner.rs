@@ -145,7 +145,7 @@ pub fn run(
             vehicle.on_request(req);
         }
 
-        let result = vehicle.step(&frame);
+        let result = *vehicle.step(&frame);
         if let Some(sp) = &setpoint {
             stats.record_latency(sp.received.elapsed());
         }

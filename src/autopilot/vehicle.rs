@@ -91,7 +91,7 @@ impl Limits {
 }
 
 /// One step's result.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct StepResult {
     pub sensors: DecodedSensors,
     pub commands: EffectorCommands,
@@ -130,6 +130,8 @@ pub struct Vehicle {
     held_reported: bool,
     outbox: Vec<Msg>,
     requested: Vec<u32>,
+    /// the last step's result, which [`Self::step`] lends out
+    last: StepResult,
 }
 
 impl Vehicle {
@@ -161,6 +163,10 @@ impl Vehicle {
             held_reported: false,
             outbox: Vec::new(),
             requested: Vec::new(),
+            last: StepResult {
+                commands: trim.commands,
+                ..StepResult::default()
+            },
         }
     }
 
@@ -439,14 +445,20 @@ impl Vehicle {
     }
 
     /// One control step on one sensor frame.
-    pub fn step(&mut self, frame: &SensorFrame) -> StepResult {
+    pub fn step(&mut self, frame: &SensorFrame) -> &StepResult {
         self.step_decoded(&hil::decode_sensors(frame), frame.state.time_usec)
+    }
+
+    /// The last step's result (before the first step, the trim commands
+    /// at time 0).
+    pub fn last_step(&self) -> &StepResult {
+        &self.last
     }
 
     /// One control step on sensor values already read out of a frame (or
     /// quantised as one, [`hil::quantise_sensors`]); `time_usec` stamps the
     /// answer.
-    pub fn step_decoded(&mut self, d: &DecodedSensors, time_usec: u64) -> StepResult {
+    pub fn step_decoded(&mut self, d: &DecodedSensors, time_usec: u64) -> &StepResult {
         let d = *d;
         self.now_s = d.time_s;
         let sensor_problem = self.check_sensors(&d);
@@ -485,7 +497,10 @@ impl Vehicle {
             },
         };
         let output = self.controller.step(&m, &sp);
-        if let ControlStatus::HeldLastGood(reason) = &output.status {
+        let (status, surfaces_norm, u_stab) =
+            (output.status, output.surfaces_norm, output.u_stab_radps2);
+        self.last.output = *output;
+        if let ControlStatus::HeldLastGood(reason) = status {
             self.held_steps += 1;
             if !self.held_reported {
                 self.held_reported = true;
@@ -509,21 +524,20 @@ impl Vehicle {
             self.manual_commands()
         } else {
             EffectorCommands {
-                elevator_norm: output.surfaces_norm[0],
-                aileron_norm: output.surfaces_norm[1],
-                rudder_norm: output.surfaces_norm[2],
+                elevator_norm: surfaces_norm[0],
+                aileron_norm: surfaces_norm[1],
+                rudder_norm: surfaces_norm[2],
                 throttle,
-                omega_dot_stab_radps2: output.u_stab_radps2,
+                omega_dot_stab_radps2: u_stab,
             }
         };
         self.autothrottle.track_thrust(commands.throttle, dt);
-        StepResult {
-            sensors: d,
-            commands,
-            output,
-            setpoint: sp,
-            time_usec,
-        }
+        let last = &mut self.last;
+        last.sensors = d;
+        last.commands = commands;
+        last.setpoint = sp;
+        last.time_usec = time_usec;
+        &self.last
     }
 
     /// The HIL answer to the frame of step `r`: its commands with the mode

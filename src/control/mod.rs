@@ -200,8 +200,15 @@ pub struct ControlOutput {
     pub telemetry: ControlTelemetry,
 }
 
+impl Default for ControlOutput {
+    fn default() -> Self {
+        Self::neutral()
+    }
+}
+
 impl ControlOutput {
-    fn neutral() -> Self {
+    /// No command, nothing saturated, status Ok.
+    pub fn neutral() -> Self {
         Self {
             u_stab_radps2: [0.0; 3],
             surfaces_rad: [0.0; 3],
@@ -255,7 +262,11 @@ pub struct Controller {
     obs_beta: Observer,
     ref_alpha: Prefilter,
     ref_beta: Prefilter,
-    last_good: ControlOutput,
+    /// this step's output and the last good one: `outputs[good]` is the
+    /// last good command, a step is computed into the other slot and
+    /// becomes the good one when it checks out (no step copies an output)
+    outputs: [ControlOutput; 2],
+    good: usize,
     /// (altitude, ½ ISA density) of the last sample
     half_density_cache: (f64, f64),
     /// sin and cos of the last β, roll and pitch (α changes every sample)
@@ -276,7 +287,8 @@ impl Controller {
             obs_beta: Observer::new(gains.observer, dt),
             ref_alpha: Prefilter::new(gains.prefilter, dt),
             ref_beta: Prefilter::new(gains.prefilter, dt),
-            last_good: ControlOutput::neutral(),
+            outputs: [ControlOutput::neutral(); 2],
+            good: 0,
             half_density_cache: (f64::NAN, f64::NAN),
             trig_cache: [SinCosMemo::default(); 3],
         }
@@ -344,29 +356,38 @@ impl Controller {
     /// One control step. Never returns a non-finite command: a bad input (or
     /// a bad result) holds the last good command and leaves the state as it
     /// was.
-    pub fn step(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
+    pub fn step(&mut self, m: &Measurements, sp: &Setpoint) -> &ControlOutput {
         if let Some(reason) = first_invalid(m, sp) {
             return self.hold(reason);
         }
-        let out = self.compute(m, sp);
-        if !out.all_finite() {
+        let next = 1 - self.good;
+        self.outputs[next] = self.compute(m, sp);
+        if !self.outputs[next].all_finite() {
             return self.hold("non-finite result");
         }
         // advance the observers with the applied (saturated) inputs and the
         // prefilters with the held commands — only after a good step
-        let t = &out.telemetry;
-        self.obs_alpha.update(t.alpha.y, t.alpha.f, t.alpha.u);
-        self.obs_beta.update(t.beta.y, t.beta.f, t.beta.u);
+        let (a, b) = {
+            let t = &self.outputs[next].telemetry;
+            (
+                [t.alpha.y, t.alpha.f, t.alpha.u],
+                [t.beta.y, t.beta.f, t.beta.u],
+            )
+        };
+        self.obs_alpha.update(a[0], a[1], a[2]);
+        self.obs_beta.update(b[0], b[1], b[2]);
         self.ref_alpha.advance(sp.alpha_rad);
         self.ref_beta.advance(sp.beta_rad);
-        self.last_good = out;
-        out
+        self.good = next;
+        &self.outputs[next]
     }
 
-    fn hold(&self, reason: &'static str) -> ControlOutput {
-        let mut out = self.last_good;
-        out.status = ControlStatus::HeldLastGood(reason);
-        out
+    /// The last good output, held, with why.
+    fn hold(&mut self, reason: &'static str) -> &ControlOutput {
+        let next = 1 - self.good;
+        self.outputs[next] = self.outputs[self.good];
+        self.outputs[next].status = ControlStatus::HeldLastGood(reason);
+        &self.outputs[next]
     }
 
     /// The model's coefficients at `alpha_rad`.

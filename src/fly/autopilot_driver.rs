@@ -61,19 +61,18 @@ impl AutopilotDriver {
             next_telemetry_s: 0.0,
         })
     }
+}
 
-    fn log(&mut self, time_s: f64, msg: &dialect::Msg) {
-        if let Some(buf) = &mut self.tlog {
-            let usec = (time_s.max(0.0) * 1e6).round() as u64;
-            buf.extend_from_slice(&usec.to_be_bytes());
-            buf.extend_from_slice(&dialect::encode_v2(msg, self.sequence));
-            self.sequence = self.sequence.wrapping_add(1);
-        }
-    }
+/// Append one message to a `.tlog` (8-byte big-endian µs, then the frame).
+fn log(buf: &mut Vec<u8>, sequence: &mut u8, time_s: f64, msg: &dialect::Msg) {
+    let usec = (time_s.max(0.0) * 1e6).round() as u64;
+    buf.extend_from_slice(&usec.to_be_bytes());
+    buf.extend_from_slice(&dialect::encode_v2(msg, *sequence));
+    *sequence = sequence.wrapping_add(1);
 }
 
 impl Driver for AutopilotDriver {
-    fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep {
+    fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep<'_> {
         if sensors.fresh {
             self.last_fresh_s = sensors.time_s;
         }
@@ -92,26 +91,24 @@ impl Driver for AutopilotDriver {
                 type_mask: 0,
             });
         }
-        let r = self.vehicle.step_decoded(&seen, hil::usec(sample.time_s));
-        if self.tlog.is_some() {
+        self.vehicle.step_decoded(&seen, hil::usec(sample.time_s));
+        let outbox = self.vehicle.take_outbox();
+        if let Some(buf) = &mut self.tlog {
+            let r = self.vehicle.last_step();
             let t = r.sensors.time_s;
-            for m in self.vehicle.take_outbox() {
-                self.log(t, &m);
+            for m in &outbox {
+                log(buf, &mut self.sequence, t, m);
             }
-            if t < self.next_telemetry_s - 1e-9 {
-                return step_of(r, self.vehicle.mode());
-            }
-            self.next_telemetry_s = t + self.telemetry_period_s;
-            let ids = self.scheduler.due(t);
-            for id in ids {
-                if let Some(m) = telemetry::build(id, &r, &self.vehicle, &self.health) {
-                    self.log(t, &m);
+            if t >= self.next_telemetry_s - 1e-9 {
+                self.next_telemetry_s = t + self.telemetry_period_s;
+                for id in self.scheduler.due(t) {
+                    if let Some(m) = telemetry::build(id, r, &self.vehicle, &self.health) {
+                        log(buf, &mut self.sequence, t, &m);
+                    }
                 }
             }
-        } else {
-            self.vehicle.take_outbox();
         }
-        step_of(r, self.vehicle.mode())
+        step_of(self.vehicle.last_step(), self.vehicle.mode())
     }
 
     fn take_tlog(&mut self) -> Vec<u8> {
@@ -119,7 +116,7 @@ impl Driver for AutopilotDriver {
     }
 }
 
-fn step_of(r: crate::autopilot::vehicle::StepResult, mode: Mode) -> DriverStep {
+fn step_of(r: &crate::autopilot::vehicle::StepResult, mode: Mode) -> DriverStep<'_> {
     let c = r.commands;
     DriverStep {
         commands: ActuatorCommands {
@@ -135,6 +132,6 @@ fn step_of(r: crate::autopilot::vehicle::StepResult, mode: Mode) -> DriverStep {
             Mode::Manual => FlightMode::Manual,
         },
         setpoint: r.setpoint,
-        control: r.output,
+        control: &r.output,
     }
 }

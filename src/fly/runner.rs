@@ -230,11 +230,12 @@ impl FlightMode {
     }
 }
 
-/// One control step's result from a driver.
-#[derive(Debug, Clone)]
-pub struct DriverStep {
+/// One control step's result from a driver (the law's output lent by it
+/// until its next step).
+#[derive(Debug, Clone, Copy)]
+pub struct DriverStep<'a> {
     pub commands: ActuatorCommands,
-    pub control: ControlOutput,
+    pub control: &'a ControlOutput,
     pub mode: FlightMode,
     /// the setpoint the law was given (the script's, or the failsafe's)
     pub setpoint: Setpoint,
@@ -244,7 +245,7 @@ pub struct DriverStep {
 pub trait Driver {
     /// One control step. `setpoint` is `None` when no new setpoint arrived
     /// this step (between two of the stream's, or after it stopped).
-    fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep;
+    fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep<'_>;
 
     /// The telemetry recorded so far as `.tlog` bytes (empty if none).
     fn take_tlog(&mut self) -> Vec<u8> {
@@ -567,8 +568,8 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         let out = driver.step(&s, sp.as_ref());
         let air = TrueAir::of(&plant);
         push_trace(&mut trace, &s, &out);
-        if let Some(what) = check_divergence(&plant, &air, &s, &out.control, fault_scripted)
-            .or_else(|| saturation.check(t, &out.control, &u_limits))
+        if let Some(what) = check_divergence(&plant, &air, &s, out.control, fault_scripted)
+            .or_else(|| saturation.check(t, out.control, &u_limits))
         {
             divergence = Some(Divergence { t_s: t, what });
         }

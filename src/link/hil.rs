@@ -163,7 +163,7 @@ pub fn encode_sensors(s: &PlantSample) -> SensorFrame {
 }
 
 /// What the autopilot reads out of a frame (SI units, f64).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DecodedSensors {
     pub time_s: f64,
     pub vane_time_s: f64,
