@@ -49,7 +49,7 @@ fn controller_step(c: &mut Criterion) {
     let m = trim();
     ctl.reset(&m);
     c.bench_function("controller_step", |b| {
-        b.iter(|| black_box(ctl.step(black_box(&m), black_box(&SETPOINT))))
+        b.iter(|| black_box(ctl.step(black_box(&m), black_box(&SETPOINT)).u_stab_radps2))
     });
 }
 
@@ -84,7 +84,7 @@ fn controller_step_moving(c: &mut Criterion) {
         b.iter(|| {
             k = (k + 1) % samples.len();
             let (m, sp) = &samples[k];
-            black_box(ctl.step(black_box(m), black_box(sp)))
+            black_box(ctl.step(black_box(m), black_box(sp)).u_stab_radps2)
         })
     });
 }

@@ -107,7 +107,7 @@ fn non_finite_inputs_never_reach_the_output() {
     for _ in 0..10 {
         assert_eq!(ctl.step(&good, &sp).status, ControlStatus::Ok);
     }
-    let last_good = ctl.step(&good, &sp);
+    let last_good = *ctl.step(&good, &sp);
     let estimates = ctl.estimates();
     let bad_inputs = [
         Measurements {

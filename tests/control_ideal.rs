@@ -82,7 +82,7 @@ impl Sim {
 
     /// One control step; returns the controller's output.
     fn step(&mut self, sp: &Setpoint) -> ControlOutput {
-        let out = self.ctl.step(&self.measure(), sp);
+        let out = *self.ctl.step(&self.measure(), sp);
         let cmd = ActuatorCommands {
             omega_dot_stab_radps2: out.u_stab_radps2,
             ..self.plant.trim_point().commands
