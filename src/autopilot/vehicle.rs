@@ -420,7 +420,7 @@ impl Vehicle {
         }
     }
 
-    fn check_sensors(&mut self, d: &DecodedSensors) -> Option<String> {
+    fn check_sensors(&self, d: &DecodedSensors) -> Option<String> {
         let values = [
             d.alpha_rad,
             d.beta_rad,
@@ -432,7 +432,10 @@ impl Vehicle {
             d.airspeed_mps,
             d.altitude_m,
         ];
-        if !values.iter().all(|v| v.is_finite()) {
+        // a sum of finite numbers is finite unless it overflows: a finite
+        // sum clears all nine at once
+        let sum: f64 = values.iter().sum();
+        if !sum.is_finite() && !values.iter().all(|v| v.is_finite()) {
             return Some("sensor data not finite".into());
         }
         if d.time_s - d.vane_time_s > self.limits.sens_timeout_s {
@@ -459,9 +462,10 @@ impl Vehicle {
     /// quantised as one, [`hil::quantise_sensors`]); `time_usec` stamps the
     /// answer.
     pub fn step_decoded(&mut self, d: &DecodedSensors, time_usec: u64) -> &StepResult {
-        let d = *d;
+        self.last.sensors = *d;
+        self.last.time_usec = time_usec;
         self.now_s = d.time_s;
-        let sensor_problem = self.check_sensors(&d);
+        let sensor_problem = self.check_sensors(d);
         self.sensors_ok = sensor_problem.is_none();
         if let Some(reason) = &sensor_problem {
             self.enter_failsafe(reason);
@@ -532,11 +536,8 @@ impl Vehicle {
             }
         };
         self.autothrottle.track_thrust(commands.throttle, dt);
-        let last = &mut self.last;
-        last.sensors = d;
-        last.commands = commands;
-        last.setpoint = sp;
-        last.time_usec = time_usec;
+        self.last.commands = commands;
+        self.last.setpoint = sp;
         &self.last
     }
 

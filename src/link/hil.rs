@@ -80,8 +80,10 @@ pub struct EffectorCommands {
 /// part is at least one half. Exact for every f64: `v − trunc(v)` is exact,
 /// and from 2⁵² up every f64 is already whole. Only the sign of a zero result
 /// can differ from `f64::round`, which no integer cast sees.
+/// Doubles from 2^52 on are whole.
+const WHOLE_FROM: f64 = 4_503_599_627_370_496.0;
+
 fn round_for_cast(v: f64) -> f64 {
-    const WHOLE_FROM: f64 = 4_503_599_627_370_496.0; // 2^52
     if v.is_nan() || v.abs() >= WHOLE_FROM {
         return v; // whole already, ±∞ or NaN
     }
@@ -99,8 +101,14 @@ fn round_for_cast(v: f64) -> f64 {
 /// A frame's `time_usec` for `time_s` (rounded; 0 before the start or for
 /// a non-finite time).
 pub fn usec(time_s: f64) -> u64 {
-    if time_s.is_finite() && time_s > 0.0 {
-        round_for_cast(time_s * 1e6) as u64
+    let us = time_s * 1e6;
+    if us > 0.0 && us < WHOLE_FROM {
+        // [`round_for_cast`] for the times a flight has: the truncated value
+        // and the (exact) part it dropped
+        let whole = us as u64;
+        whole + u64::from(us - whole as f64 >= 0.5)
+    } else if time_s.is_finite() && us > 0.0 {
+        us as u64 // whole already (or saturating)
     } else {
         0
     }
@@ -233,9 +241,16 @@ pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> Decod
     let [p, q, r] = s.omega_body_radps;
     let [qw, qx, qy, qz] = s.quaternion;
     let (lat_deg, lon_deg) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
+    let time_us = usec(s.time_s);
+    // a fresh vane reading carries the frame's own time
+    let vane_us = if s.vane_time_s == s.time_s {
+        time_us
+    } else {
+        usec(s.vane_time_s)
+    };
     DecodedSensors {
-        time_s: usec(s.time_s) as f64 * 1e-6,
-        vane_time_s: usec(s.vane_time_s) as f64 * 1e-6,
+        time_s: time_us as f64 * 1e-6,
+        vane_time_s: vane_us as f64 * 1e-6,
         alpha_rad: f64::from(s.alpha_rad.to_degrees() as f32).to_radians(),
         beta_rad: f64::from(s.beta_rad.to_degrees() as f32).to_radians(),
         omega_body_radps: [f32_of(p), f32_of(q), f32_of(r)],
@@ -451,6 +466,45 @@ mod tests {
             assert_eq!(ours as u64, std as u64, "{v:e}");
         }
         assert_eq!(round_for_cast(f64::NAN) as i32, 0);
+    }
+
+    /// `usec` is the rounded µs of its definition: 0 before the start and
+    /// for a non-finite time, else [`round_for_cast`] of the µs.
+    #[test]
+    fn usec_rounds_the_microseconds_half_away_from_zero() {
+        let reference = |t: f64| {
+            if t.is_finite() && t > 0.0 {
+                round_for_cast(t * 1e6) as u64
+            } else {
+                0
+            }
+        };
+        let mut times = vec![
+            0.0,
+            -0.0,
+            -1e-3,
+            0.5e-6,
+            1.5e-6,
+            0.499_999_999_999_999_94e-6,
+            2.5e-3,
+            1.0 / 3.0,
+            4_503_599_627.370_495,
+            4_503_599_627.370_497,
+            1e15,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        // steps of the rates flights use, over a long flight
+        for hz in [400.0, 1000.0, 3000.0, 10_000.0, 7.0] {
+            times.extend((0..20_000).map(|k| k as f64 * 997.0 / hz));
+        }
+        for t in times {
+            assert_eq!(usec(t), reference(t), "{t:e}");
+        }
     }
 
     #[test]
