@@ -299,6 +299,8 @@ struct Thinned {
     cap: usize,
     stride: usize,
     seen: usize,
+    /// the next step to keep (a multiple of the stride): no division per step
+    next: usize,
     kept: Vec<Record>,
 }
 
@@ -308,6 +310,7 @@ impl Thinned {
             cap: cap.max(2),
             stride: 1,
             seen: 0,
+            next: 0,
             kept: super::resident_vec(cap.max(2)),
         }
     }
@@ -317,9 +320,10 @@ impl Thinned {
     fn take(&mut self) -> bool {
         let k = self.seen;
         self.seen += 1;
-        if !k.is_multiple_of(self.stride) {
+        if k < self.next {
             return false;
         }
+        // k is a multiple of the stride
         if self.kept.len() == self.cap {
             let mut i = 0;
             self.kept.retain(|_| {
@@ -327,8 +331,14 @@ impl Thinned {
                 i % 2 == 1
             });
             self.stride *= 2;
+            if !k.is_multiple_of(self.stride) {
+                // an odd multiple of the old stride: the next even one
+                self.next = k + self.stride / 2;
+                return false;
+            }
         }
-        k.is_multiple_of(self.stride)
+        self.next = k + self.stride;
+        true
     }
 
     fn keep(&mut self, r: Record) {
@@ -483,9 +493,14 @@ fn check_divergence(
 ) -> Option<String> {
     let truth = plant.truth();
     let a = air.alpha_rad;
-    if !(a.is_finite()
-        && air.beta_rad.is_finite()
-        && truth.omega_body_radps.iter().all(|v| v.is_finite()))
+    let w = &truth.omega_body_radps;
+    // a finite sum clears all five at once (one that overflows is settled
+    // term by term)
+    let sum = a + air.beta_rad + w.x + w.y + w.z;
+    if !sum.is_finite()
+        && ![a, air.beta_rad, w.x, w.y, w.z]
+            .iter()
+            .all(|v| v.is_finite())
     {
         return Some("the plant state is not finite".to_string());
     }
@@ -542,6 +557,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
     let mut saturation = SaturationWatch::default();
     let u_limits = crate::params::gains(&setup.params).u_max_radps2;
     let progress_every = (setup.loop_hz as usize).max(1);
+    let mut next_progress = 0;
     let sp_period_s = 1.0 / script.setpoint_rate_hz;
     let mut next_send_s = 0.0;
     let wall = std::time::Instant::now();
@@ -592,7 +608,8 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         while plant.time_s() < next_s - 0.5 * plant.dt_s() {
             plant.step(&out.commands);
         }
-        if k % progress_every == 0 {
+        if k == next_progress {
+            next_progress += progress_every;
             progress(t);
         }
     }
@@ -669,6 +686,39 @@ mod tests {
         Record {
             t_s,
             ..Record::default()
+        }
+    }
+
+    /// The countdown in `Thinned::take` keeps exactly the steps that the
+    /// plain rule does: k is kept when it is a multiple of the stride, after
+    /// the stride doubled on a full buffer.
+    #[test]
+    fn thinned_keeps_the_multiples_of_its_stride() {
+        for cap in [2usize, 3, 8, 64] {
+            let mut th = Thinned::new(cap);
+            let (mut stride, mut kept) = (1usize, Vec::<usize>::new());
+            for k in 0..5000 {
+                let plain = if k % stride == 0 {
+                    if kept.len() == cap {
+                        let mut i = 0;
+                        kept.retain(|_| {
+                            i += 1;
+                            i % 2 == 1
+                        });
+                        stride *= 2;
+                    }
+                    k % stride == 0
+                } else {
+                    false
+                };
+                if plain {
+                    kept.push(k);
+                }
+                assert_eq!(th.take(), plain, "cap {cap}, step {k}");
+                if plain {
+                    th.keep(at(k as f64));
+                }
+            }
         }
     }
 
