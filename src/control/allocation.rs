@@ -105,9 +105,18 @@ fn clamp_to_limits(delta: Option<Vector3<f64>>, limits: &[SurfaceLimits; 3]) -> 
     for i in 0..3 {
         let v = if delta[i].is_finite() { delta[i] } else { 0.0 };
         let (min, max) = (limits[i].min_rad, limits[i].max_rad);
-        out[i] = v.clamp(min, max);
-        // v is finite here: clamped exactly when it lies outside
-        clamped |= v < min || v > max;
+        // v.clamp(min, max) for the min ≤ max an airframe has, without
+        // clamp's check of its bounds; v is finite here: clamped exactly
+        // when it lies outside
+        let (below, above) = (v < min, v > max);
+        out[i] = if below {
+            min
+        } else if above {
+            max
+        } else {
+            v
+        };
+        clamped |= below || above;
     }
     (out, clamped)
 }

@@ -428,7 +428,17 @@ impl Controller {
             pitch: pitch_memo.of(m.pitch_rad),
         };
         let coefficients = self.coefficients(m.alpha_rad);
-        let sat = |v: f64, lim: f64| v.clamp(-lim, lim);
+        // v.clamp(−lim, lim) for the lim ≥ 0 the parameters allow, without
+        // clamp's check of its bounds
+        let sat = |v: f64, lim: f64| {
+            if v > lim {
+                lim
+            } else if v < -lim {
+                -lim
+            } else {
+                v
+            }
+        };
 
         // α channel: η = [α, q_s], u = u2
         let (fa, fa_p) = self
