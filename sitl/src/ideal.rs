@@ -123,7 +123,12 @@ impl IdealModel {
     ///          + sin β (((g/V) sin θ − F_T/(mV)) cos α − (g/V) cos θ cos φ sin α).
     #[inline(always)]
     fn f_alpha_beta_at(&self, af: &Airframe, a: &FlowAngles, p_s_radps: f64) -> (f64, f64) {
-        let cl = af.aero.packed.cl(a.alpha_rad);
+        self.f_alpha_beta_with_cl(af.aero.packed.cl(a.alpha_rad), a, p_s_radps)
+    }
+
+    /// [`IdealModel::f_alpha_beta_at`] with C_L(α) already looked up.
+    #[inline(always)]
+    fn f_alpha_beta_with_cl(&self, cl: f64, a: &FlowAngles, p_s_radps: f64) -> (f64, f64) {
         let (sa, ca) = (a.sin_alpha, a.cos_alpha);
         let (sb, cb) = (a.sin_beta, a.cos_beta);
         let (k_cc, k_s, k_cs) = (
@@ -144,7 +149,19 @@ impl IdealModel {
         a: &FlowAngles,
         u: &[f64; 3],
     ) -> IdealState {
-        let (f_alpha, f_beta) = self.f_alpha_beta_at(af, a, s.p_s_radps);
+        self.derivative_with_cl(af.aero.packed.cl(a.alpha_rad), s, a, u)
+    }
+
+    /// [`IdealModel::derivative_at`] with C_L(α) already looked up.
+    #[inline(always)]
+    fn derivative_with_cl(
+        &self,
+        cl: f64,
+        s: &IdealState,
+        a: &FlowAngles,
+        u: &[f64; 3],
+    ) -> IdealState {
+        let (f_alpha, f_beta) = self.f_alpha_beta_with_cl(cl, a, s.p_s_radps);
         IdealState {
             p_s_radps: u[0],
             alpha_rad: s.q_s_radps + f_alpha,
@@ -176,19 +193,22 @@ impl IdealModel {
         s.plus(&sum, dt_s / 6.0)
     }
 
-    /// [`IdealModel::rk4_step`] from `start` (the state's sines and cosines already known)
-    /// with the stages' sines and cosines evaluated near `refs` (equal to round-off).
+    /// [`IdealModel::rk4_step`] from `start` (the state's sines and cosines already known,
+    /// and `cl_start` = C_L(α) of the state, which the plant's sensors read too) with the
+    /// stages' sines and cosines evaluated near `refs` (equal to round-off).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn rk4_step_near(
         &self,
         af: &Airframe,
         s: &IdealState,
         start: &FlowAngles,
+        cl_start: f64,
         u: &[f64; 3],
         dt_s: f64,
         refs: &FlowSinCosRefs,
     ) -> IdealState {
         let near = |x: &IdealState| start.advanced(x.alpha_rad, x.beta_rad, refs);
-        let k1 = self.derivative_at(af, s, start, u);
+        let k1 = self.derivative_with_cl(cl_start, s, start, u);
         let s2 = s.plus(&k1, 0.5 * dt_s);
         let k2 = self.derivative_at(af, &s2, &near(&s2), u);
         let s3 = s.plus(&k2, 0.5 * dt_s);
@@ -293,6 +313,13 @@ mod tests {
     /// trajectory to round-off while α sweeps across many references.
     #[test]
     fn stepping_near_references_follows_the_libm_step() {
+        // Rolling and yawing inputs (β moves), then pitch alone (β held at exactly 0, the
+        // stages' β "rotation" is the identity).
+        stepping_near_references_follows_the_libm_step_with([3.0, 0.6, -0.3]);
+        stepping_near_references_follows_the_libm_step_with([0.0, 0.6, 0.0]);
+    }
+
+    fn stepping_near_references_follows_the_libm_step_with(gains: [f64; 3]) {
         let af = Airframe::builtin("ideal").expect("built-in ideal airframe");
         let model = IdealModel::new(
             &af,
@@ -316,12 +343,13 @@ mod tests {
         for k in 0..20_000 {
             let t = k as f64 * dt_s;
             let u = [
-                3.0 * (5.0 * t).sin(),
-                0.6 * (3.0 * t).cos(),
-                -0.3 * (4.0 * t).sin(),
+                gains[0] * (5.0 * t).sin(),
+                gains[1] * (3.0 * t).cos(),
+                gains[2] * (4.0 * t).sin(),
             ];
             let angles = refs.angles_updating(&near);
-            near = model.rk4_step_near(&af, &near, &angles, &u, dt_s, &refs);
+            let cl = af.aero.packed.cl(near.alpha_rad);
+            near = model.rk4_step_near(&af, &near, &angles, cl, &u, dt_s, &refs);
             plain = model.rk4_step(&af, &plain, &u, dt_s);
             alpha_lo = alpha_lo.min(plain.alpha_rad);
             alpha_hi = alpha_hi.max(plain.alpha_rad);

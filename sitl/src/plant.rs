@@ -235,6 +235,28 @@ struct IdealPlant {
     /// α and β of `state` with their sines and cosines, and references following them.
     angles: FlowAngles,
     refs: FlowSinCosRefs,
+    /// C_L(α) of `state`: the next step's first RK4 stage and the accelerometer's lift.
+    cl_now: f64,
+    /// ½ ρ V_T² S of the frozen condition (the accelerometer's force per coefficient).
+    qbar_s_n: f64,
+    /// The quaternion `Plant::sensors` last built for reported (roll, pitch, yaw): the
+    /// attitude is frozen, so without noise or faults the same angles are reported at
+    /// every read.
+    reported_quaternion: ([f64; 3], [f64; 4]),
+}
+
+impl IdealPlant {
+    /// `half_angle_refs.quaternion(roll, pitch, yaw)`, from the last one built when the
+    /// angles are the same.
+    #[inline]
+    fn quaternion(&self, refs: &HalfAngleRefs, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+        let (key, q) = &self.reported_quaternion;
+        if *key == [roll, pitch, yaw] {
+            *q
+        } else {
+            refs.quaternion(roll, pitch, yaw)
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -425,16 +447,22 @@ impl Plant {
                     rotation: *attitude.to_rotation_matrix().matrix(),
                     angles: FlowAngles::of(state.alpha_rad, state.beta_rad),
                     refs: FlowSinCosRefs::new(&state),
+                    cl_now: 0.0,
+                    qbar_s_n: 0.5
+                        * condition.density_kgm3
+                        * condition.airspeed_mps.powi(2)
+                        * af.geometry.s_ref_m2,
+                    reported_quaternion: ([f64::NAN; 3], [f64::NAN; 4]),
                 };
                 let mut truth = AircraftState::at_rest(wind);
-                update_ideal_truth(&mut plant, &mut truth, 0.0);
+                update_ideal_truth(&af, &mut plant, &mut truth, 0.0);
                 (Model::Ideal(Box::new(plant)), truth)
             }
         };
         let signals = true_signals_of(&model, &truth);
         let sensors = SensorDynamics::new(&af.sensors, dt_s, &signals);
         let half_angle_refs = HalfAngleRefs::new(truth.euler_rad());
-        Ok(Plant {
+        let mut plant = Plant {
             half_angle_refs,
             alpha_valid_range_rad: af.aero.alpha_valid_range_rad(),
             bias: SensorBias::new(&opts.noise),
@@ -450,7 +478,26 @@ impl Plant {
             time_now_s: 0.0,
             step_index: 0,
             fault_held: None,
-        })
+        };
+        plant.update_reported_quaternion();
+        Ok(plant)
+    }
+
+    /// Builds the ideal plant's reported quaternion for the current options (the biases
+    /// move the reported angles).
+    fn update_reported_quaternion(&mut self) {
+        if !matches!(self.model, Model::Ideal(_)) {
+            return;
+        }
+        let mut s = true_signals_of(&self.model, &self.truth);
+        self.bias.add_to(&mut s);
+        let angles = [s.roll_rad, s.pitch_rad, s.yaw_rad];
+        let q = self
+            .half_angle_refs
+            .quaternion(angles[0], angles[1], angles[2]);
+        if let Model::Ideal(p) = &mut self.model {
+            p.reported_quaternion = (angles, q);
+        }
     }
 
     /// One physics step of 1/physics_hz with `cmd` arriving at its start.
@@ -505,7 +552,7 @@ impl Plant {
                     .map(|v| if v.is_finite() { v } else { 0.0 });
                 p.state = p
                     .model
-                    .rk4_step_near(&self.af, &p.state, &p.angles, &u, dt, &p.refs);
+                    .rk4_step_near(&self.af, &p.state, &p.angles, p.cl_now, &u, dt, &p.refs);
             }
         }
         self.steps_since_base += 1;
@@ -513,7 +560,7 @@ impl Plant {
         self.step_index += 1;
         let time_s = self.time_s();
         if let Model::Ideal(p) = &mut self.model {
-            update_ideal_truth(p, &mut self.truth, time_s);
+            update_ideal_truth(&self.af, p, &mut self.truth, time_s);
         }
         if self.opts.sensor_dynamics && matches!(self.model, Model::SixDof(_)) {
             let signals = true_signals_of(&self.model, &self.truth);
@@ -566,6 +613,16 @@ impl Plant {
 
     /// What the autopilot sees now (dynamics, bias, noise, faults).
     pub fn sensors(&self) -> SensorReadings {
+        if let Model::Ideal(p) = &self.model {
+            if self.opts.fault.is_none() && !self.bias.any_noise() {
+                return self.ideal_sensors(p);
+            }
+        }
+        self.sensors_general()
+    }
+
+    /// [`Plant::sensors`] by the general path, every stage applied.
+    fn sensors_general(&self) -> SensorReadings {
         let mut s = self.signals_before_fault();
         let mut fresh = true;
         if let Some(f) = self.active_fault() {
@@ -600,6 +657,46 @@ impl Plant {
         }
     }
 
+    /// [`Plant::sensors`] of the ideal plant without noise or fault (the same readings):
+    /// the truth plus bias, the frozen attitude's quaternion and C_L of the step.
+    #[inline]
+    fn ideal_sensors(&self, p: &IdealPlant) -> SensorReadings {
+        let mut s = true_signals_of(&self.model, &self.truth);
+        self.bias.add_to(&mut s);
+        let t = &self.truth;
+        let v_ned = t
+            .attached_derived()
+            .map_or_else(|| t.velocity_ned_mps(), |d| d.velocity_ned_mps);
+        SensorReadings {
+            time_s: self.time_s(),
+            alpha_rad: s.alpha_rad,
+            beta_rad: s.beta_rad,
+            airspeed_mps: s.airspeed_mps,
+            altitude_m: s.altitude_m,
+            omega_body_radps: s.omega_body_radps,
+            roll_rad: s.roll_rad,
+            pitch_rad: s.pitch_rad,
+            yaw_rad: s.yaw_rad,
+            quaternion: p.quaternion(&self.half_angle_refs, s.roll_rad, s.pitch_rad, s.yaw_rad),
+            position_ned_m: t.position_ned_m.into(),
+            velocity_ned_mps: v_ned.into(),
+            accel_body_mps2: self.ideal_specific_force_mps2(p).into(),
+            mach: s.airspeed_mps / speed_of_sound_mps(t.altitude_m()),
+            fresh: true,
+        }
+    }
+
+    /// The reduced model's specific force: lift, side force and thrust (no drag).
+    #[inline]
+    fn ideal_specific_force_mps2(&self, p: &IdealPlant) -> Vector3<f64> {
+        let c = &p.model.condition;
+        let qbar_s = p.qbar_s_n;
+        let a = &p.angles;
+        let (cx, cz) = body_force_coefficients_sin_cos(p.cl_now, 0.0, a.sin_alpha, a.cos_alpha);
+        let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
+        Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s) / self.af.mass.mass_kg
+    }
+
     fn body_derivative(&self) -> Option<BodyDerivative> {
         match &self.model {
             Model::SixDof(p) => Some(p.derivative_now),
@@ -613,7 +710,8 @@ impl Plant {
                 .body_derivative()
                 .map_or_else(Vector3::zeros, |d| d.specific_force_body_mps2),
             Model::Ideal(p) => {
-                // The reduced model has lift, side force and thrust (no drag).
+                // The reduced model has lift, side force and thrust (no drag); the general
+                // path computes it from scratch (the fast one from the step's C_L).
                 let c = &p.model.condition;
                 let qbar_s =
                     0.5 * c.density_kgm3 * c.airspeed_mps.powi(2) * self.af.geometry.s_ref_m2;
@@ -797,6 +895,7 @@ impl Plant {
         }
         self.opts = opts;
         self.bias = SensorBias::new(&self.opts.noise);
+        self.update_reported_quaternion();
         self.fault_held = None;
         self.update_fault_hold();
         Ok(())
@@ -866,7 +965,7 @@ impl Plant {
         match &mut self.model {
             Model::Ideal(p) => {
                 p.state = *state;
-                update_ideal_truth(p, &mut self.truth, self.time_now_s);
+                update_ideal_truth(&self.af, p, &mut self.truth, self.time_now_s);
                 Ok(())
             }
             Model::SixDof(_) => Err(PlantError::Unsupported {
@@ -881,8 +980,9 @@ impl Plant {
 /// wind): velocity from (V_T, α, β) with the air mass, rates from stability axes, the
 /// frozen attitude, a straight track at V_T. Its air data are the model's own V_T, α, β
 /// (what atan2 and asin of that velocity give, to round-off).
-fn update_ideal_truth(p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
+fn update_ideal_truth(af: &Airframe, p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
     p.angles = p.refs.angles_updating(&p.state);
+    p.cl_now = af.aero.packed.cl(p.state.alpha_rad);
     let c = &p.model.condition;
     let s = &p.state;
     let a = &p.angles;
@@ -938,5 +1038,67 @@ fn true_signals_of(model: &Model, t: &AircraftState) -> SensorSignals {
         roll_rad: roll,
         pitch_rad: pitch,
         yaw_rad: yaw,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::options::NoiseOptions;
+
+    fn ideal_plant(opts: PlantOptions) -> Plant {
+        let af = Airframe::builtin("ideal").expect("built-in ideal airframe");
+        let cond = TrimCondition {
+            mach: 0.5,
+            altitude_m: 1000.0,
+        };
+        Plant::new(af, opts, &cond).expect("ideal plant at trim")
+    }
+
+    /// The ideal plant's noise-free sensor path (cached C_L, quaternion and force
+    /// constants) against the general path that applies every stage: the same readings,
+    /// bit for bit, while α, β and the rates move, with and without biases and wind.
+    #[test]
+    fn ideal_fast_sensor_path_reads_as_the_general_path() {
+        let biased = NoiseOptions {
+            alpha_bias_deg: 0.2,
+            beta_bias_deg: -0.1,
+            gyro_bias_dps: [0.1, -0.2, 0.3],
+            attitude_bias_deg: 0.5,
+            airspeed_bias_mps: 1.0,
+            ..NoiseOptions::default()
+        };
+        for (noise, wind_ned_mps) in [
+            (NoiseOptions::default(), [0.0; 3]),
+            (biased, [0.0; 3]),
+            (NoiseOptions::default(), [3.0, -2.0, 1.0]),
+        ] {
+            let mut plant = ideal_plant(PlantOptions {
+                physics_hz: 10_000.0,
+                sensor_dynamics: false,
+                noise,
+                wind_ned_mps,
+                ..PlantOptions::default()
+            });
+            for k in 0..3_000 {
+                let t = k as f64 * 1e-4;
+                let cmd = ActuatorCommands {
+                    omega_dot_stab_radps2: [
+                        2.0 * (7.0 * t).sin(),
+                        5.0 * (3.0 * t).cos(),
+                        -(4.0 * t).sin(),
+                    ],
+                    ..ActuatorCommands::default()
+                };
+                plant.step(&cmd);
+                let (fast, general) = (plant.sensors(), plant.sensors_general());
+                assert_eq!(
+                    fast, general,
+                    "step {k}, noise {noise:?}, wind {wind_ned_mps:?}"
+                );
+            }
+            let s = plant.ideal_state().expect("ideal state");
+            assert!(s.beta_rad.abs() > 1e-4 && s.p_s_radps.abs() > 1e-3, "{s:?}");
+        }
     }
 }

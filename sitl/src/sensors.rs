@@ -344,6 +344,26 @@ impl SensorBias {
             any_noise: noise.any_noise(),
         }
     }
+
+    /// Whether any channel has white noise.
+    #[inline]
+    pub(crate) fn any_noise(&self) -> bool {
+        self.any_noise
+    }
+
+    /// Adds the biases (the first half of [`add_bias_and_noise_with`]).
+    #[inline]
+    pub(crate) fn add_to(&self, s: &mut SensorSignals) {
+        s.alpha_rad += self.alpha_rad;
+        s.beta_rad += self.beta_rad;
+        s.airspeed_mps += self.airspeed_mps;
+        s.altitude_m += self.altitude_m;
+        for (w, b) in s.omega_body_radps.iter_mut().zip(self.omega_body_radps) {
+            *w += b;
+        }
+        s.roll_rad += self.attitude_rad;
+        s.pitch_rad += self.attitude_rad;
+    }
 }
 
 /// [`add_bias_and_noise`] with the biases converted (`bias` from the same `noise`).
@@ -355,15 +375,7 @@ pub(crate) fn add_bias_and_noise_with(
     seed: u64,
     step_index: u64,
 ) {
-    s.alpha_rad += bias.alpha_rad;
-    s.beta_rad += bias.beta_rad;
-    s.airspeed_mps += bias.airspeed_mps;
-    s.altitude_m += bias.altitude_m;
-    for (w, b) in s.omega_body_radps.iter_mut().zip(bias.omega_body_radps) {
-        *w += b;
-    }
-    s.roll_rad += bias.attitude_rad;
-    s.pitch_rad += bias.attitude_rad;
+    bias.add_to(s);
     if !bias.any_noise {
         return;
     }

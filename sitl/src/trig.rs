@@ -67,6 +67,11 @@ const ROTATION_MAX_RAD: f64 = 1.0 / 1024.0;
 /// [`ROTATION_MAX_RAD`], as an RK4 stage is of its step's start), by the addition theorem.
 #[inline(always)]
 pub(crate) fn rotated_sin_cos(theta0: f64, sin0: f64, cos0: f64, x: f64) -> Option<(f64, f64)> {
+    if x == theta0 {
+        // An angle that did not move (β held at 0 in symmetric flight): the rotation by
+        // d = 0 is the identity (the same values, up to the sign of a zero).
+        return Some((sin0, cos0));
+    }
     let d = x - theta0;
     (d.abs() <= ROTATION_MAX_RAD).then(|| {
         let d2 = d * d;
@@ -201,6 +206,9 @@ impl SinCosRef {
     /// [`SinCosRef::sin_cos`], taking x as the new reference once it has moved away.
     #[inline]
     pub(crate) fn sin_cos_updating(&mut self, x: f64) -> (f64, f64) {
+        if x == self.angle_rad {
+            return (self.sin, self.cos);
+        }
         if x.abs() <= SIN_COS_MAX_RAD {
             return sin_cos_small(x);
         }
@@ -310,6 +318,10 @@ mod tests {
             assert_close(c, x.cos(), SIN_COS_ABS_TOL, &format!("cos #{k} x0 {x0}"));
         }
         assert!(rotated_sin_cos(0.0, 0.0, 1.0, 2.0 * ROTATION_MAX_RAD).is_none());
+        // An angle that did not move keeps its reference's values.
+        let x0 = 0.3_f64;
+        let (s0, c0) = x0.sin_cos();
+        assert_eq!(rotated_sin_cos(x0, s0, c0, x0), Some((s0, c0)));
         assert!(rotated_sin_cos(0.0, 0.0, 1.0, f64::NAN).is_none());
     }
 
