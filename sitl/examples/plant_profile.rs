@@ -1,9 +1,10 @@
 //! A fixed workload for instruction-count profiling of the plant (valgrind/callgrind):
 //! `cargo build --release --example plant_profile -p backstep-sitl`, then
-//! `valgrind --tool=callgrind target/release/examples/plant_profile [STEPS] [gam|ideal]`.
+//! `valgrind --tool=callgrind target/release/examples/plant_profile [STEPS] [gam|quiet|ideal]`.
 //! gam (the default): one simulated second is 1000 steps and 400 noisy `sensors()` reads
-//! (the autopilot's 400 Hz frame), as `backstep fly` runs it. ideal: the reduced model at
-//! 10 kHz with a (noise-free) read every step, as the paper script runs it.
+//! (the autopilot's 400 Hz frame), as `backstep fly` runs it. quiet: the same without
+//! noise (as the maneuver scripts fly gam). ideal: the reduced model at 10 kHz with a
+//! (noise-free) read every step, as the paper script runs it.
 
 use backstep_sitl::{ActuatorCommands, Airframe, NoiseOptions, Plant, PlantOptions, TrimCondition};
 use std::hint::black_box;
@@ -13,7 +14,8 @@ const CONTROL_HZ: u64 = 400;
 fn main() {
     let mut args = std::env::args().skip(1);
     let steps: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(10_000);
-    let ideal = args.next().is_some_and(|a| a == "ideal");
+    let mode = args.next().unwrap_or_default();
+    let ideal = mode == "ideal";
     let (name, opts) = if ideal {
         let opts = PlantOptions {
             physics_hz: 10_000.0,
@@ -21,6 +23,9 @@ fn main() {
             ..Default::default()
         };
         ("ideal", opts)
+    } else if mode == "quiet" {
+        // gam without noise, as the maneuver scripts fly it.
+        ("gam", PlantOptions::default())
     } else {
         let opts = PlantOptions {
             noise: NoiseOptions {

@@ -173,7 +173,11 @@ struct LateralRow {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedAeroTables {
     longitudinal_grid: Grid,
-    lateral_grid: Grid,
+    /// The lateral tables' own grid, or None when its nodes are all longitudinal nodes
+    /// (gam: every second one): then the lateral rows are laid out on the longitudinal
+    /// intervals — the same piecewise-linear functions, resampled at the extra nodes — and
+    /// one interval search serves both.
+    lateral_grid: Option<Grid>,
     longitudinal: Vec<LongitudinalRow>,
     lateral: Vec<LateralRow>,
 }
@@ -208,45 +212,58 @@ impl PackedAeroTables {
                 }
             })
             .collect();
-        let lateral = (0..lat.grid.points_rad().len() - 1)
+        let shared = nodes_lie_on(lat.grid.points_rad(), lon.grid.points_rad());
+        let row_grid = if shared { &lon.grid } else { &lat.grid };
+        // Every lateral table at the nodes of the grid its rows are built on.
+        let on_rows = |t: &[f64]| -> Vec<f64> {
+            if shared {
+                resampled(t, lat.grid.points_rad(), lon.grid.points_rad())
+            } else {
+                t.to_vec()
+            }
+        };
+        let per_input = [
+            [
+                &lat.cy_beta_per_rad,
+                &lat.cl_roll_beta_per_rad,
+                &lat.cn_beta_per_rad,
+            ],
+            [&lat.cy_p, &lat.cl_roll_p, &lat.cn_p],
+            [&lat.cy_r, &lat.cl_roll_r, &lat.cn_r],
+            [
+                &lat.cy_da_per_rad,
+                &lat.cl_roll_da_per_rad,
+                &lat.cn_da_per_rad,
+            ],
+            [
+                &lat.cy_dr_per_rad,
+                &lat.cl_roll_dr_per_rad,
+                &lat.cn_dr_per_rad,
+            ],
+        ]
+        .map(|t| t.map(|v| on_rows(v)));
+        let values = [
+            &lat.cy_betadot,
+            &lat.cl_roll_betadot,
+            &lat.cn_betadot,
+            &lat.cd_da_2deg,
+            &lat.cd_dr_2deg,
+        ]
+        .map(|v| on_rows(v));
+        let lateral = (0..row_grid.points_rad().len() - 1)
             .map(|i| LateralRow {
-                per_input: [
-                    [
-                        &lat.cy_beta_per_rad,
-                        &lat.cl_roll_beta_per_rad,
-                        &lat.cn_beta_per_rad,
-                    ],
-                    [&lat.cy_p, &lat.cl_roll_p, &lat.cn_p],
-                    [&lat.cy_r, &lat.cl_roll_r, &lat.cn_r],
-                    [
-                        &lat.cy_da_per_rad,
-                        &lat.cl_roll_da_per_rad,
-                        &lat.cn_da_per_rad,
-                    ],
-                    [
-                        &lat.cy_dr_per_rad,
-                        &lat.cl_roll_dr_per_rad,
-                        &lat.cn_dr_per_rad,
-                    ],
-                ]
-                .map(|t| Lanes::new(&t.map(|v| &v[..]), i)),
+                per_input: per_input
+                    .each_ref()
+                    .map(|t| Lanes::new(&t.each_ref().map(|v| &v[..]), i)),
                 values: [
-                    Lanes::new(
-                        &[
-                            &lat.cy_betadot,
-                            &lat.cl_roll_betadot,
-                            &lat.cn_betadot,
-                            &lat.cd_da_2deg,
-                        ],
-                        i,
-                    ),
-                    Lanes::new(&[&lat.cd_dr_2deg], i),
+                    Lanes::new(&[&values[0], &values[1], &values[2], &values[3]], i),
+                    Lanes::new(&[&values[4]], i),
                 ],
             })
             .collect();
         PackedAeroTables {
             longitudinal_grid: lon.grid.clone(),
-            lateral_grid: lat.grid.clone(),
+            lateral_grid: (!shared).then(|| lat.grid.clone()),
             longitudinal,
             lateral,
         }
@@ -272,8 +289,13 @@ impl PackedAeroTables {
         let cd_lon = lin(&lon.values, 0) + lin(&lon.per_elevator, 2) * de;
         let (cl_alphadot, cm_alphadot) = (lin(&lon.values, 1), lin(&lon.values, 2));
 
-        let GridPoint { index, fraction: g } = self.lateral_grid.locate(i.alpha_rad);
-        let lat = &self.lateral[index];
+        let (lat, g) = match &self.lateral_grid {
+            None => (&self.lateral[index], f),
+            Some(grid) => {
+                let GridPoint { index, fraction } = grid.locate(i.alpha_rad);
+                (&self.lateral[index], fraction)
+            }
+        };
         let x = [i.beta_rad, i.p_hat, i.r_hat, i.aileron_rad, i.rudder_rad];
         let c = &lat.per_input;
         // Σ_j (table_j at α) x_j in the build-up's order (β, p̂, r̂, δa, δr).
@@ -305,6 +327,38 @@ impl PackedAeroTables {
             },
         )
     }
+}
+
+/// Nodes this close (rad) count as the same node.
+const SAME_NODE_RAD: f64 = 1e-12;
+
+/// Whether every node of `nodes` is also a node of `grid`.
+fn nodes_lie_on(nodes: &[f64], grid: &[f64]) -> bool {
+    nodes
+        .iter()
+        .all(|a| grid.iter().any(|b| (a - b).abs() <= SAME_NODE_RAD))
+}
+
+/// The piecewise-linear table `values` on `nodes` (held constant beyond them) at each of
+/// `at`, a grid that holds every one of `nodes`: the table's own values at its nodes, the
+/// linear interpolation between them elsewhere.
+fn resampled(values: &[f64], nodes: &[f64], at: &[f64]) -> Vec<f64> {
+    let last = nodes.len() - 1;
+    at.iter()
+        .map(|&a| {
+            if let Some(k) = nodes.iter().position(|n| (a - n).abs() <= SAME_NODE_RAD) {
+                values[k]
+            } else if a < nodes[0] {
+                values[0]
+            } else if a > nodes[last] {
+                values[last]
+            } else {
+                let k = nodes.partition_point(|&n| n <= a) - 1;
+                let f = (a - nodes[k]) / (nodes[k + 1] - nodes[k]);
+                values[k] + f * (values[k + 1] - values[k])
+            }
+        })
+        .collect()
 }
 
 /// Body-axis force coefficients (C_X forward, C_Z down) from wind-axis lift and drag,
@@ -383,6 +437,9 @@ mod tests {
         const PACKED_TOL: f64 = 1e-14;
         let af = Airframe::builtin("gam").expect("builtin gam");
         let packed = &af.aero.packed;
+        // gam's lateral grid (every 5°) lies on the longitudinal one (every 2.5°): the
+        // lateral rows are resampled onto it, which this test checks too.
+        assert!(packed.lateral_grid.is_none());
         // A reproducible spread of inputs over (and beyond) the α grid, NaN included.
         let mut x = 0.5_f64;
         let mut next = || {
@@ -427,6 +484,18 @@ mod tests {
             }
             let cl = af.aero.packed.cl(input.alpha_rad);
             assert!((cl - af.aero.cl(input.alpha_rad)).abs() <= PACKED_TOL);
+        }
+    }
+
+    #[test]
+    fn resampling_keeps_a_piecewise_linear_table() {
+        let nodes = [0.0, 1.0, 3.0];
+        let values = [0.0, 10.0, 6.0];
+        let at = [-1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 4.0];
+        assert!(nodes_lie_on(&nodes, &at) && !nodes_lie_on(&at, &nodes));
+        let r = resampled(&values, &nodes, &at);
+        for (got, want) in r.iter().zip([0.0, 0.0, 5.0, 10.0, 8.0, 6.0, 6.0]) {
+            assert!((got - want).abs() <= TABLE_TOL, "{r:?}");
         }
     }
 

@@ -622,6 +622,7 @@ impl Plant {
     }
 
     /// [`Plant::sensors`] by the general path, every stage applied.
+    #[inline(never)]
     fn sensors_general(&self) -> SensorReadings {
         let mut s = self.signals_before_fault();
         let mut fresh = true;
@@ -659,7 +660,7 @@ impl Plant {
 
     /// [`Plant::sensors`] of the ideal plant without noise or fault (the same readings):
     /// the truth plus bias, the frozen attitude's quaternion and C_L of the step.
-    #[inline]
+    #[inline(always)]
     fn ideal_sensors(&self, p: &IdealPlant) -> SensorReadings {
         let mut s = true_signals_of(&self.model, &self.truth);
         self.bias.add_to(&mut s);
@@ -706,9 +707,7 @@ impl Plant {
 
     fn specific_force_body_mps2(&self) -> Vector3<f64> {
         match &self.model {
-            Model::SixDof(_) => self
-                .body_derivative()
-                .map_or_else(Vector3::zeros, |d| d.specific_force_body_mps2),
+            Model::SixDof(p) => p.derivative_now.specific_force_body_mps2,
             Model::Ideal(p) => {
                 // The reduced model has lift, side force and thrust (no drag); the general
                 // path computes it from scratch (the fast one from the step's C_L).
