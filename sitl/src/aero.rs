@@ -298,10 +298,17 @@ impl PackedAeroTables {
         };
         let x = [i.beta_rad, i.p_hat, i.r_hat, i.aileron_rad, i.rudder_rad];
         let c = &lat.per_input;
-        // Σ_j (table_j at α) x_j in the build-up's order (β, p̂, r̂, δa, δr).
+        // Σ_j (table_j at α) x_j (β, p̂, r̂, δa, δr) as Σ_j lower_j x_j + g Σ_j increment_j x_j:
+        // the same sum (to round-off) with the interpolation done once per coefficient.
         let side = |k: usize| {
-            let t = |j: usize| c[j].lower[k] + g * c[j].increment[k];
-            t(0) * x[0] + t(1) * x[1] + t(2) * x[2] + t(3) * x[3] + t(4) * x[4]
+            let dot = |l: fn(&Lanes) -> &[f64; 4]| {
+                l(&c[0])[k] * x[0]
+                    + l(&c[1])[k] * x[1]
+                    + l(&c[2])[k] * x[2]
+                    + l(&c[3])[k] * x[3]
+                    + l(&c[4])[k] * x[4]
+            };
+            dot(|l| &l.lower) + g * dot(|l| &l.increment)
         };
         let v = &lat.values;
         let lat_lin = |l: &Lanes, k: usize| l.lower[k] + g * l.increment[k];
