@@ -508,12 +508,7 @@ impl Plant {
                 let applied = p.delay.push(*cmd);
                 let wind = self.truth.wind_ned_mps;
                 let air = p.air_now;
-                let start = ForceInputs {
-                    effectors: p.effectors(),
-                    thrust_n: p.engine.thrust_n,
-                    wind_ned_mps: wind,
-                    air,
-                };
+                // The first stage is `derivative_now` (the forcing at the step's start).
                 let (el_mid, el_end) = p.elevator.step_normalised(applied.elevator_norm);
                 let (ai_mid, ai_end) = p.aileron.step_normalised(applied.aileron_norm);
                 let (ru_mid, ru_end) = p.rudder.step_normalised(applied.rudder_norm);
@@ -528,16 +523,12 @@ impl Plant {
                     wind_ned_mps: wind,
                     air,
                 };
-                let inputs = [
-                    start,
-                    at(el_mid, ai_mid, ru_mid, t_mid),
-                    at(el_end, ai_end, ru_end, t_end),
-                ];
                 p.state = p.body.rk4_step_from_near(
                     &self.af,
                     &p.state,
                     &p.derivative_now,
-                    &inputs,
+                    &at(el_mid, ai_mid, ru_mid, t_mid),
+                    &at(el_end, ai_end, ru_end, t_end),
                     dt,
                     &p.flow_refs,
                 );

@@ -428,35 +428,40 @@ impl RigidBody {
         inputs: &[ForceInputs; 3],
         dt_s: f64,
     ) -> BodyState {
-        self.rk4_stages(af, s, k1, inputs, dt_s, None)
+        self.rk4_stages(af, s, k1, &inputs[1], &inputs[2], dt_s, None)
     }
 
-    /// [`RigidBody::rk4_step_from`] with each stage's α and β evaluated near `refs`.
+    /// [`RigidBody::rk4_step_from`] with each stage's α and β evaluated near `refs`, given
+    /// the forcing at t + dt/2 and t + dt only (the first stage is `k1`).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn rk4_step_from_near(
         &self,
         af: &Airframe,
         s: &BodyState,
         k1: &BodyDerivative,
-        inputs: &[ForceInputs; 3],
+        mid: &ForceInputs,
+        end: &ForceInputs,
         dt_s: f64,
         refs: &FlowAngleRefs,
     ) -> BodyState {
-        self.rk4_stages(af, s, k1, inputs, dt_s, Some(refs))
+        self.rk4_stages(af, s, k1, mid, end, dt_s, Some(refs))
     }
 
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn rk4_stages(
         &self,
         af: &Airframe,
         s: &BodyState,
         k1: &BodyDerivative,
-        inputs: &[ForceInputs; 3],
+        mid: &ForceInputs,
+        end: &ForceInputs,
         dt_s: f64,
         refs: Option<&FlowAngleRefs>,
     ) -> BodyState {
-        let k2 = self.evaluate(af, &s.plus(k1, 0.5 * dt_s), &inputs[1], refs);
-        let k3 = self.evaluate(af, &s.plus(&k2, 0.5 * dt_s), &inputs[1], refs);
-        let k4 = self.evaluate(af, &s.plus(&k3, dt_s), &inputs[2], refs);
+        let k2 = self.evaluate(af, &s.plus(k1, 0.5 * dt_s), mid, refs);
+        let k3 = self.evaluate(af, &s.plus(&k2, 0.5 * dt_s), mid, refs);
+        let k4 = self.evaluate(af, &s.plus(&k3, dt_s), end, refs);
         let sixth = dt_s / 6.0;
         let q = s.attitude
             + (k1.attitude_per_s
