@@ -312,18 +312,29 @@ impl PackedAeroTables {
         };
         let v = &lat.values;
         let lat_lin = |l: &Lanes, k: usize| l.lower[k] + g * l.increment[k];
-        let da_rel = i.aileron_rad / DRAG_INCREMENT_REF_RAD;
-        let dr_rel = i.rudder_rad / DRAG_INCREMENT_REF_RAD;
+        // Symmetric flight (β, p̂, r̂, δa and δr all exactly 0, as in a pure pitch maneuver):
+        // every lateral term is a product by zero, so the build-up is C_Y = C_l = C_n = 0
+        // and C_D without increments (the same values, up to the sign of a zero).
+        let (cd, cy, cl_roll, cn) = if x == [0.0; 5] {
+            (cd_lon, 0.0, 0.0, 0.0)
+        } else {
+            let da_rel = i.aileron_rad / DRAG_INCREMENT_REF_RAD;
+            let dr_rel = i.rudder_rad / DRAG_INCREMENT_REF_RAD;
+            (
+                cd_lon + lat_lin(&v[0], 3) * da_rel * da_rel + lat_lin(&v[1], 0) * dr_rel * dr_rel,
+                side(0),
+                side(1),
+                side(2),
+            )
+        };
         (
             AeroCoefficients {
                 cl,
-                cd: cd_lon
-                    + lat_lin(&v[0], 3) * da_rel * da_rel
-                    + lat_lin(&v[1], 0) * dr_rel * dr_rel,
+                cd,
                 cm,
-                cy: side(0),
-                cl_roll: side(1),
-                cn: side(2),
+                cy,
+                cl_roll,
+                cn,
             },
             UnsteadyDerivatives {
                 cl_alphadot,
@@ -455,18 +466,21 @@ mod tests {
         };
         let mut alphas: Vec<f64> = (0..3000).map(|_| 1.6 * next()).collect();
         alphas.extend([-0.5, 0.0, 30_f64.to_radians(), 2.0, f64::NAN]);
-        for alpha_rad in alphas {
+        for (k, alpha_rad) in alphas.into_iter().enumerate() {
+            // Every third input in symmetric flight (no lateral input at all: the packed
+            // tables' shortcut), the others with every input.
+            let lateral = if k % 3 == 0 { 0.0 } else { 1.0 };
             let input = AeroInput {
                 alpha_rad,
-                beta_rad: 0.2 * next(),
-                p_hat: 0.1 * next(),
+                beta_rad: lateral * 0.2 * next(),
+                p_hat: lateral * 0.1 * next(),
                 q_hat: 0.1 * next(),
-                r_hat: 0.1 * next(),
+                r_hat: lateral * 0.1 * next(),
                 alphadot_hat: 0.0,
                 betadot_hat: 0.0,
                 elevator_rad: 0.5 * next(),
-                aileron_rad: 0.5 * next(),
-                rudder_rad: 0.5 * next(),
+                aileron_rad: lateral * 0.5 * next(),
+                rudder_rad: lateral * 0.5 * next(),
             };
             let (c0, u0) = quasi_steady(&af, &input);
             let (c1, u1) = packed.quasi_steady(&input);
