@@ -211,6 +211,7 @@ impl HalfAngleRefs {
     }
 
     /// `UnitQuaternion::from_euler_angles(roll, pitch, yaw)` (the same products).
+    #[inline(always)]
     fn quaternion(&self, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
         let (sr, cr) = self.0[0].sin_cos(roll * 0.5);
         let (sp, cp) = self.0[1].sin_cos(pitch * 0.5);
@@ -604,17 +605,48 @@ impl Plant {
 
     /// What the autopilot sees now (dynamics, bias, noise, faults).
     pub fn sensors(&self) -> SensorReadings {
-        if let Model::Ideal(p) = &self.model {
-            if self.opts.fault.is_none() && !self.bias.any_noise() {
-                return self.ideal_sensors(p);
+        let (s, fresh, quaternion, accel) = match &self.model {
+            // The ideal plant without noise or fault (the same readings as the general
+            // path): the truth plus bias, the frozen attitude's quaternion, C_L of the step.
+            Model::Ideal(p) if self.opts.fault.is_none() && !self.bias.any_noise() => {
+                let mut s = true_signals_of(&self.model, &self.truth);
+                self.bias.add_to(&mut s);
+                let q = p.quaternion(&self.half_angle_refs, s.roll_rad, s.pitch_rad, s.yaw_rad);
+                (s, true, q, self.ideal_specific_force_mps2(p))
             }
+            _ => self.signals_general(),
+        };
+        let t = &self.truth;
+        let v_ned = match &self.model {
+            // Ṗ_ned of the derivative at the current state.
+            Model::SixDof(p) => p.derivative_now.position_ned_mps,
+            Model::Ideal(_) => t
+                .attached_derived()
+                .map_or_else(|| t.velocity_ned_mps(), |d| d.velocity_ned_mps),
+        };
+        SensorReadings {
+            time_s: self.time_s(),
+            alpha_rad: s.alpha_rad,
+            beta_rad: s.beta_rad,
+            airspeed_mps: s.airspeed_mps,
+            altitude_m: s.altitude_m,
+            omega_body_radps: s.omega_body_radps,
+            roll_rad: s.roll_rad,
+            pitch_rad: s.pitch_rad,
+            yaw_rad: s.yaw_rad,
+            quaternion,
+            position_ned_m: t.position_ned_m.into(),
+            velocity_ned_mps: v_ned.into(),
+            accel_body_mps2: accel.into(),
+            mach: s.airspeed_mps / speed_of_sound_mps(t.altitude_m()),
+            fresh,
         }
-        self.sensors_general()
     }
 
-    /// [`Plant::sensors`] by the general path, every stage applied.
-    #[inline(never)]
-    fn sensors_general(&self) -> SensorReadings {
+    /// The signals, freshness, quaternion and specific force of [`Plant::sensors`] by the
+    /// general path, every stage applied.
+    #[inline(always)]
+    fn signals_general(&self) -> (SensorSignals, bool, [f64; 4], Vector3<f64>) {
         let mut s = self.signals_before_fault();
         let mut fresh = true;
         if let Some(f) = self.active_fault() {
@@ -626,35 +658,13 @@ impl Plant {
         let q = self
             .half_angle_refs
             .quaternion(s.roll_rad, s.pitch_rad, s.yaw_rad);
-        let v_ned = self
-            .truth
-            .attached_derived()
-            .map_or_else(|| self.truth.velocity_ned_mps(), |d| d.velocity_ned_mps);
-        SensorReadings {
-            time_s: self.time_s(),
-            alpha_rad: s.alpha_rad,
-            beta_rad: s.beta_rad,
-            airspeed_mps: s.airspeed_mps,
-            altitude_m: s.altitude_m,
-            omega_body_radps: s.omega_body_radps,
-            roll_rad: s.roll_rad,
-            pitch_rad: s.pitch_rad,
-            yaw_rad: s.yaw_rad,
-            quaternion: q,
-            position_ned_m: self.truth.position_ned_m.into(),
-            velocity_ned_mps: v_ned.into(),
-            accel_body_mps2: self.specific_force_body_mps2().into(),
-            mach: s.airspeed_mps / speed_of_sound_mps(self.truth.altitude_m()),
-            fresh,
-        }
+        (s, fresh, q, self.specific_force_body_mps2())
     }
 
-    /// [`Plant::sensors`] of the ideal plant without noise or fault (the same readings):
-    /// the truth plus bias, the frozen attitude's quaternion and C_L of the step.
-    #[inline(always)]
-    fn ideal_sensors(&self, p: &IdealPlant) -> SensorReadings {
-        let mut s = true_signals_of(&self.model, &self.truth);
-        self.bias.add_to(&mut s);
+    /// [`Plant::sensors`] by the general path (for the test of the ideal plant's fast one).
+    #[cfg(test)]
+    fn sensors_general(&self) -> SensorReadings {
+        let (s, fresh, quaternion, accel) = self.signals_general();
         let t = &self.truth;
         let v_ned = t
             .attached_derived()
@@ -669,12 +679,12 @@ impl Plant {
             roll_rad: s.roll_rad,
             pitch_rad: s.pitch_rad,
             yaw_rad: s.yaw_rad,
-            quaternion: p.quaternion(&self.half_angle_refs, s.roll_rad, s.pitch_rad, s.yaw_rad),
+            quaternion,
             position_ned_m: t.position_ned_m.into(),
             velocity_ned_mps: v_ned.into(),
-            accel_body_mps2: self.ideal_specific_force_mps2(p).into(),
+            accel_body_mps2: accel.into(),
             mach: s.airspeed_mps / speed_of_sound_mps(t.altitude_m()),
-            fresh: true,
+            fresh,
         }
     }
 
@@ -696,6 +706,7 @@ impl Plant {
         }
     }
 
+    #[inline(always)]
     fn specific_force_body_mps2(&self) -> Vector3<f64> {
         match &self.model {
             Model::SixDof(p) => p.derivative_now.specific_force_body_mps2,
@@ -1089,6 +1100,34 @@ mod tests {
             }
             let s = plant.ideal_state().expect("ideal state");
             assert!(s.beta_rad.abs() > 1e-4 && s.p_s_radps.abs() > 1e-3, "{s:?}");
+        }
+    }
+
+    /// The 6-DOF plant's readings (NED velocity from the step's derivative) against the
+    /// general path (from the truth's attached values), in a wind and with lateral inputs.
+    #[test]
+    fn six_dof_sensor_readings_read_as_the_general_path() {
+        let af = Airframe::builtin("gam").expect("built-in gam airframe");
+        let cond = TrimCondition {
+            mach: 0.5,
+            altitude_m: 1000.0,
+        };
+        let opts = PlantOptions {
+            wind_ned_mps: [3.0, -2.0, 1.0],
+            ..PlantOptions::default()
+        };
+        let mut plant = Plant::new(af, opts, &cond).expect("gam plant at trim");
+        let trim = plant.trim_point().commands;
+        for k in 0..2_000 {
+            let t = k as f64 * 1e-3;
+            let cmd = ActuatorCommands {
+                elevator_norm: trim.elevator_norm + 0.01 * (3.0 * t).sin(),
+                aileron_norm: 0.05 * (2.0 * t).sin(),
+                rudder_norm: 0.03 * (1.5 * t).cos(),
+                ..trim
+            };
+            plant.step(&cmd);
+            assert_eq!(plant.sensors(), plant.sensors_general(), "step {k}");
         }
     }
 }

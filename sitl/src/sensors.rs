@@ -150,7 +150,16 @@ pub struct SensorSignals {
     pub yaw_rad: f64,
 }
 
+/// Below this |a| (< π by a margin that rounding cannot cross) `wrap_pi` is the identity.
+const WRAP_PI_IDENTITY_MAX_RAD: f64 = 3.0;
+
+#[inline]
 fn wrap_pi(a: f64) -> f64 {
+    if a.abs() <= WRAP_PI_IDENTITY_MAX_RAD {
+        // floor((a + π)/2π) = 0: the general form below gives a − 0 = a (and skips a
+        // floor call, which SSE2 has no instruction for).
+        return a;
+    }
     let two_pi = 2.0 * std::f64::consts::PI;
     a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
 }
@@ -469,6 +478,25 @@ mod tests {
     const DT_S: f64 = 1e-3;
     /// Exact discretisation: agreement with the continuous response to round-off scale.
     const EXACT_TOL: f64 = 1e-9;
+
+    /// The general form a − 2π ⌊(a + π) / 2π⌋, without the identity shortcut.
+    fn wrap_pi_general(a: f64) -> f64 {
+        let two_pi = 2.0 * std::f64::consts::PI;
+        a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
+    }
+
+    #[test]
+    fn wrapping_to_pi_keeps_the_general_form_bit_for_bit() {
+        let pi = std::f64::consts::PI;
+        let mut a = -4.0 * pi;
+        while a <= 4.0 * pi {
+            for x in [a, f64::from_bits(a.to_bits() + 1), 3.0, -3.0, pi, -pi] {
+                assert_eq!(wrap_pi(x).to_bits(), wrap_pi_general(x).to_bits(), "{x}");
+            }
+            a += 1e-3;
+        }
+        assert!(wrap_pi(f64::NAN).is_nan());
+    }
 
     fn tf(num: &[f64], den: &[f64]) -> TransferFunction {
         TransferFunction {
