@@ -803,6 +803,28 @@ impl Plant {
         &self.truth
     }
 
+    /// The truth's air data (V_T, α, β): the values of `truth().airspeed_mps()`,
+    /// `alpha_rad()` and `beta_rad()`, as the step computed them, without those accessors'
+    /// check that the fields still hold the bits they were computed from (the plant keeps
+    /// its own truth's values with its fields).
+    #[inline]
+    pub fn true_air_data(&self) -> (f64, f64, f64) {
+        let t = &self.truth;
+        match t.attached_derived() {
+            Some(d) => (d.airspeed_mps, d.alpha_rad, d.beta_rad),
+            None => (t.airspeed_mps(), t.alpha_rad(), t.beta_rad()),
+        }
+    }
+
+    /// The truth's (roll, pitch, yaw): `truth().euler_rad()` without its check (as
+    /// [`Plant::true_air_data`]).
+    #[inline]
+    pub fn true_euler_rad(&self) -> (f64, f64, f64) {
+        let t = &self.truth;
+        t.attached_derived()
+            .map_or_else(|| t.euler_rad(), |d| d.euler_rad)
+    }
+
     /// The reduced model's state (None for a 6-DOF airframe).
     pub fn ideal_state(&self) -> Option<&IdealState> {
         match &self.model {
@@ -1100,6 +1122,39 @@ mod tests {
             }
             let s = plant.ideal_state().expect("ideal state");
             assert!(s.beta_rad.abs() > 1e-4 && s.p_s_radps.abs() > 1e-3, "{s:?}");
+        }
+    }
+
+    /// The unchecked truth accessors against the checked ones of the truth, on both models,
+    /// across steps and a live change of wind (which clears the ideal truth's values).
+    #[test]
+    fn true_air_data_and_euler_angles_are_the_truths_own() {
+        let cond = TrimCondition {
+            mach: 0.5,
+            altitude_m: 1000.0,
+        };
+        for name in ["gam", "ideal"] {
+            let af = Airframe::builtin(name).expect("built-in airframe");
+            let mut plant = Plant::new(af, PlantOptions::default(), &cond).expect("plant");
+            let cmd = ActuatorCommands {
+                aileron_norm: 0.05,
+                omega_dot_stab_radps2: [0.5, 0.2, -0.1],
+                ..plant.trim_point().commands
+            };
+            for k in 0..400 {
+                if k == 200 {
+                    let opts = PlantOptions {
+                        wind_ned_mps: [4.0, -3.0, 1.0],
+                        ..plant.options().clone()
+                    };
+                    plant.set_options(opts).expect("wind");
+                }
+                let t = plant.truth();
+                let want = (t.airspeed_mps(), t.alpha_rad(), t.beta_rad());
+                assert_eq!(plant.true_air_data(), want, "{name} step {k}");
+                assert_eq!(plant.true_euler_rad(), t.euler_rad(), "{name} step {k}");
+                plant.step(&cmd);
+            }
         }
     }
 
