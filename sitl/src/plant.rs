@@ -1145,7 +1145,7 @@ mod tests {
                 if k == 200 {
                     let opts = PlantOptions {
                         wind_ned_mps: [4.0, -3.0, 1.0],
-                        ..plant.options().clone()
+                        ..*plant.options()
                     };
                     plant.set_options(opts).expect("wind");
                 }
