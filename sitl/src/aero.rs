@@ -173,7 +173,11 @@ struct LateralRow {
 #[derive(Debug, Clone, PartialEq)]
 pub struct PackedAeroTables {
     longitudinal_grid: Grid,
-    lateral_grid: Grid,
+    /// The lateral tables' own grid, or None when its nodes are all longitudinal nodes
+    /// (gam: every second one): then the lateral rows are laid out on the longitudinal
+    /// intervals — the same piecewise-linear functions, resampled at the extra nodes — and
+    /// one interval search serves both.
+    lateral_grid: Option<Grid>,
     longitudinal: Vec<LongitudinalRow>,
     lateral: Vec<LateralRow>,
 }
@@ -208,45 +212,58 @@ impl PackedAeroTables {
                 }
             })
             .collect();
-        let lateral = (0..lat.grid.points_rad().len() - 1)
+        let shared = nodes_lie_on(lat.grid.points_rad(), lon.grid.points_rad());
+        let row_grid = if shared { &lon.grid } else { &lat.grid };
+        // Every lateral table at the nodes of the grid its rows are built on.
+        let on_rows = |t: &[f64]| -> Vec<f64> {
+            if shared {
+                resampled(t, lat.grid.points_rad(), lon.grid.points_rad())
+            } else {
+                t.to_vec()
+            }
+        };
+        let per_input = [
+            [
+                &lat.cy_beta_per_rad,
+                &lat.cl_roll_beta_per_rad,
+                &lat.cn_beta_per_rad,
+            ],
+            [&lat.cy_p, &lat.cl_roll_p, &lat.cn_p],
+            [&lat.cy_r, &lat.cl_roll_r, &lat.cn_r],
+            [
+                &lat.cy_da_per_rad,
+                &lat.cl_roll_da_per_rad,
+                &lat.cn_da_per_rad,
+            ],
+            [
+                &lat.cy_dr_per_rad,
+                &lat.cl_roll_dr_per_rad,
+                &lat.cn_dr_per_rad,
+            ],
+        ]
+        .map(|t| t.map(|v| on_rows(v)));
+        let values = [
+            &lat.cy_betadot,
+            &lat.cl_roll_betadot,
+            &lat.cn_betadot,
+            &lat.cd_da_2deg,
+            &lat.cd_dr_2deg,
+        ]
+        .map(|v| on_rows(v));
+        let lateral = (0..row_grid.points_rad().len() - 1)
             .map(|i| LateralRow {
-                per_input: [
-                    [
-                        &lat.cy_beta_per_rad,
-                        &lat.cl_roll_beta_per_rad,
-                        &lat.cn_beta_per_rad,
-                    ],
-                    [&lat.cy_p, &lat.cl_roll_p, &lat.cn_p],
-                    [&lat.cy_r, &lat.cl_roll_r, &lat.cn_r],
-                    [
-                        &lat.cy_da_per_rad,
-                        &lat.cl_roll_da_per_rad,
-                        &lat.cn_da_per_rad,
-                    ],
-                    [
-                        &lat.cy_dr_per_rad,
-                        &lat.cl_roll_dr_per_rad,
-                        &lat.cn_dr_per_rad,
-                    ],
-                ]
-                .map(|t| Lanes::new(&t.map(|v| &v[..]), i)),
+                per_input: per_input
+                    .each_ref()
+                    .map(|t| Lanes::new(&t.each_ref().map(|v| &v[..]), i)),
                 values: [
-                    Lanes::new(
-                        &[
-                            &lat.cy_betadot,
-                            &lat.cl_roll_betadot,
-                            &lat.cn_betadot,
-                            &lat.cd_da_2deg,
-                        ],
-                        i,
-                    ),
-                    Lanes::new(&[&lat.cd_dr_2deg], i),
+                    Lanes::new(&[&values[0], &values[1], &values[2], &values[3]], i),
+                    Lanes::new(&[&values[4]], i),
                 ],
             })
             .collect();
         PackedAeroTables {
             longitudinal_grid: lon.grid.clone(),
-            lateral_grid: lat.grid.clone(),
+            lateral_grid: (!shared).then(|| lat.grid.clone()),
             longitudinal,
             lateral,
         }
@@ -272,29 +289,52 @@ impl PackedAeroTables {
         let cd_lon = lin(&lon.values, 0) + lin(&lon.per_elevator, 2) * de;
         let (cl_alphadot, cm_alphadot) = (lin(&lon.values, 1), lin(&lon.values, 2));
 
-        let GridPoint { index, fraction: g } = self.lateral_grid.locate(i.alpha_rad);
-        let lat = &self.lateral[index];
+        let (lat, g) = match &self.lateral_grid {
+            None => (&self.lateral[index], f),
+            Some(grid) => {
+                let GridPoint { index, fraction } = grid.locate(i.alpha_rad);
+                (&self.lateral[index], fraction)
+            }
+        };
         let x = [i.beta_rad, i.p_hat, i.r_hat, i.aileron_rad, i.rudder_rad];
         let c = &lat.per_input;
-        // Σ_j (table_j at α) x_j in the build-up's order (β, p̂, r̂, δa, δr).
+        // Σ_j (table_j at α) x_j (β, p̂, r̂, δa, δr) as Σ_j lower_j x_j + g Σ_j increment_j x_j:
+        // the same sum (to round-off) with the interpolation done once per coefficient.
         let side = |k: usize| {
-            let t = |j: usize| c[j].lower[k] + g * c[j].increment[k];
-            t(0) * x[0] + t(1) * x[1] + t(2) * x[2] + t(3) * x[3] + t(4) * x[4]
+            let dot = |l: fn(&Lanes) -> &[f64; 4]| {
+                l(&c[0])[k] * x[0]
+                    + l(&c[1])[k] * x[1]
+                    + l(&c[2])[k] * x[2]
+                    + l(&c[3])[k] * x[3]
+                    + l(&c[4])[k] * x[4]
+            };
+            dot(|l| &l.lower) + g * dot(|l| &l.increment)
         };
         let v = &lat.values;
         let lat_lin = |l: &Lanes, k: usize| l.lower[k] + g * l.increment[k];
-        let da_rel = i.aileron_rad / DRAG_INCREMENT_REF_RAD;
-        let dr_rel = i.rudder_rad / DRAG_INCREMENT_REF_RAD;
+        // Symmetric flight (β, p̂, r̂, δa and δr all exactly 0, as in a pure pitch maneuver):
+        // every lateral term is a product by zero, so the build-up is C_Y = C_l = C_n = 0
+        // and C_D without increments (the same values, up to the sign of a zero).
+        let (cd, cy, cl_roll, cn) = if x == [0.0; 5] {
+            (cd_lon, 0.0, 0.0, 0.0)
+        } else {
+            let da_rel = i.aileron_rad / DRAG_INCREMENT_REF_RAD;
+            let dr_rel = i.rudder_rad / DRAG_INCREMENT_REF_RAD;
+            (
+                cd_lon + lat_lin(&v[0], 3) * da_rel * da_rel + lat_lin(&v[1], 0) * dr_rel * dr_rel,
+                side(0),
+                side(1),
+                side(2),
+            )
+        };
         (
             AeroCoefficients {
                 cl,
-                cd: cd_lon
-                    + lat_lin(&v[0], 3) * da_rel * da_rel
-                    + lat_lin(&v[1], 0) * dr_rel * dr_rel,
+                cd,
                 cm,
-                cy: side(0),
-                cl_roll: side(1),
-                cn: side(2),
+                cy,
+                cl_roll,
+                cn,
             },
             UnsteadyDerivatives {
                 cl_alphadot,
@@ -305,6 +345,38 @@ impl PackedAeroTables {
             },
         )
     }
+}
+
+/// Nodes this close (rad) count as the same node.
+const SAME_NODE_RAD: f64 = 1e-12;
+
+/// Whether every node of `nodes` is also a node of `grid`.
+fn nodes_lie_on(nodes: &[f64], grid: &[f64]) -> bool {
+    nodes
+        .iter()
+        .all(|a| grid.iter().any(|b| (a - b).abs() <= SAME_NODE_RAD))
+}
+
+/// The piecewise-linear table `values` on `nodes` (held constant beyond them) at each of
+/// `at`, a grid that holds every one of `nodes`: the table's own values at its nodes, the
+/// linear interpolation between them elsewhere.
+fn resampled(values: &[f64], nodes: &[f64], at: &[f64]) -> Vec<f64> {
+    let last = nodes.len() - 1;
+    at.iter()
+        .map(|&a| {
+            if let Some(k) = nodes.iter().position(|n| (a - n).abs() <= SAME_NODE_RAD) {
+                values[k]
+            } else if a < nodes[0] {
+                values[0]
+            } else if a > nodes[last] {
+                values[last]
+            } else {
+                let k = nodes.partition_point(|&n| n <= a) - 1;
+                let f = (a - nodes[k]) / (nodes[k + 1] - nodes[k]);
+                values[k] + f * (values[k + 1] - values[k])
+            }
+        })
+        .collect()
 }
 
 /// Body-axis force coefficients (C_X forward, C_Z down) from wind-axis lift and drag,
@@ -383,6 +455,9 @@ mod tests {
         const PACKED_TOL: f64 = 1e-14;
         let af = Airframe::builtin("gam").expect("builtin gam");
         let packed = &af.aero.packed;
+        // gam's lateral grid (every 5°) lies on the longitudinal one (every 2.5°): the
+        // lateral rows are resampled onto it, which this test checks too.
+        assert!(packed.lateral_grid.is_none());
         // A reproducible spread of inputs over (and beyond) the α grid, NaN included.
         let mut x = 0.5_f64;
         let mut next = || {
@@ -391,18 +466,21 @@ mod tests {
         };
         let mut alphas: Vec<f64> = (0..3000).map(|_| 1.6 * next()).collect();
         alphas.extend([-0.5, 0.0, 30_f64.to_radians(), 2.0, f64::NAN]);
-        for alpha_rad in alphas {
+        for (k, alpha_rad) in alphas.into_iter().enumerate() {
+            // Every third input in symmetric flight (no lateral input at all: the packed
+            // tables' shortcut), the others with every input.
+            let lateral = if k % 3 == 0 { 0.0 } else { 1.0 };
             let input = AeroInput {
                 alpha_rad,
-                beta_rad: 0.2 * next(),
-                p_hat: 0.1 * next(),
+                beta_rad: lateral * 0.2 * next(),
+                p_hat: lateral * 0.1 * next(),
                 q_hat: 0.1 * next(),
-                r_hat: 0.1 * next(),
+                r_hat: lateral * 0.1 * next(),
                 alphadot_hat: 0.0,
                 betadot_hat: 0.0,
                 elevator_rad: 0.5 * next(),
-                aileron_rad: 0.5 * next(),
-                rudder_rad: 0.5 * next(),
+                aileron_rad: lateral * 0.5 * next(),
+                rudder_rad: lateral * 0.5 * next(),
             };
             let (c0, u0) = quasi_steady(&af, &input);
             let (c1, u1) = packed.quasi_steady(&input);
@@ -427,6 +505,18 @@ mod tests {
             }
             let cl = af.aero.packed.cl(input.alpha_rad);
             assert!((cl - af.aero.cl(input.alpha_rad)).abs() <= PACKED_TOL);
+        }
+    }
+
+    #[test]
+    fn resampling_keeps_a_piecewise_linear_table() {
+        let nodes = [0.0, 1.0, 3.0];
+        let values = [0.0, 10.0, 6.0];
+        let at = [-1.0, 0.0, 0.5, 1.0, 2.0, 3.0, 4.0];
+        assert!(nodes_lie_on(&nodes, &at) && !nodes_lie_on(&at, &nodes));
+        let r = resampled(&values, &nodes, &at);
+        for (got, want) in r.iter().zip([0.0, 0.0, 5.0, 10.0, 8.0, 6.0, 6.0]) {
+            assert!((got - want).abs() <= TABLE_TOL, "{r:?}");
         }
     }
 

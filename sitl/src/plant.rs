@@ -211,6 +211,7 @@ impl HalfAngleRefs {
     }
 
     /// `UnitQuaternion::from_euler_angles(roll, pitch, yaw)` (the same products).
+    #[inline(always)]
     fn quaternion(&self, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
         let (sr, cr) = self.0[0].sin_cos(roll * 0.5);
         let (sp, cp) = self.0[1].sin_cos(pitch * 0.5);
@@ -235,6 +236,28 @@ struct IdealPlant {
     /// α and β of `state` with their sines and cosines, and references following them.
     angles: FlowAngles,
     refs: FlowSinCosRefs,
+    /// C_L(α) of `state`: the next step's first RK4 stage and the accelerometer's lift.
+    cl_now: f64,
+    /// ½ ρ V_T² S of the frozen condition (the accelerometer's force per coefficient).
+    qbar_s_n: f64,
+    /// The quaternion `Plant::sensors` last built for reported (roll, pitch, yaw): the
+    /// attitude is frozen, so without noise or faults the same angles are reported at
+    /// every read.
+    reported_quaternion: ([f64; 3], [f64; 4]),
+}
+
+impl IdealPlant {
+    /// `half_angle_refs.quaternion(roll, pitch, yaw)`, from the last one built when the
+    /// angles are the same.
+    #[inline]
+    fn quaternion(&self, refs: &HalfAngleRefs, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+        let (key, q) = &self.reported_quaternion;
+        if *key == [roll, pitch, yaw] {
+            *q
+        } else {
+            refs.quaternion(roll, pitch, yaw)
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -425,16 +448,22 @@ impl Plant {
                     rotation: *attitude.to_rotation_matrix().matrix(),
                     angles: FlowAngles::of(state.alpha_rad, state.beta_rad),
                     refs: FlowSinCosRefs::new(&state),
+                    cl_now: 0.0,
+                    qbar_s_n: 0.5
+                        * condition.density_kgm3
+                        * condition.airspeed_mps.powi(2)
+                        * af.geometry.s_ref_m2,
+                    reported_quaternion: ([f64::NAN; 3], [f64::NAN; 4]),
                 };
                 let mut truth = AircraftState::at_rest(wind);
-                update_ideal_truth(&mut plant, &mut truth, 0.0);
+                update_ideal_truth(&af, &mut plant, &mut truth, 0.0);
                 (Model::Ideal(Box::new(plant)), truth)
             }
         };
         let signals = true_signals_of(&model, &truth);
         let sensors = SensorDynamics::new(&af.sensors, dt_s, &signals);
         let half_angle_refs = HalfAngleRefs::new(truth.euler_rad());
-        Ok(Plant {
+        let mut plant = Plant {
             half_angle_refs,
             alpha_valid_range_rad: af.aero.alpha_valid_range_rad(),
             bias: SensorBias::new(&opts.noise),
@@ -450,7 +479,26 @@ impl Plant {
             time_now_s: 0.0,
             step_index: 0,
             fault_held: None,
-        })
+        };
+        plant.update_reported_quaternion();
+        Ok(plant)
+    }
+
+    /// Builds the ideal plant's reported quaternion for the current options (the biases
+    /// move the reported angles).
+    fn update_reported_quaternion(&mut self) {
+        if !matches!(self.model, Model::Ideal(_)) {
+            return;
+        }
+        let mut s = true_signals_of(&self.model, &self.truth);
+        self.bias.add_to(&mut s);
+        let angles = [s.roll_rad, s.pitch_rad, s.yaw_rad];
+        let q = self
+            .half_angle_refs
+            .quaternion(angles[0], angles[1], angles[2]);
+        if let Model::Ideal(p) = &mut self.model {
+            p.reported_quaternion = (angles, q);
+        }
     }
 
     /// One physics step of 1/physics_hz with `cmd` arriving at its start.
@@ -461,12 +509,7 @@ impl Plant {
                 let applied = p.delay.push(*cmd);
                 let wind = self.truth.wind_ned_mps;
                 let air = p.air_now;
-                let start = ForceInputs {
-                    effectors: p.effectors(),
-                    thrust_n: p.engine.thrust_n,
-                    wind_ned_mps: wind,
-                    air,
-                };
+                // The first stage is `derivative_now` (the forcing at the step's start).
                 let (el_mid, el_end) = p.elevator.step_normalised(applied.elevator_norm);
                 let (ai_mid, ai_end) = p.aileron.step_normalised(applied.aileron_norm);
                 let (ru_mid, ru_end) = p.rudder.step_normalised(applied.rudder_norm);
@@ -481,16 +524,12 @@ impl Plant {
                     wind_ned_mps: wind,
                     air,
                 };
-                let inputs = [
-                    start,
-                    at(el_mid, ai_mid, ru_mid, t_mid),
-                    at(el_end, ai_end, ru_end, t_end),
-                ];
                 p.state = p.body.rk4_step_from_near(
                     &self.af,
                     &p.state,
                     &p.derivative_now,
-                    &inputs,
+                    &at(el_mid, ai_mid, ru_mid, t_mid),
+                    &at(el_end, ai_end, ru_end, t_end),
                     dt,
                     &p.flow_refs,
                 );
@@ -505,7 +544,7 @@ impl Plant {
                     .map(|v| if v.is_finite() { v } else { 0.0 });
                 p.state = p
                     .model
-                    .rk4_step_near(&self.af, &p.state, &p.angles, &u, dt, &p.refs);
+                    .rk4_step_near(&self.af, &p.state, &p.angles, p.cl_now, &u, dt, &p.refs);
             }
         }
         self.steps_since_base += 1;
@@ -513,7 +552,7 @@ impl Plant {
         self.step_index += 1;
         let time_s = self.time_s();
         if let Model::Ideal(p) = &mut self.model {
-            update_ideal_truth(p, &mut self.truth, time_s);
+            update_ideal_truth(&self.af, p, &mut self.truth, time_s);
         }
         if self.opts.sensor_dynamics && matches!(self.model, Model::SixDof(_)) {
             let signals = true_signals_of(&self.model, &self.truth);
@@ -566,6 +605,48 @@ impl Plant {
 
     /// What the autopilot sees now (dynamics, bias, noise, faults).
     pub fn sensors(&self) -> SensorReadings {
+        let (s, fresh, quaternion, accel) = match &self.model {
+            // The ideal plant without noise or fault (the same readings as the general
+            // path): the truth plus bias, the frozen attitude's quaternion, C_L of the step.
+            Model::Ideal(p) if self.opts.fault.is_none() && !self.bias.any_noise() => {
+                let mut s = true_signals_of(&self.model, &self.truth);
+                self.bias.add_to(&mut s);
+                let q = p.quaternion(&self.half_angle_refs, s.roll_rad, s.pitch_rad, s.yaw_rad);
+                (s, true, q, self.ideal_specific_force_mps2(p))
+            }
+            _ => self.signals_general(),
+        };
+        let t = &self.truth;
+        let v_ned = match &self.model {
+            // Ṗ_ned of the derivative at the current state.
+            Model::SixDof(p) => p.derivative_now.position_ned_mps,
+            Model::Ideal(_) => t
+                .attached_derived()
+                .map_or_else(|| t.velocity_ned_mps(), |d| d.velocity_ned_mps),
+        };
+        SensorReadings {
+            time_s: self.time_s(),
+            alpha_rad: s.alpha_rad,
+            beta_rad: s.beta_rad,
+            airspeed_mps: s.airspeed_mps,
+            altitude_m: s.altitude_m,
+            omega_body_radps: s.omega_body_radps,
+            roll_rad: s.roll_rad,
+            pitch_rad: s.pitch_rad,
+            yaw_rad: s.yaw_rad,
+            quaternion,
+            position_ned_m: t.position_ned_m.into(),
+            velocity_ned_mps: v_ned.into(),
+            accel_body_mps2: accel.into(),
+            mach: s.airspeed_mps / speed_of_sound_mps(t.altitude_m()),
+            fresh,
+        }
+    }
+
+    /// The signals, freshness, quaternion and specific force of [`Plant::sensors`] by the
+    /// general path, every stage applied.
+    #[inline(always)]
+    fn signals_general(&self) -> (SensorSignals, bool, [f64; 4], Vector3<f64>) {
         let mut s = self.signals_before_fault();
         let mut fresh = true;
         if let Some(f) = self.active_fault() {
@@ -577,10 +658,17 @@ impl Plant {
         let q = self
             .half_angle_refs
             .quaternion(s.roll_rad, s.pitch_rad, s.yaw_rad);
-        let v_ned = self
-            .truth
+        (s, fresh, q, self.specific_force_body_mps2())
+    }
+
+    /// [`Plant::sensors`] by the general path (for the test of the ideal plant's fast one).
+    #[cfg(test)]
+    fn sensors_general(&self) -> SensorReadings {
+        let (s, fresh, quaternion, accel) = self.signals_general();
+        let t = &self.truth;
+        let v_ned = t
             .attached_derived()
-            .map_or_else(|| self.truth.velocity_ned_mps(), |d| d.velocity_ned_mps);
+            .map_or_else(|| t.velocity_ned_mps(), |d| d.velocity_ned_mps);
         SensorReadings {
             time_s: self.time_s(),
             alpha_rad: s.alpha_rad,
@@ -591,13 +679,24 @@ impl Plant {
             roll_rad: s.roll_rad,
             pitch_rad: s.pitch_rad,
             yaw_rad: s.yaw_rad,
-            quaternion: q,
-            position_ned_m: self.truth.position_ned_m.into(),
+            quaternion,
+            position_ned_m: t.position_ned_m.into(),
             velocity_ned_mps: v_ned.into(),
-            accel_body_mps2: self.specific_force_body_mps2().into(),
-            mach: s.airspeed_mps / speed_of_sound_mps(self.truth.altitude_m()),
+            accel_body_mps2: accel.into(),
+            mach: s.airspeed_mps / speed_of_sound_mps(t.altitude_m()),
             fresh,
         }
+    }
+
+    /// The reduced model's specific force: lift, side force and thrust (no drag).
+    #[inline]
+    fn ideal_specific_force_mps2(&self, p: &IdealPlant) -> Vector3<f64> {
+        let c = &p.model.condition;
+        let qbar_s = p.qbar_s_n;
+        let a = &p.angles;
+        let (cx, cz) = body_force_coefficients_sin_cos(p.cl_now, 0.0, a.sin_alpha, a.cos_alpha);
+        let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
+        Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s) / self.af.mass.mass_kg
     }
 
     fn body_derivative(&self) -> Option<BodyDerivative> {
@@ -607,13 +706,13 @@ impl Plant {
         }
     }
 
+    #[inline(always)]
     fn specific_force_body_mps2(&self) -> Vector3<f64> {
         match &self.model {
-            Model::SixDof(_) => self
-                .body_derivative()
-                .map_or_else(Vector3::zeros, |d| d.specific_force_body_mps2),
+            Model::SixDof(p) => p.derivative_now.specific_force_body_mps2,
             Model::Ideal(p) => {
-                // The reduced model has lift, side force and thrust (no drag).
+                // The reduced model has lift, side force and thrust (no drag); the general
+                // path computes it from scratch (the fast one from the step's C_L).
                 let c = &p.model.condition;
                 let qbar_s =
                     0.5 * c.density_kgm3 * c.airspeed_mps.powi(2) * self.af.geometry.s_ref_m2;
@@ -702,6 +801,28 @@ impl Plant {
 
     pub fn truth(&self) -> &AircraftState {
         &self.truth
+    }
+
+    /// The truth's air data (V_T, α, β): the values of `truth().airspeed_mps()`,
+    /// `alpha_rad()` and `beta_rad()`, as the step computed them, without those accessors'
+    /// check that the fields still hold the bits they were computed from (the plant keeps
+    /// its own truth's values with its fields).
+    #[inline]
+    pub fn true_air_data(&self) -> (f64, f64, f64) {
+        let t = &self.truth;
+        match t.attached_derived() {
+            Some(d) => (d.airspeed_mps, d.alpha_rad, d.beta_rad),
+            None => (t.airspeed_mps(), t.alpha_rad(), t.beta_rad()),
+        }
+    }
+
+    /// The truth's (roll, pitch, yaw): `truth().euler_rad()` without its check (as
+    /// [`Plant::true_air_data`]).
+    #[inline]
+    pub fn true_euler_rad(&self) -> (f64, f64, f64) {
+        let t = &self.truth;
+        t.attached_derived()
+            .map_or_else(|| t.euler_rad(), |d| d.euler_rad)
     }
 
     /// The reduced model's state (None for a 6-DOF airframe).
@@ -797,6 +918,7 @@ impl Plant {
         }
         self.opts = opts;
         self.bias = SensorBias::new(&self.opts.noise);
+        self.update_reported_quaternion();
         self.fault_held = None;
         self.update_fault_hold();
         Ok(())
@@ -866,7 +988,7 @@ impl Plant {
         match &mut self.model {
             Model::Ideal(p) => {
                 p.state = *state;
-                update_ideal_truth(p, &mut self.truth, self.time_now_s);
+                update_ideal_truth(&self.af, p, &mut self.truth, self.time_now_s);
                 Ok(())
             }
             Model::SixDof(_) => Err(PlantError::Unsupported {
@@ -881,8 +1003,9 @@ impl Plant {
 /// wind): velocity from (V_T, α, β) with the air mass, rates from stability axes, the
 /// frozen attitude, a straight track at V_T. Its air data are the model's own V_T, α, β
 /// (what atan2 and asin of that velocity give, to round-off).
-fn update_ideal_truth(p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
+fn update_ideal_truth(af: &Airframe, p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
     p.angles = p.refs.angles_updating(&p.state);
+    p.cl_now = af.aero.packed.cl(p.state.alpha_rad);
     let c = &p.model.condition;
     let s = &p.state;
     let a = &p.angles;
@@ -938,5 +1061,128 @@ fn true_signals_of(model: &Model, t: &AircraftState) -> SensorSignals {
         roll_rad: roll,
         pitch_rad: pitch,
         yaw_rad: yaw,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::options::NoiseOptions;
+
+    fn ideal_plant(opts: PlantOptions) -> Plant {
+        let af = Airframe::builtin("ideal").expect("built-in ideal airframe");
+        let cond = TrimCondition {
+            mach: 0.5,
+            altitude_m: 1000.0,
+        };
+        Plant::new(af, opts, &cond).expect("ideal plant at trim")
+    }
+
+    /// The ideal plant's noise-free sensor path (cached C_L, quaternion and force
+    /// constants) against the general path that applies every stage: the same readings,
+    /// bit for bit, while α, β and the rates move, with and without biases and wind.
+    #[test]
+    fn ideal_fast_sensor_path_reads_as_the_general_path() {
+        let biased = NoiseOptions {
+            alpha_bias_deg: 0.2,
+            beta_bias_deg: -0.1,
+            gyro_bias_dps: [0.1, -0.2, 0.3],
+            attitude_bias_deg: 0.5,
+            airspeed_bias_mps: 1.0,
+            ..NoiseOptions::default()
+        };
+        for (noise, wind_ned_mps) in [
+            (NoiseOptions::default(), [0.0; 3]),
+            (biased, [0.0; 3]),
+            (NoiseOptions::default(), [3.0, -2.0, 1.0]),
+        ] {
+            let mut plant = ideal_plant(PlantOptions {
+                physics_hz: 10_000.0,
+                sensor_dynamics: false,
+                noise,
+                wind_ned_mps,
+                ..PlantOptions::default()
+            });
+            for k in 0..3_000 {
+                let t = k as f64 * 1e-4;
+                let cmd = ActuatorCommands {
+                    omega_dot_stab_radps2: [
+                        2.0 * (7.0 * t).sin(),
+                        5.0 * (3.0 * t).cos(),
+                        -(4.0 * t).sin(),
+                    ],
+                    ..ActuatorCommands::default()
+                };
+                plant.step(&cmd);
+                let (fast, general) = (plant.sensors(), plant.sensors_general());
+                assert_eq!(
+                    fast, general,
+                    "step {k}, noise {noise:?}, wind {wind_ned_mps:?}"
+                );
+            }
+            let s = plant.ideal_state().expect("ideal state");
+            assert!(s.beta_rad.abs() > 1e-4 && s.p_s_radps.abs() > 1e-3, "{s:?}");
+        }
+    }
+
+    /// The unchecked truth accessors against the checked ones of the truth, on both models,
+    /// across steps and a live change of wind (which clears the ideal truth's values).
+    #[test]
+    fn true_air_data_and_euler_angles_are_the_truths_own() {
+        let cond = TrimCondition {
+            mach: 0.5,
+            altitude_m: 1000.0,
+        };
+        for name in ["gam", "ideal"] {
+            let af = Airframe::builtin(name).expect("built-in airframe");
+            let mut plant = Plant::new(af, PlantOptions::default(), &cond).expect("plant");
+            let cmd = ActuatorCommands {
+                aileron_norm: 0.05,
+                omega_dot_stab_radps2: [0.5, 0.2, -0.1],
+                ..plant.trim_point().commands
+            };
+            for k in 0..400 {
+                if k == 200 {
+                    let opts = PlantOptions {
+                        wind_ned_mps: [4.0, -3.0, 1.0],
+                        ..*plant.options()
+                    };
+                    plant.set_options(opts).expect("wind");
+                }
+                let t = plant.truth();
+                let want = (t.airspeed_mps(), t.alpha_rad(), t.beta_rad());
+                assert_eq!(plant.true_air_data(), want, "{name} step {k}");
+                assert_eq!(plant.true_euler_rad(), t.euler_rad(), "{name} step {k}");
+                plant.step(&cmd);
+            }
+        }
+    }
+
+    /// The 6-DOF plant's readings (NED velocity from the step's derivative) against the
+    /// general path (from the truth's attached values), in a wind and with lateral inputs.
+    #[test]
+    fn six_dof_sensor_readings_read_as_the_general_path() {
+        let af = Airframe::builtin("gam").expect("built-in gam airframe");
+        let cond = TrimCondition {
+            mach: 0.5,
+            altitude_m: 1000.0,
+        };
+        let opts = PlantOptions {
+            wind_ned_mps: [3.0, -2.0, 1.0],
+            ..PlantOptions::default()
+        };
+        let mut plant = Plant::new(af, opts, &cond).expect("gam plant at trim");
+        let trim = plant.trim_point().commands;
+        for k in 0..2_000 {
+            let t = k as f64 * 1e-3;
+            let cmd = ActuatorCommands {
+                elevator_norm: trim.elevator_norm + 0.01 * (3.0 * t).sin(),
+                aileron_norm: 0.05 * (2.0 * t).sin(),
+                rudder_norm: 0.03 * (1.5 * t).cos(),
+                ..trim
+            };
+            plant.step(&cmd);
+            assert_eq!(plant.sensors(), plant.sensors_general(), "step {k}");
+        }
     }
 }

@@ -150,7 +150,16 @@ pub struct SensorSignals {
     pub yaw_rad: f64,
 }
 
+/// Below this |a| (< π by a margin that rounding cannot cross) `wrap_pi` is the identity.
+const WRAP_PI_IDENTITY_MAX_RAD: f64 = 3.0;
+
+#[inline]
 fn wrap_pi(a: f64) -> f64 {
+    if a.abs() <= WRAP_PI_IDENTITY_MAX_RAD {
+        // floor((a + π)/2π) = 0: the general form below gives a − 0 = a (and skips a
+        // floor call, which SSE2 has no instruction for).
+        return a;
+    }
     let two_pi = 2.0 * std::f64::consts::PI;
     a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
 }
@@ -344,6 +353,26 @@ impl SensorBias {
             any_noise: noise.any_noise(),
         }
     }
+
+    /// Whether any channel has white noise.
+    #[inline]
+    pub(crate) fn any_noise(&self) -> bool {
+        self.any_noise
+    }
+
+    /// Adds the biases (the first half of [`add_bias_and_noise_with`]).
+    #[inline]
+    pub(crate) fn add_to(&self, s: &mut SensorSignals) {
+        s.alpha_rad += self.alpha_rad;
+        s.beta_rad += self.beta_rad;
+        s.airspeed_mps += self.airspeed_mps;
+        s.altitude_m += self.altitude_m;
+        for (w, b) in s.omega_body_radps.iter_mut().zip(self.omega_body_radps) {
+            *w += b;
+        }
+        s.roll_rad += self.attitude_rad;
+        s.pitch_rad += self.attitude_rad;
+    }
 }
 
 /// [`add_bias_and_noise`] with the biases converted (`bias` from the same `noise`).
@@ -355,15 +384,7 @@ pub(crate) fn add_bias_and_noise_with(
     seed: u64,
     step_index: u64,
 ) {
-    s.alpha_rad += bias.alpha_rad;
-    s.beta_rad += bias.beta_rad;
-    s.airspeed_mps += bias.airspeed_mps;
-    s.altitude_m += bias.altitude_m;
-    for (w, b) in s.omega_body_radps.iter_mut().zip(bias.omega_body_radps) {
-        *w += b;
-    }
-    s.roll_rad += bias.attitude_rad;
-    s.pitch_rad += bias.attitude_rad;
+    bias.add_to(s);
     if !bias.any_noise {
         return;
     }
@@ -457,6 +478,25 @@ mod tests {
     const DT_S: f64 = 1e-3;
     /// Exact discretisation: agreement with the continuous response to round-off scale.
     const EXACT_TOL: f64 = 1e-9;
+
+    /// The general form a − 2π ⌊(a + π) / 2π⌋, without the identity shortcut.
+    fn wrap_pi_general(a: f64) -> f64 {
+        let two_pi = 2.0 * std::f64::consts::PI;
+        a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
+    }
+
+    #[test]
+    fn wrapping_to_pi_keeps_the_general_form_bit_for_bit() {
+        let pi = std::f64::consts::PI;
+        let mut a = -4.0 * pi;
+        while a <= 4.0 * pi {
+            for x in [a, f64::from_bits(a.to_bits() + 1), 3.0, -3.0, pi, -pi] {
+                assert_eq!(wrap_pi(x).to_bits(), wrap_pi_general(x).to_bits(), "{x}");
+            }
+            a += 1e-3;
+        }
+        assert!(wrap_pi(f64::NAN).is_nan());
+    }
 
     fn tf(num: &[f64], den: &[f64]) -> TransferFunction {
         TransferFunction {
