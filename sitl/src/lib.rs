@@ -30,7 +30,7 @@ pub mod rigid_body;
 pub mod sensors;
 pub mod state;
 pub mod table;
-mod trig;
+pub mod trig;
 pub mod trim;
 
 pub use actuators::ActuatorCommands;
@@ -45,4 +45,5 @@ pub use options::{
 pub use plant::{Plant, PlantError, SensorReadings, StateDerivative};
 pub use rigid_body::PhysicsSwitches;
 pub use state::{AircraftState, EffectorPositions};
+pub use trig::SinCosRef;
 pub use trim::{trim, TrimCondition, TrimError, TrimPoint};

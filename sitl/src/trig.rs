@@ -158,16 +158,17 @@ impl AngleRef {
     }
 }
 
-/// An angle with its sine and cosine (libm's), for sines and cosines of nearby angles.
+/// An angle with its sine and cosine (libm's), for sines and cosines of nearby angles
+/// (the plant's, and the controller's α, β and Euler angles from one sample to the next).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct SinCosRef {
+pub struct SinCosRef {
     angle_rad: f64,
     sin: f64,
     cos: f64,
 }
 
 impl SinCosRef {
-    pub(crate) fn new(angle_rad: f64) -> SinCosRef {
+    pub fn new(angle_rad: f64) -> SinCosRef {
         let (sin, cos) = angle_rad.sin_cos();
         SinCosRef {
             angle_rad,
@@ -186,7 +187,7 @@ impl SinCosRef {
     /// (sin x, cos x): the series for a small x, the addition theorem near the reference,
     /// libm further away.
     #[inline]
-    pub(crate) fn sin_cos(&self, x: f64) -> (f64, f64) {
+    pub fn sin_cos(&self, x: f64) -> (f64, f64) {
         if x == self.angle_rad {
             // The reference itself (a frozen or held angle): libm's own values.
             return (self.sin, self.cos);
@@ -205,7 +206,7 @@ impl SinCosRef {
 
     /// [`SinCosRef::sin_cos`], taking x as the new reference once it has moved away.
     #[inline]
-    pub(crate) fn sin_cos_updating(&mut self, x: f64) -> (f64, f64) {
+    pub fn sin_cos_updating(&mut self, x: f64) -> (f64, f64) {
         if x == self.angle_rad {
             return (self.sin, self.cos);
         }

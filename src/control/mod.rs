@@ -30,7 +30,7 @@ pub use coefficients::CoefficientTables;
 pub use from_airframe::ModelError;
 pub use model::{
     AeroCoefficients, ControllerModel, FlightCondition, FlightData, ModelScales, MomentModel,
-    SinCos, SinCosMemo, SurfaceLimits,
+    SinCos, SinCosNear, SurfaceLimits,
 };
 pub use observer::{Observer, ObserverGains};
 pub use reference::{Prefilter, PrefilterGains, Reference};
@@ -269,8 +269,8 @@ pub struct Controller {
     good: usize,
     /// (altitude, ½ ISA density) of the last sample
     half_density_cache: (f64, f64),
-    /// sin and cos of the last β, roll and pitch (α changes every sample)
-    trig_cache: [SinCosMemo; 3],
+    /// sines and cosines of α, β, roll and pitch near the last samples'
+    trig_cache: [SinCosNear; 4],
 }
 
 impl Controller {
@@ -290,7 +290,7 @@ impl Controller {
             outputs: [ControlOutput::neutral(); 2],
             good: 0,
             half_density_cache: (f64::NAN, f64::NAN),
-            trig_cache: [SinCosMemo::default(); 3],
+            trig_cache: [SinCosNear::default(); 4],
         }
     }
 
@@ -407,10 +407,10 @@ impl Controller {
         let half_rho = self.half_density_kgm3(m.altitude_m);
         let g = &self.gains;
         let omega_body = Vector3::from(m.omega_body_radps);
-        let alpha_sc = SinCos::of(m.alpha_rad);
+        let [alpha_near, beta_near, roll_near, pitch_near] = &mut self.trig_cache;
+        let alpha_sc = alpha_near.of(m.alpha_rad);
         let omega_stab = frames::body_to_stab_rates_sc(alpha_sc.sin, alpha_sc.cos, &omega_body);
         let ps = omega_stab.x;
-        let [beta_memo, roll_memo, pitch_memo] = &mut self.trig_cache;
         let fc = FlightCondition {
             data: FlightData {
                 alpha_rad: m.alpha_rad,
@@ -423,9 +423,9 @@ impl Controller {
                 qbar_pa: half_rho * m.airspeed_mps * m.airspeed_mps,
             },
             alpha: alpha_sc,
-            beta: beta_memo.of(m.beta_rad),
-            roll: roll_memo.of(m.roll_rad),
-            pitch: pitch_memo.of(m.pitch_rad),
+            beta: beta_near.of(m.beta_rad),
+            roll: roll_near.of(m.roll_rad),
+            pitch: pitch_near.of(m.pitch_rad),
         };
         let coefficients = self.coefficients(m.alpha_rad);
         // v.clamp(−lim, lim) for the lim ≥ 0 the parameters allow, without

@@ -6,6 +6,7 @@
 //! model mismatch scales it ([`ModelScales`], the MDL_* parameters) without
 //! touching the plant.
 
+use backstep_sitl::SinCosRef;
 use nalgebra::{Matrix3, Vector3};
 
 use super::allocation::ControlEffectiveness;
@@ -84,34 +85,28 @@ impl SinCos {
     }
 }
 
-/// The sine and cosine of the last angle asked for, reused while the angle
-/// repeats to the bit: samples held by a sensor slower than the loop, or the
-/// ideal model's constant attitude, cost no libm call. (Bits, not `==`: −0
-/// and 0 have different sines.)
+/// Sines and cosines of an angle that moves little from one sample to the
+/// next (α, β, the Euler angles): libm's at a reference angle, and near it
+/// the addition theorem with short series ([`backstep_sitl::trig`]), equal
+/// to libm's to a few ulp. The reference follows the angle; an angle held at
+/// the reference (a sensor slower than the loop, the ideal model's frozen
+/// attitude) gets libm's values themselves.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SinCosMemo {
-    angle_bits: u64,
-    value: SinCos,
-}
+pub struct SinCosNear(SinCosRef);
 
-impl Default for SinCosMemo {
+impl Default for SinCosNear {
     fn default() -> Self {
-        Self {
-            angle_bits: f64::NAN.to_bits(),
-            value: SinCos::of(f64::NAN),
-        }
+        // no reference yet: the first angle becomes one
+        Self(SinCosRef::new(f64::NAN))
     }
 }
 
-impl SinCosMemo {
-    /// `SinCos::of(angle_rad)`.
+impl SinCosNear {
+    /// `SinCos::of(angle_rad)` to a few ulp.
     #[inline]
     pub fn of(&mut self, angle_rad: f64) -> SinCos {
-        if angle_rad.to_bits() != self.angle_bits {
-            self.angle_bits = angle_rad.to_bits();
-            self.value = SinCos::of(angle_rad);
-        }
-        self.value
+        let (sin, cos) = self.0.sin_cos_updating(angle_rad);
+        SinCos { sin, cos }
     }
 }
 
@@ -329,19 +324,28 @@ impl ControllerModel {
 mod tests {
     use super::*;
 
-    /// The memo gives `SinCos::of` for every angle, repeated or not, and
-    /// tells −0 from 0.
+    /// Ulp of agreement with libm the near-reference sines and cosines keep
+    /// (libm itself is within about one).
+    const NEAR_MAX_ULP: f64 = 4.0;
+
+    /// Along a moving angle (small steps, jumps, sign changes, a held
+    /// stretch) every sine and cosine is libm's to a few ulp.
     #[test]
-    fn memo_gives_the_sine_and_cosine_of_each_angle() {
-        let mut memo = SinCosMemo::default();
-        for a in [0.3, 0.3, -0.0, 0.0, 0.0, -0.0, 1.2, -1.2, -1.2, 0.3] {
-            let got = memo.of(a);
+    fn near_sines_and_cosines_are_libms_to_a_few_ulp() {
+        let mut near = SinCosNear::default();
+        let mut angles: Vec<f64> = (0..20_000).map(|k| 0.4 * (k as f64 * 3e-4).sin()).collect();
+        angles.extend([0.3, 0.3, 0.3, -0.0, 0.0, 1.2, -1.2, -1.2, 2.9, 0.3, 1e-9]);
+        angles.extend((0..2_000).map(|k| -0.2 + k as f64 * 1e-4));
+        for a in angles {
+            let got = near.of(a);
             let want = SinCos::of(a);
-            assert_eq!(
-                (got.sin.to_bits(), got.cos.to_bits()),
-                (want.sin.to_bits(), want.cos.to_bits()),
-                "at {a}"
-            );
+            for (g, w) in [(got.sin, want.sin), (got.cos, want.cos)] {
+                let ulp = (w.abs().max(f64::MIN_POSITIVE)).next_up() - w.abs();
+                assert!(
+                    (g - w).abs() <= NEAR_MAX_ULP * ulp,
+                    "at {a}: {g} vs libm {w}"
+                );
+            }
         }
     }
 }

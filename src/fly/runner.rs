@@ -474,11 +474,11 @@ struct TrueAir {
 
 impl TrueAir {
     fn of(plant: &Plant) -> Self {
-        let truth = plant.truth();
+        let (airspeed_mps, alpha_rad, beta_rad) = plant.true_air_data();
         Self {
-            alpha_rad: truth.alpha_rad(),
-            beta_rad: truth.beta_rad(),
-            airspeed_mps: truth.airspeed_mps(),
+            alpha_rad,
+            beta_rad,
+            airspeed_mps,
         }
     }
 }
@@ -635,7 +635,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
 
 fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &DriverStep) -> Record {
     let truth = plant.truth();
-    let (roll, pitch, _) = truth.euler_rad();
+    let (roll, pitch, _) = plant.true_euler_rad();
     let c = &out.control;
     let w = truth.omega_body_radps;
     // AircraftState::omega_stab_radps, on the α already at hand
