@@ -23,8 +23,11 @@ pub struct AutopilotDriver {
     health: LoopHealth,
     /// time of the vanes' last fresh reading (a dropout holds the frame)
     last_fresh_s: f64,
-    tlog: Option<Vec<u8>>,
-    sequence: u8,
+    /// the telemetry as it is logged, (simulated time, message): framed into
+    /// `.tlog` bytes after the flight ([`Driver::take_tlog`]), as run.csv is
+    /// formatted after it, so that the loop does not serialise and checksum
+    /// each message
+    tlog: Option<Vec<(f64, dialect::Msg)>>,
     /// the scheduler is asked only this often (the fastest SR_* period):
     /// no stream can fall due in between
     telemetry_period_s: f64,
@@ -56,19 +59,22 @@ impl AutopilotDriver {
             scheduler,
             health: LoopHealth::default(),
             last_fresh_s: 0.0,
-            tlog: tlog.then(|| Vec::with_capacity(1 << 20)),
-            sequence: 0,
+            tlog: tlog.then(Vec::new),
             next_telemetry_s: 0.0,
         })
     }
 }
 
-/// Append one message to a `.tlog` (8-byte big-endian µs, then the frame).
-fn log(buf: &mut Vec<u8>, sequence: &mut u8, time_s: f64, msg: &dialect::Msg) {
-    let usec = (time_s.max(0.0) * 1e6).round() as u64;
-    buf.extend_from_slice(&usec.to_be_bytes());
-    buf.extend_from_slice(&dialect::encode_v2(msg, *sequence));
-    *sequence = sequence.wrapping_add(1);
+/// Messages as a `.tlog`: each one's 8-byte big-endian µs, then its MAVLink 2
+/// frame, numbered in order from sequence 0.
+fn tlog_bytes(log: &[(f64, dialect::Msg)]) -> Vec<u8> {
+    let mut buf = Vec::with_capacity(log.len() * 64);
+    for (k, (time_s, msg)) in log.iter().enumerate() {
+        let usec = (time_s.max(0.0) * 1e6).round() as u64;
+        buf.extend_from_slice(&usec.to_be_bytes());
+        buf.extend_from_slice(&dialect::encode_v2(msg, k as u8));
+    }
+    buf
 }
 
 impl Driver for AutopilotDriver {
@@ -93,17 +99,15 @@ impl Driver for AutopilotDriver {
         }
         self.vehicle.step_decoded(&seen, hil::usec(sample.time_s));
         let outbox = self.vehicle.take_outbox();
-        if let Some(buf) = &mut self.tlog {
+        if let Some(log) = &mut self.tlog {
             let r = self.vehicle.last_step();
             let t = r.sensors.time_s;
-            for m in &outbox {
-                log(buf, &mut self.sequence, t, m);
-            }
+            log.extend(outbox.into_iter().map(|m| (t, m)));
             if t >= self.next_telemetry_s - 1e-9 {
                 self.next_telemetry_s = t + self.telemetry_period_s;
                 for id in self.scheduler.due(t) {
                     if let Some(m) = telemetry::build(id, r, &self.vehicle, &self.health) {
-                        log(buf, &mut self.sequence, t, &m);
+                        log.push((t, m));
                     }
                 }
             }
@@ -112,7 +116,10 @@ impl Driver for AutopilotDriver {
     }
 
     fn take_tlog(&mut self) -> Vec<u8> {
-        self.tlog.take().unwrap_or_default()
+        self.tlog
+            .take()
+            .map(|log| tlog_bytes(&log))
+            .unwrap_or_default()
     }
 }
 
