@@ -136,7 +136,10 @@ impl IdealModel {
             self.g_sin_theta_less_thrust,
             self.g_cos_theta_sin_phi,
         );
-        let f_alpha = (-p_s_radps * sb - self.qs_over_mv * cl + k_cc * ca + k_s * sa) / cb;
+        // 1/cos β is ready long before the sum that needs it (β's chain is short, C_L's
+        // long): a multiplication at the end of α's chain instead of a division
+        let sec_beta = 1.0 / cb;
+        let f_alpha = (-p_s_radps * sb - self.qs_over_mv * cl + k_cc * ca + k_s * sa) * sec_beta;
         let f_beta = self.side_force_per_rad * a.beta_rad + k_cs * cb + sb * (k_s * ca - k_cc * sa);
         (f_alpha, f_beta)
     }

@@ -239,10 +239,12 @@ impl ControllerModel {
         let g1 = self.g_mps2 * (ca * ct * cp + sa * st);
         let dg1 = self.g_mps2 * (-sa * ct * cp + ca * st);
         let qs = fc.data.qbar_pa * self.s_ref_m2;
-        let den = self.mass_kg * fc.data.airspeed_mps * cb;
+        // the reciprocals do not wait for α's long chain (tables, sines):
+        // multiplications at its end instead of divisions
+        let inv_den = 1.0 / (self.mass_kg * fc.data.airspeed_mps * cb);
         let f = -fc.data.ps_radps * sb / cb
-            + (-qs * cl - fc.data.thrust_n * sa + self.mass_kg * g1) / den;
-        let df = (-qs * cl_alpha_per_rad - fc.data.thrust_n * ca + self.mass_kg * dg1) / den;
+            + (-qs * cl - fc.data.thrust_n * sa + self.mass_kg * g1) * inv_den;
+        let df = (-qs * cl_alpha_per_rad - fc.data.thrust_n * ca + self.mass_kg * dg1) * inv_den;
         (f, df)
     }
 
@@ -264,10 +266,10 @@ impl ControllerModel {
         let g2 = self.g_mps2 * (cb * ct * sp + sb * ca * st - sa * sb * ct * cp);
         let dg2 = self.g_mps2 * (-sb * ct * sp + cb * ca * st - sa * cb * ct * cp);
         let qs = fc.data.qbar_pa * self.s_ref_m2;
-        let den = self.mass_kg * fc.data.airspeed_mps;
-        let f =
-            (qs * cyb * fc.data.beta_rad - fc.data.thrust_n * ca * sb + self.mass_kg * g2) / den;
-        let df = (qs * cyb - fc.data.thrust_n * ca * cb + self.mass_kg * dg2) / den;
+        let inv_den = 1.0 / (self.mass_kg * fc.data.airspeed_mps);
+        let f = (qs * cyb * fc.data.beta_rad - fc.data.thrust_n * ca * sb + self.mass_kg * g2)
+            * inv_den;
+        let df = (qs * cyb - fc.data.thrust_n * ca * cb + self.mass_kg * dg2) * inv_den;
         (f, df)
     }
 

@@ -102,7 +102,9 @@ impl Driver for AutopilotDriver {
         if let Some(log) = &mut self.tlog {
             let r = self.vehicle.last_step();
             let t = r.sensors.time_s;
-            log.extend(outbox.into_iter().map(|m| (t, m)));
+            if !outbox.is_empty() {
+                log.extend(outbox.into_iter().map(|m| (t, m)));
+            }
             if t >= self.next_telemetry_s - 1e-9 {
                 self.next_telemetry_s = t + self.telemetry_period_s;
                 for id in self.scheduler.due(t) {
