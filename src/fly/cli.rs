@@ -247,6 +247,8 @@ pub fn run(args: FlyArgs) -> ExitCode {
     let mut outcomes = Vec::new();
     let mut bad_input = false;
     for path in &args.files {
+        // the whole run, which the speed figure (the lockstep loop) leaves out
+        let started = std::time::Instant::now();
         let mut progress = Progress::new();
         let setup = match parse_sets(&args.set).and_then(|cli| load(path, &cli)) {
             Ok(s) => s,
@@ -277,7 +279,11 @@ pub fn run(args: FlyArgs) -> ExitCode {
             eprintln!("error: {e}");
             bad_input = true;
         } else {
-            say(&format!("  outputs: {}\n\n", dir.display()));
+            say(&format!(
+                "  outputs: {}\n  whole run (setup, flight, judging, writing): {:.3} s\n\n",
+                dir.display(),
+                started.elapsed().as_secs_f64()
+            ));
         }
         outcomes.push(outcome);
     }
