@@ -624,6 +624,21 @@ impl Plant {
                 .attached_derived()
                 .map_or_else(|| t.velocity_ned_mps(), |d| d.velocity_ned_mps),
         };
+        self.readings(&s, fresh, quaternion, accel, v_ned)
+    }
+
+    /// The readings of the signals `s` with the rest of the frame (both sensor paths end
+    /// here).
+    #[inline(always)]
+    fn readings(
+        &self,
+        s: &SensorSignals,
+        fresh: bool,
+        quaternion: [f64; 4],
+        accel: Vector3<f64>,
+        v_ned: Vector3<f64>,
+    ) -> SensorReadings {
+        let t = &self.truth;
         SensorReadings {
             time_s: self.time_s(),
             alpha_rad: s.alpha_rad,
@@ -669,23 +684,7 @@ impl Plant {
         let v_ned = t
             .attached_derived()
             .map_or_else(|| t.velocity_ned_mps(), |d| d.velocity_ned_mps);
-        SensorReadings {
-            time_s: self.time_s(),
-            alpha_rad: s.alpha_rad,
-            beta_rad: s.beta_rad,
-            airspeed_mps: s.airspeed_mps,
-            altitude_m: s.altitude_m,
-            omega_body_radps: s.omega_body_radps,
-            roll_rad: s.roll_rad,
-            pitch_rad: s.pitch_rad,
-            yaw_rad: s.yaw_rad,
-            quaternion,
-            position_ned_m: t.position_ned_m.into(),
-            velocity_ned_mps: v_ned.into(),
-            accel_body_mps2: accel.into(),
-            mach: s.airspeed_mps / speed_of_sound_mps(t.altitude_m()),
-            fresh,
-        }
+        self.readings(&s, fresh, quaternion, accel, v_ned)
     }
 
     /// The reduced model's specific force: lift, side force and thrust (no drag).

@@ -243,7 +243,9 @@ impl Sample {
 }
 
 impl Columns {
-    /// Which of [`Sample::values`] are kept (the time always).
+    /// Which of [`Sample::values`] are kept (the time always). The two lists
+    /// and [`Trace`]'s column order are one mapping, written out three times;
+    /// `recorded_rows_become_the_kept_columns` holds them together.
     fn flags(&self) -> [bool; SIGNALS] {
         [
             true,
