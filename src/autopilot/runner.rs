@@ -179,7 +179,7 @@ pub fn run(
                     armed: vehicle.armed(),
                     alpha_deg: result.sensors.alpha_rad.to_degrees(),
                     beta_deg: result.sensors.beta_rad.to_degrees(),
-                    ps_dps: result.output.telemetry.ps_radps.to_degrees(),
+                    ps_dps: vehicle.output().telemetry.ps_radps.to_degrees(),
                     airspeed_mps: result.sensors.airspeed_mps,
                     altitude_m: result.sensors.altitude_m,
                     steps,

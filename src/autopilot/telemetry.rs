@@ -216,7 +216,8 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
 }
 
 fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
-    let tm = &r.output.telemetry;
+    let out = v.output();
+    let tm = &out.telemetry;
     let [a_hat, q_hat, b_hat, r_hat] = v.estimates();
     let f = |x: f64| x as f32;
     backstep::MavMessage::BACKSTEP_CONTROLLER_STATE(backstep::BACKSTEP_CONTROLLER_STATE_DATA {
@@ -235,16 +236,16 @@ fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
         z2_alpha: f(tm.alpha.z2),
         z1_beta: f(tm.beta.z1),
         z2_beta: f(tm.beta.z2),
-        u1: f(r.output.u_stab_radps2[0]),
-        u2: f(r.output.u_stab_radps2[1]),
-        u3: f(r.output.u_stab_radps2[2]),
+        u1: f(out.u_stab_radps2[0]),
+        u2: f(out.u_stab_radps2[1]),
+        u3: f(out.u_stab_radps2[2]),
         elevator: f(r.commands.elevator_norm),
         aileron: f(r.commands.aileron_norm),
         rudder: f(r.commands.rudder_norm),
         throttle: f(r.commands.throttle),
         mode: v.mode() as u8,
         status: u8::from(matches!(
-            r.output.status,
+            out.status,
             crate::control::ControlStatus::HeldLastGood(_)
         )),
     })

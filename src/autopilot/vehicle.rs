@@ -90,12 +90,13 @@ impl Limits {
     }
 }
 
-/// One step's result.
+/// One step's result. The law's full output (u, surfaces, telemetry) of
+/// the same step is [`Vehicle::output`], which lends the controller's own
+/// copy rather than this struct keeping a second one.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StepResult {
     pub sensors: DecodedSensors,
     pub commands: EffectorCommands,
-    pub output: ControlOutput,
     /// The setpoint the controller tracked this step.
     pub setpoint: Setpoint,
     /// the sensor frame's stamp, which the HIL answer repeats
@@ -458,6 +459,12 @@ impl Vehicle {
         &self.last
     }
 
+    /// The law's output of the last step (before the first step, the
+    /// neutral output).
+    pub fn output(&self) -> &ControlOutput {
+        self.controller.output()
+    }
+
     /// One control step on sensor values already read out of a frame (or
     /// quantised as one, [`hil::quantise_sensors`]); `time_usec` stamps the
     /// answer.
@@ -503,7 +510,6 @@ impl Vehicle {
         let output = self.controller.step(&m, &sp);
         let (status, surfaces_norm, u_stab) =
             (output.status, output.surfaces_norm, output.u_stab_radps2);
-        self.last.output = *output;
         if let ControlStatus::HeldLastGood(reason) = status {
             self.held_steps += 1;
             if !self.held_reported {

@@ -267,6 +267,9 @@ pub struct Controller {
     /// becomes the good one when it checks out (no step copies an output)
     outputs: [ControlOutput; 2],
     good: usize,
+    /// the slot of the output the last step returned (`good`, or the other
+    /// slot when that step held)
+    last: usize,
     /// (altitude, ½ ISA density) of the last sample
     half_density_cache: (f64, f64),
     /// sines and cosines of α, β, roll and pitch near the last samples'
@@ -289,6 +292,7 @@ impl Controller {
             ref_beta: Prefilter::new(gains.prefilter, dt),
             outputs: [ControlOutput::neutral(); 2],
             good: 0,
+            last: 0,
             half_density_cache: (f64::NAN, f64::NAN),
             trig_cache: [SinCosNear::default(); 4],
         }
@@ -361,7 +365,7 @@ impl Controller {
             return self.hold(reason);
         }
         let next = 1 - self.good;
-        self.outputs[next] = self.compute(m, sp);
+        self.compute(m, sp, next);
         if !self.outputs[next].all_finite() {
             return self.hold("non-finite result");
         }
@@ -379,7 +383,14 @@ impl Controller {
         self.ref_alpha.advance(sp.alpha_rad);
         self.ref_beta.advance(sp.beta_rad);
         self.good = next;
+        self.last = next;
         &self.outputs[next]
+    }
+
+    /// The output the last step returned (before the first step, the
+    /// neutral output).
+    pub fn output(&self) -> &ControlOutput {
+        &self.outputs[self.last]
     }
 
     /// The last good output, held, with why.
@@ -387,6 +398,7 @@ impl Controller {
         let next = 1 - self.good;
         self.outputs[next] = self.outputs[self.good];
         self.outputs[next].status = ControlStatus::HeldLastGood(reason);
+        self.last = next;
         &self.outputs[next]
     }
 
@@ -399,11 +411,13 @@ impl Controller {
         }
     }
 
-    /// The command for this sample; the observers and prefilters are not
-    /// advanced here (their inputs are in the telemetry: y, f and the
-    /// saturated u of each channel).
+    /// The command for this sample, written into `outputs[slot]` (in place:
+    /// the slot is taken before the output is built, so that no panic can
+    /// come between and the output needs no copy); the observers and
+    /// prefilters are not advanced here (their inputs are in the telemetry:
+    /// y, f and the saturated u of each channel).
     #[inline]
-    fn compute(&mut self, m: &Measurements, sp: &Setpoint) -> ControlOutput {
+    fn compute(&mut self, m: &Measurements, sp: &Setpoint, slot: usize) {
         let half_rho = self.half_density_kgm3(m.altitude_m);
         let g = &self.gains;
         let omega_body = Vector3::from(m.omega_body_radps);
@@ -527,11 +541,13 @@ impl Controller {
         let (surfaces_rad, clamped) =
             DirectInverse.allocate_structured(&(required - aero), &effectiveness, surfaces);
         let norm = |i: usize| (surfaces_rad[i] / surfaces[i].norm_scale_rad).clamp(-1.0, 1.0);
+        let surfaces_norm = [norm(0), norm(1), norm(2)];
 
-        ControlOutput {
+        let out = &mut self.outputs[slot];
+        *out = ControlOutput {
             u_stab_radps2: [u1, u2, u3],
             surfaces_rad,
-            surfaces_norm: [norm(0), norm(1), norm(2)],
+            surfaces_norm,
             u_saturated: [u1 != u1_raw, u2 != la.u, v_beta != lb.u],
             surfaces_clamped: clamped,
             status: ControlStatus::Ok,
@@ -542,7 +558,7 @@ impl Controller {
                 ps_radps: ps,
                 u_ps: u1,
             },
-        }
+        };
     }
 
     /// Half the ISA density at the measured altitude (q̄ = ½ ρ V², with the

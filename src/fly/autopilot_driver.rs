@@ -114,7 +114,11 @@ impl Driver for AutopilotDriver {
                 }
             }
         }
-        step_of(self.vehicle.last_step(), self.vehicle.mode())
+        step_of(
+            self.vehicle.last_step(),
+            self.vehicle.output(),
+            self.vehicle.mode(),
+        )
     }
 
     fn take_tlog(&mut self) -> Vec<u8> {
@@ -125,7 +129,11 @@ impl Driver for AutopilotDriver {
     }
 }
 
-fn step_of(r: &crate::autopilot::vehicle::StepResult, mode: Mode) -> DriverStep<'_> {
+fn step_of<'a>(
+    r: &crate::autopilot::vehicle::StepResult,
+    control: &'a crate::control::ControlOutput,
+    mode: Mode,
+) -> DriverStep<'a> {
     let c = r.commands;
     DriverStep {
         commands: ActuatorCommands {
@@ -141,6 +149,6 @@ fn step_of(r: &crate::autopilot::vehicle::StepResult, mode: Mode) -> DriverStep<
             Mode::Manual => FlightMode::Manual,
         },
         setpoint: r.setpoint,
-        control: &r.output,
+        control,
     }
 }

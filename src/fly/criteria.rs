@@ -275,30 +275,28 @@ impl Columns {
 }
 
 /// What the lockstep loop records a [`Trace`] with: each control step's
-/// kept signals as one row of a flat buffer, sized for the flight and
-/// resident ([`super::resident_vec`]), so that a step costs one capacity
-/// check and one write stream however many signals are kept (a column
-/// apiece had cost more than the trace was worth at 10 kHz).
-/// [`TraceRecorder::finish`] turns the rows into the trace's columns.
+/// signals as one whole row ([`Sample::values`]) of a buffer sized for the
+/// flight and resident ([`super::resident_vec`]), so that a step costs one
+/// capacity check and one fixed-size store. Storing every signal costs
+/// less than picking out the kept ones each step (a gather through an
+/// index list cost about 100 instructions a step at 10 kHz, the whole row
+/// about 25) and it is 176 bytes a step, less than the run's records.
+/// [`TraceRecorder::finish`] keeps the columns the criteria read.
 #[derive(Debug, Clone)]
 pub struct TraceRecorder {
     columns: Columns,
-    /// indices into [`Sample::values`] of the kept signals, in order
-    kept: Vec<usize>,
     /// whether q_s or r_s is kept (the gyros' stability-axis rates)
     stab: bool,
-    rows: Vec<f64>,
+    rows: Vec<[f64; SIGNALS]>,
 }
 
 impl TraceRecorder {
     /// Room for `n` steps of the signals `columns` names.
     pub fn new(n: usize, columns: Columns) -> Self {
-        let kept: Vec<usize> = (0..SIGNALS).filter(|&i| columns.flags()[i]).collect();
         TraceRecorder {
             columns,
             stab: columns.qs || columns.rs,
-            rows: super::resident_vec(n * kept.len()),
-            kept,
+            rows: super::resident_vec(n),
         }
     }
 
@@ -307,28 +305,27 @@ impl TraceRecorder {
     #[inline]
     pub fn push(&mut self, s: &Sample, stab_rates: impl FnOnce() -> (f64, f64)) {
         let (qs, rs) = if self.stab { stab_rates() } else { (0.0, 0.0) };
-        let v = s.values(qs, rs);
-        self.rows.extend(self.kept.iter().map(|&i| v[i]));
+        self.rows.push(s.values(qs, rs));
     }
 
     /// Steps recorded.
     pub fn len(&self) -> usize {
-        self.rows.len() / self.kept.len()
+        self.rows.len()
     }
 
     pub fn is_empty(&self) -> bool {
         self.rows.is_empty()
     }
 
-    /// The recorded rows as a trace's columns.
+    /// The recorded rows as a trace's columns: those [`Columns`] keeps.
     pub fn finish(self) -> Trace {
         let n = self.len();
-        let width = self.kept.len();
         let mut trace = Trace::with_columns(0, self.columns);
-        for (slot, &i) in self.kept.iter().enumerate() {
+        let flags = self.columns.flags();
+        for i in (0..SIGNALS).filter(|&i| flags[i]) {
             let col = trace.column_mut(i);
             col.reserve_exact(n);
-            col.extend(self.rows.chunks_exact(width).map(|row| row[slot]));
+            col.extend(self.rows.iter().map(|row| row[i]));
         }
         trace
     }

@@ -104,9 +104,11 @@ pub fn usec(time_s: f64) -> u64 {
     let us = time_s * 1e6;
     if us > 0.0 && us < WHOLE_FROM {
         // [`round_for_cast`] for the times a flight has: the truncated value
-        // and the (exact) part it dropped
-        let whole = us as u64;
-        whole + u64::from(us - whole as f64 >= 0.5)
+        // and the (exact) part it dropped, through i64, which holds every
+        // whole number below 2⁵² and converts in one instruction each way
+        // (u64 conversions take a dozen on x86-64 before AVX-512)
+        let whole = us as i64;
+        (whole + i64::from(us - whole as f64 >= 0.5)) as u64
     } else if time_s.is_finite() && us > 0.0 {
         us as u64 // whole already (or saturating)
     } else {
