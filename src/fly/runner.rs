@@ -590,16 +590,23 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
             divergence = Some(Divergence { t_s: t, what });
         }
         let final_step = divergence.is_some() || k + 1 == steps;
-        // the full record (truth, effectors) only where it is kept
-        let kept = keep.records || thinned.take();
-        if kept || final_step {
-            let rec = record(t, &plant, &air, &s, &out);
-            if keep.records {
-                records.push(rec);
-            } else if kept {
-                thinned.keep(rec);
+        // the full record (truth, effectors) only where it is kept; every
+        // step's goes straight into the buffer (a copy of it held aside each
+        // step had cost a quarter of the records' time)
+        if keep.records {
+            records.push(record(t, &plant, &air, &s, &out));
+            if final_step {
+                last = records.last().copied();
             }
-            last = Some(rec);
+        } else {
+            let kept = thinned.take();
+            if kept || final_step {
+                let rec = record(t, &plant, &air, &s, &out);
+                if kept {
+                    thinned.keep(rec);
+                }
+                last = Some(rec);
+            }
         }
         if final_step {
             break;
