@@ -164,6 +164,16 @@ struct LateralRow {
     values: [Lanes; 2],
 }
 
+/// One interval of the packed C_L curve: its index (as a float) and the next, between
+/// which the grid position of an α in it lies, and its cubic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ClInterval {
+    /// NaN when the interval holds nothing (every α is then looked up in full).
+    lo: f64,
+    hi: f64,
+    cubic: [f64; 4],
+}
+
 /// The aerodynamic tables laid out for the plant's hot loop: per α interval, the tables that
 /// [`quasi_steady`] multiplies by the same input side by side, so that an evaluation reads
 /// one longitudinal and one lateral row. The same tables and interpolation as
@@ -274,6 +284,49 @@ impl PackedAeroTables {
     pub fn cl(&self, alpha_rad: f64) -> f64 {
         let GridPoint { index, fraction } = self.longitudinal_grid.locate(alpha_rad);
         cubic_at(&self.longitudinal[index].cubic[0], fraction)
+    }
+
+    /// The C_L interval that holds α, for [`PackedAeroTables::cl_near`] (one that holds
+    /// nothing on a non-uniform grid, or beyond the grid's ends).
+    pub(crate) fn cl_interval(&self, alpha_rad: f64) -> ClInterval {
+        let g = &self.longitudinal_grid;
+        let s = g.uniform_position(alpha_rad);
+        let at = g.locate(alpha_rad);
+        let lo = at.index as f64;
+        // Only where `locate` itself would find this interval without clamping.
+        let holds = g.is_uniform() && s >= lo && s < lo + 1.0;
+        ClInterval {
+            lo: if holds { lo } else { f64::NAN },
+            hi: lo + 1.0,
+            cubic: self.longitudinal[at.index].cubic[0],
+        }
+    }
+
+    /// [`PackedAeroTables::cl`] (the same bits), from `near`'s interval while α lies in it:
+    /// there `locate`'s index is the interval's and its clamps do nothing, so the search,
+    /// the float-integer round trip and the row's load leave α's dependency chain (the
+    /// reduced model's RK4 stages stay within a fraction of a degree of their step).
+    #[inline(always)]
+    pub(crate) fn cl_near(&self, near: &ClInterval, alpha_rad: f64) -> f64 {
+        let s = self.longitudinal_grid.uniform_position(alpha_rad);
+        // False for NaN (α or an interval that holds nothing).
+        if s >= near.lo && s < near.hi {
+            // Exact (Sterbenz, or lo = 0): the fraction `locate` computes.
+            cubic_at(&near.cubic, s - near.lo)
+        } else {
+            self.cl(alpha_rad)
+        }
+    }
+
+    /// [`PackedAeroTables::cl_near`], taking α's interval when α has left `near`'s.
+    #[inline]
+    pub(crate) fn cl_updating(&self, near: &mut ClInterval, alpha_rad: f64) -> f64 {
+        let s = self.longitudinal_grid.uniform_position(alpha_rad);
+        if s >= near.lo && s < near.hi {
+            return cubic_at(&near.cubic, s - near.lo);
+        }
+        *near = self.cl_interval(alpha_rad);
+        self.cl(alpha_rad)
     }
 
     /// [`quasi_steady`] (the same values to round-off).
@@ -505,6 +558,61 @@ mod tests {
             }
             let cl = af.aero.packed.cl(input.alpha_rad);
             assert!((cl - af.aero.cl(input.alpha_rad)).abs() <= PACKED_TOL);
+        }
+    }
+
+    /// C_L from a kept interval against the full lookup: the same bits for α in the
+    /// interval, next to it, on its nodes, beyond the grid and NaN, on gam's uniform grid
+    /// and on a non-uniform one (where no interval holds anything).
+    #[test]
+    fn cl_from_a_kept_interval_is_the_full_lookup() {
+        let text = Airframe::builtin_text("gam").expect("gam's text");
+        let irregular = text.replacen("alpha_deg = [-10.0, -7.5,", "alpha_deg = [-10.0, -7.0,", 1);
+        assert_ne!(irregular, text);
+        let uneven = Airframe::from_toml_str(&irregular, "test").expect("uneven grid");
+        let gam = Airframe::builtin("gam").expect("builtin gam");
+        assert!(!uneven.aero.packed.longitudinal_grid.is_uniform());
+        let mut x = 0.25_f64;
+        let mut next = || {
+            x = (x * 3.7 + 0.123).fract();
+            x - 0.5
+        };
+        let step = 2.5_f64.to_radians();
+        let mut alphas: Vec<f64> = (0..4000).map(|_| 2.4 * next()).collect();
+        // Nodes and their neighbours (the interval ends), the grid ends, NaN.
+        for k in -6..=30 {
+            let node = f64::from(k) * step;
+            alphas.extend([node, node.next_up(), node.next_down()]);
+        }
+        alphas.extend([(-10_f64).to_radians(), 60_f64.to_radians(), f64::NAN]);
+        for (af, uniform) in [(&gam, true), (&uneven, false)] {
+            let p = &af.aero.packed;
+            let (mut kept, mut held) = (0, 0);
+            let mut moving = p.cl_interval(0.0);
+            for (k, &alpha) in alphas.iter().enumerate() {
+                let want = p.cl(alpha).to_bits();
+                // Intervals of α itself, of a nearby α (often the same one) and of a far one.
+                for from in [alpha, alpha + 1e-3 * next(), alphas[(k * 7) % alphas.len()]] {
+                    let near = p.cl_interval(from);
+                    assert_eq!(
+                        p.cl_near(&near, alpha).to_bits(),
+                        want,
+                        "{alpha} from {from}"
+                    );
+                    held += usize::from(near.lo.is_finite());
+                }
+                assert_eq!(p.cl_updating(&mut moving, alpha).to_bits(), want, "{alpha}");
+                kept += usize::from(moving.lo.is_finite());
+                assert_eq!(p.cl_near(&moving, alpha).to_bits(), want, "{alpha}");
+            }
+            // The kept intervals are used (gam's α inside its grid, about half of them),
+            // never on the uneven grid.
+            if uniform {
+                let n = alphas.len();
+                assert!(kept > n / 3 && held > n, "kept {kept}, held {held} of {n}");
+            } else {
+                assert_eq!((kept, held), (0, 0));
+            }
         }
     }
 

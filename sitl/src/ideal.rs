@@ -10,6 +10,7 @@
 //! frozen at the trim condition. Everything constant is folded into coefficients once,
 //! so a derivative costs one table lookup and a few trig calls (10 kHz paper runs).
 
+use crate::aero::ClInterval;
 use crate::airframe::Airframe;
 use crate::trig::{rotated_sin_cos, SinCosRef};
 
@@ -144,6 +145,7 @@ impl IdealModel {
         (f_alpha, f_beta)
     }
 
+    /// The derivative with C_L(α) from `cl_near`'s interval when α lies in it.
     #[inline(always)]
     fn derivative_at(
         &self,
@@ -151,8 +153,9 @@ impl IdealModel {
         s: &IdealState,
         a: &FlowAngles,
         u: &[f64; 3],
+        cl_near: &ClInterval,
     ) -> IdealState {
-        self.derivative_with_cl(af.aero.packed.cl(a.alpha_rad), s, a, u)
+        self.derivative_with_cl(af.aero.packed.cl_near(cl_near, a.alpha_rad), s, a, u)
     }
 
     /// [`IdealModel::derivative_at`] with C_L(α) already looked up.
@@ -198,7 +201,8 @@ impl IdealModel {
 
     /// [`IdealModel::rk4_step`] from `start` (the state's sines and cosines already known,
     /// and `cl_start` = C_L(α) of the state, which the plant's sensors read too) with the
-    /// stages' sines and cosines evaluated near `refs` (equal to round-off).
+    /// stages' sines and cosines evaluated near `refs` (equal to round-off) and their C_L
+    /// from the interval `cl_near` while they lie in it (the same bits).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn rk4_step_near(
         &self,
@@ -209,15 +213,16 @@ impl IdealModel {
         u: &[f64; 3],
         dt_s: f64,
         refs: &FlowSinCosRefs,
+        cl_near: &ClInterval,
     ) -> IdealState {
         let near = |x: &IdealState| start.advanced(x.alpha_rad, x.beta_rad, refs);
         let k1 = self.derivative_with_cl(cl_start, s, start, u);
         let s2 = s.plus(&k1, 0.5 * dt_s);
-        let k2 = self.derivative_at(af, &s2, &near(&s2), u);
+        let k2 = self.derivative_at(af, &s2, &near(&s2), u, cl_near);
         let s3 = s.plus(&k2, 0.5 * dt_s);
-        let k3 = self.derivative_at(af, &s3, &near(&s3), u);
+        let k3 = self.derivative_at(af, &s3, &near(&s3), u, cl_near);
         let s4 = s.plus(&k3, dt_s);
-        let k4 = self.derivative_at(af, &s4, &near(&s4), u);
+        let k4 = self.derivative_at(af, &s4, &near(&s4), u, cl_near);
         let sum = k1.plus(&k2, 2.0).plus(&k3, 2.0).plus(&k4, 1.0);
         s.plus(&sum, dt_s / 6.0)
     }
@@ -341,6 +346,7 @@ mod tests {
         };
         let (mut plain, mut near) = (start, start);
         let mut refs = FlowSinCosRefs::new(&near);
+        let mut cl_near = af.aero.packed.cl_interval(near.alpha_rad);
         let dt_s = 1e-4;
         let (mut alpha_lo, mut alpha_hi) = (start.alpha_rad, start.alpha_rad);
         for k in 0..20_000 {
@@ -351,8 +357,8 @@ mod tests {
                 gains[2] * (4.0 * t).sin(),
             ];
             let angles = refs.angles_updating(&near);
-            let cl = af.aero.packed.cl(near.alpha_rad);
-            near = model.rk4_step_near(&af, &near, &angles, cl, &u, dt_s, &refs);
+            let cl = af.aero.packed.cl_updating(&mut cl_near, near.alpha_rad);
+            near = model.rk4_step_near(&af, &near, &angles, cl, &u, dt_s, &refs, &cl_near);
             plain = model.rk4_step(&af, &plain, &u, dt_s);
             alpha_lo = alpha_lo.min(plain.alpha_rad);
             alpha_hi = alpha_hi.max(plain.alpha_rad);

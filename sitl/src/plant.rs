@@ -2,7 +2,7 @@
 //! in fixed physics steps. Pure: no clock, no I/O; time is the count of steps taken.
 
 use crate::actuators::{ActuatorCommands, DelayLine, Engine, SurfaceActuator};
-use crate::aero::body_force_coefficients_sin_cos;
+use crate::aero::{body_force_coefficients_sin_cos, ClInterval};
 use crate::airframe::{Airframe, AirframeKind};
 use crate::atmosphere::{isa, speed_of_sound_mps, PressureRatioRef};
 use crate::ideal::{FlowAngles, FlowSinCosRefs, IdealCondition, IdealModel, IdealState};
@@ -238,6 +238,8 @@ struct IdealPlant {
     refs: FlowSinCosRefs,
     /// C_L(α) of `state`: the next step's first RK4 stage and the accelerometer's lift.
     cl_now: f64,
+    /// The C_L interval of `state`'s α, kept while α stays in it (the stages' lookups).
+    cl_near: ClInterval,
     /// ½ ρ V_T² S of the frozen condition (the accelerometer's force per coefficient).
     qbar_s_n: f64,
     /// The quaternion `Plant::sensors` last built for reported (roll, pitch, yaw): the
@@ -449,6 +451,7 @@ impl Plant {
                     angles: FlowAngles::of(state.alpha_rad, state.beta_rad),
                     refs: FlowSinCosRefs::new(&state),
                     cl_now: 0.0,
+                    cl_near: af.aero.packed.cl_interval(state.alpha_rad),
                     qbar_s_n: 0.5
                         * condition.density_kgm3
                         * condition.airspeed_mps.powi(2)
@@ -542,9 +545,9 @@ impl Plant {
                 let u = cmd
                     .omega_dot_stab_radps2
                     .map(|v| if v.is_finite() { v } else { 0.0 });
-                p.state = p
-                    .model
-                    .rk4_step_near(&self.af, &p.state, &p.angles, p.cl_now, &u, dt, &p.refs);
+                p.state = p.model.rk4_step_near(
+                    &self.af, &p.state, &p.angles, p.cl_now, &u, dt, &p.refs, &p.cl_near,
+                );
             }
         }
         self.steps_since_base += 1;
@@ -1004,7 +1007,10 @@ impl Plant {
 /// (what atan2 and asin of that velocity give, to round-off).
 fn update_ideal_truth(af: &Airframe, p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
     p.angles = p.refs.angles_updating(&p.state);
-    p.cl_now = af.aero.packed.cl(p.state.alpha_rad);
+    p.cl_now = af
+        .aero
+        .packed
+        .cl_updating(&mut p.cl_near, p.state.alpha_rad);
     let c = &p.model.condition;
     let s = &p.state;
     let a = &p.angles;

@@ -72,8 +72,7 @@ impl Grid {
         if self.uniform_step_rad.is_none() {
             return self.locate_by_search(x_rad);
         }
-        // O(1) and division-free: one multiply by the reciprocal step.
-        let s = (x_rad - self.first_point_rad) * self.inv_step_per_rad;
+        let s = self.uniform_position(x_rad);
         // Clamped to [0, last] before truncating (`max` turns NaN into 0), which is the
         // same index as truncating first and clamping after; a grid of fewer than 2³²
         // nodes converts through u32, cheaper than a saturating usize conversion.
@@ -83,6 +82,20 @@ impl Grid {
             index: index as usize,
             fraction: if fraction.is_nan() { 0.0 } else { fraction },
         }
+    }
+
+    /// Whether the nodes are evenly spaced ([`Grid::uniform_position`] has a meaning).
+    #[inline]
+    pub fn is_uniform(&self) -> bool {
+        self.uniform_step_rad.is_some()
+    }
+
+    /// Where `x_rad` falls on a uniform grid, in steps from the first node: interval
+    /// `trunc(s)` at fraction `s − trunc(s)`, before [`Grid::locate`]'s clamping (the same
+    /// bits as its own). O(1) and division-free: one multiply by the reciprocal step.
+    #[inline]
+    pub fn uniform_position(&self, x_rad: f64) -> f64 {
+        (x_rad - self.first_point_rad) * self.inv_step_per_rad
     }
 
     /// [`Grid::locate`] on a non-uniform grid (binary search).
