@@ -240,6 +240,9 @@ struct IdealPlant {
     cl_now: f64,
     /// The C_L interval of `state`'s α, kept while α stays in it (the stages' lookups).
     cl_near: ClInterval,
+    /// The truth's wind in body axes of the frozen attitude (what the inertial velocity
+    /// adds to the air-relative one), None in calm air; set with the wind.
+    wind_body_mps: Option<Vector3<f64>>,
     /// ½ ρ V_T² S of the frozen condition (the accelerometer's force per coefficient).
     qbar_s_n: f64,
     /// The quaternion `Plant::sensors` last built for reported (roll, pitch, yaw): the
@@ -452,6 +455,7 @@ impl Plant {
                     refs: FlowSinCosRefs::new(&state),
                     cl_now: 0.0,
                     cl_near: af.aero.packed.cl_interval(state.alpha_rad),
+                    wind_body_mps: None,
                     qbar_s_n: 0.5
                         * condition.density_kgm3
                         * condition.airspeed_mps.powi(2)
@@ -459,6 +463,7 @@ impl Plant {
                     reported_quaternion: ([f64::NAN; 3], [f64::NAN; 4]),
                 };
                 let mut truth = AircraftState::at_rest(wind);
+                init_ideal_truth(&mut plant, &mut truth);
                 update_ideal_truth(&af, &mut plant, &mut truth, 0.0);
                 (Model::Ideal(Box::new(plant)), truth)
             }
@@ -911,7 +916,10 @@ impl Plant {
             }
             // The velocity takes the new wind at the next step; until then the air data
             // are computed from the fields.
-            Model::Ideal(_) => self.truth.clear_derived(),
+            Model::Ideal(p) => {
+                set_ideal_wind(p, &self.truth);
+                self.truth.clear_derived();
+            }
         }
         if opts.sensor_dynamics && !self.opts.sensor_dynamics {
             // Switching the dynamics on starts the filters at rest on the current truth.
@@ -1001,10 +1009,27 @@ impl Plant {
     }
 }
 
+/// The reduced model's frozen part of the truth `t`: its attitude, no effectors, the trim
+/// thrust (written once: nothing else writes them on an ideal plant's truth); and the
+/// truth's wind in body axes.
+fn init_ideal_truth(p: &mut IdealPlant, t: &mut AircraftState) {
+    t.attitude = p.attitude;
+    t.effectors = EffectorPositions::default();
+    t.thrust_n = p.model.condition.thrust_n;
+    set_ideal_wind(p, t);
+}
+
+/// `p.wind_body_mps` for the truth's wind.
+fn set_ideal_wind(p: &mut IdealPlant, t: &AircraftState) {
+    let w = t.wind_ned_mps;
+    p.wind_body_mps = (w != Vector3::zeros()).then(|| p.attitude.inverse_transform_vector(&w));
+}
+
 /// The reduced model seen as an aircraft, written into the truth `t` (which holds the
-/// wind): velocity from (V_T, α, β) with the air mass, rates from stability axes, the
-/// frozen attitude, a straight track at V_T. Its air data are the model's own V_T, α, β
-/// (what atan2 and asin of that velocity give, to round-off).
+/// wind, and the frozen part of `init_ideal_truth`): velocity from (V_T, α, β) with the air
+/// mass, rates from stability axes, a straight track at V_T. Its air data are the model's
+/// own V_T, α, β (what atan2 and asin of that velocity give, to round-off).
+#[inline(always)]
 fn update_ideal_truth(af: &Airframe, p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
     p.angles = p.refs.angles_updating(&p.state);
     p.cl_now = af
@@ -1016,21 +1041,17 @@ fn update_ideal_truth(af: &Airframe, p: &mut IdealPlant, t: &mut AircraftState, 
     let a = &p.angles;
     let (sa, ca) = (a.sin_alpha, a.cos_alpha);
     let (sb, cb) = (a.sin_beta, a.cos_beta);
-    let wind_ned_mps = t.wind_ned_mps;
     let v_air = Vector3::new(ca * cb, sb, sa * cb) * c.airspeed_mps;
-    t.velocity_body_mps = if wind_ned_mps == Vector3::zeros() {
-        v_air
-    } else {
-        v_air + p.attitude.inverse_transform_vector(&wind_ned_mps)
+    t.velocity_body_mps = match p.wind_body_mps {
+        None => v_air,
+        Some(w) => v_air + w,
     };
     t.position_ned_m =
-        Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m) + wind_ned_mps * time_s;
-    t.attitude = p.attitude;
+        Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m) + t.wind_ned_mps * time_s;
     t.omega_body_radps = Vector3::from(s.omega_body_radps_with(sa, ca));
-    t.effectors = EffectorPositions::default();
-    t.thrust_n = c.thrust_n;
     let v_ned = p.rotation * t.velocity_body_mps;
-    t.attach_derived(
+    // The attitude and wind are those of the last attach, or it was cleared (new wind).
+    t.reattach_derived_velocity(
         (c.airspeed_mps, s.alpha_rad, s.beta_rad),
         p.euler_rad,
         v_ned,

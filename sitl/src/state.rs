@@ -136,6 +136,35 @@ impl AircraftState {
         });
     }
 
+    /// [`AircraftState::attach_derived`] after the velocity alone has changed since the last
+    /// attach (the attitude and wind, hence the Euler angles, are those it was made for):
+    /// only the velocity's part of the key and the velocity's values are renewed. Attaches
+    /// in full when nothing is attached.
+    #[inline]
+    pub(crate) fn reattach_derived_velocity(
+        &mut self,
+        (airspeed_mps, alpha_rad, beta_rad): (f64, f64, f64),
+        euler_rad: (f64, f64, f64),
+        velocity_ned_mps: Vector3<f64>,
+    ) {
+        let v = &self.velocity_body_mps;
+        let velocity_key = [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+        let Some(d) = &mut self.derived else {
+            return self.attach_derived(
+                (airspeed_mps, alpha_rad, beta_rad),
+                euler_rad,
+                velocity_ned_mps,
+            );
+        };
+        d.key[..3].copy_from_slice(&velocity_key);
+        debug_assert_eq!(d.euler_rad, euler_rad);
+        d.airspeed_mps = airspeed_mps;
+        d.alpha_rad = alpha_rad;
+        d.beta_rad = beta_rad;
+        d.velocity_ned_mps = velocity_ned_mps;
+        debug_assert_eq!(self.derived.map(|d| d.key), Some(self.derived_key()));
+    }
+
     /// The attached values without the check against the fields, for the plant's own truth:
     /// the plant replaces or clears them whenever it changes one of those fields.
     #[inline]
