@@ -245,23 +245,22 @@ struct IdealPlant {
     wind_body_mps: Option<Vector3<f64>>,
     /// ½ ρ V_T² S of the frozen condition (the accelerometer's force per coefficient).
     qbar_s_n: f64,
-    /// The quaternion `Plant::sensors` last built for reported (roll, pitch, yaw): the
-    /// attitude is frozen, so without noise or faults the same angles are reported at
-    /// every read.
+    /// `af.ideal`'s C_Yβ (the accelerometer's side force per rad of β).
+    cy_beta_per_rad: f64,
+    /// The quaternion `Plant::sensors` built for reported (roll, pitch, yaw) with the
+    /// current options: the attitude is frozen, so without noise or faults the same angles
+    /// (the frozen ones plus the biases) are reported at every read.
     reported_quaternion: ([f64; 3], [f64; 4]),
 }
 
 impl IdealPlant {
-    /// `half_angle_refs.quaternion(roll, pitch, yaw)`, from the last one built when the
-    /// angles are the same.
+    /// The reported quaternion for the noise- and fault-free (roll, pitch, yaw): the one
+    /// built with the options (the same angles, so no comparison is needed).
     #[inline]
-    fn quaternion(&self, refs: &HalfAngleRefs, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+    fn quaternion(&self, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
         let (key, q) = &self.reported_quaternion;
-        if *key == [roll, pitch, yaw] {
-            *q
-        } else {
-            refs.quaternion(roll, pitch, yaw)
-        }
+        debug_assert_eq!(key.map(f64::to_bits), [roll, pitch, yaw].map(f64::to_bits));
+        *q
     }
 }
 
@@ -460,6 +459,7 @@ impl Plant {
                         * condition.density_kgm3
                         * condition.airspeed_mps.powi(2)
                         * af.geometry.s_ref_m2,
+                    cy_beta_per_rad: af.ideal.map_or(0.0, |i| i.cy_beta_per_rad),
                     reported_quaternion: ([f64::NAN; 3], [f64::NAN; 4]),
                 };
                 let mut truth = AircraftState::at_rest(wind);
@@ -619,7 +619,7 @@ impl Plant {
             Model::Ideal(p) if self.opts.fault.is_none() && !self.bias.any_noise() => {
                 let mut s = true_signals_of(&self.model, &self.truth);
                 self.bias.add_to(&mut s);
-                let q = p.quaternion(&self.half_angle_refs, s.roll_rad, s.pitch_rad, s.yaw_rad);
+                let q = p.quaternion(s.roll_rad, s.pitch_rad, s.yaw_rad);
                 (s, true, q, self.ideal_specific_force_mps2(p))
             }
             _ => self.signals_general(),
@@ -702,7 +702,7 @@ impl Plant {
         let qbar_s = p.qbar_s_n;
         let a = &p.angles;
         let (cx, cz) = body_force_coefficients_sin_cos(p.cl_now, 0.0, a.sin_alpha, a.cos_alpha);
-        let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
+        let cy = p.cy_beta_per_rad * p.state.beta_rad;
         Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s) / self.af.mass.mass_kg
     }
 

@@ -267,3 +267,34 @@ impl AircraftState {
         Vector3::new(w.x * c + w.z * s, w.y, -w.x * s + w.z * c)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Renewing the velocity's part of the attached values against attaching them in
+    /// full: the same key and values, so the checked accessors serve them.
+    #[test]
+    fn reattaching_after_a_velocity_change_is_a_full_attach() {
+        let attitude = UnitQuaternion::from_euler_angles(0.1, 0.05, -0.2);
+        let wind = Vector3::new(3.0, -2.0, 1.0);
+        let mut t = AircraftState::at_rest(wind);
+        t.attitude = attitude;
+        t.velocity_body_mps = Vector3::new(170.0, 1.0, 8.0);
+        let euler = attitude.euler_angles();
+        t.attach_derived((170.2, 0.047, 0.006), euler, Vector3::new(169.0, 2.0, -3.0));
+        t.velocity_body_mps = Vector3::new(171.0, -0.5, 9.0);
+        let (air, v_ned) = ((171.3, 0.052, -0.003), Vector3::new(170.0, 1.0, -2.0));
+        let mut full = t;
+        full.attach_derived(air, euler, v_ned);
+        t.reattach_derived_velocity(air, euler, v_ned);
+        assert_eq!(t.derived, full.derived);
+        assert_eq!((t.airspeed_mps(), t.alpha_rad(), t.beta_rad()), air);
+        assert_eq!(t.velocity_ned_mps(), v_ned);
+        // With nothing attached (a cleared truth), it attaches in full.
+        let mut cleared = t;
+        cleared.clear_derived();
+        cleared.reattach_derived_velocity(air, euler, v_ned);
+        assert_eq!(cleared.derived, full.derived);
+    }
+}
