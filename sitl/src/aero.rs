@@ -314,8 +314,16 @@ impl PackedAeroTables {
             // Exact (Sterbenz, or lo = 0): the fraction `locate` computes.
             cubic_at(&near.cubic, s - near.lo)
         } else {
-            self.cl(alpha_rad)
+            self.cl_elsewhere(alpha_rad)
         }
+    }
+
+    /// [`PackedAeroTables::cl`] out of line, for α outside the kept interval: rare, so the
+    /// search stays out of the caller's registers.
+    #[cold]
+    #[inline(never)]
+    fn cl_elsewhere(&self, alpha_rad: f64) -> f64 {
+        self.cl(alpha_rad)
     }
 
     /// [`PackedAeroTables::cl_near`], taking α's interval when α has left `near`'s.
@@ -325,6 +333,13 @@ impl PackedAeroTables {
         if s >= near.lo && s < near.hi {
             return cubic_at(&near.cubic, s - near.lo);
         }
+        self.cl_renewing(near, alpha_rad)
+    }
+
+    /// The rest of [`PackedAeroTables::cl_updating`], out of line (α crosses a node rarely).
+    #[cold]
+    #[inline(never)]
+    fn cl_renewing(&self, near: &mut ClInterval, alpha_rad: f64) -> f64 {
         *near = self.cl_interval(alpha_rad);
         self.cl(alpha_rad)
     }

@@ -259,12 +259,19 @@ impl FlowAngles {
     /// rotation from these, or near `refs` further away.
     #[inline(always)]
     fn advanced(&self, alpha_rad: f64, beta_rad: f64, refs: &FlowSinCosRefs) -> FlowAngles {
+        // The references' way out of line: a stage is beyond the rotation's reach only
+        // after a jump (a reset), and its call's register spills stay off the hot path.
+        #[cold]
+        #[inline(never)]
+        fn far(r: &SinCosRef, x: f64) -> (f64, f64) {
+            r.sin_cos(x)
+        }
         let (sin_alpha, cos_alpha) =
             rotated_sin_cos(self.alpha_rad, self.sin_alpha, self.cos_alpha, alpha_rad)
-                .unwrap_or_else(|| refs.alpha.sin_cos(alpha_rad));
+                .unwrap_or_else(|| far(&refs.alpha, alpha_rad));
         let (sin_beta, cos_beta) =
             rotated_sin_cos(self.beta_rad, self.sin_beta, self.cos_beta, beta_rad)
-                .unwrap_or_else(|| refs.beta.sin_cos(beta_rad));
+                .unwrap_or_else(|| far(&refs.beta, beta_rad));
         FlowAngles {
             alpha_rad,
             sin_alpha,

@@ -217,9 +217,17 @@ impl SinCosRef {
         if d.abs() <= SIN_COS_REREF_RAD {
             self.rotate(d)
         } else {
-            *self = SinCosRef::new(x);
-            (self.sin, self.cos)
+            self.renew(x)
         }
+    }
+
+    /// Takes x as the new reference (libm's sine and cosine, returned), out of line: a
+    /// reference lasts many samples, and the call's register spills stay off the hot path.
+    #[cold]
+    #[inline(never)]
+    fn renew(&mut self, x: f64) -> (f64, f64) {
+        *self = SinCosRef::new(x);
+        (self.sin, self.cos)
     }
 
     /// Takes x as the new reference if it has moved away (no result wanted now).
