@@ -280,9 +280,11 @@ pub struct Plant {
     truth: AircraftState,
     sensors: SensorDynamics,
     dt_s: f64,
-    /// Time at the last physics-rate change, and steps since (exact time without drift).
+    /// Time at the last physics-rate change, and steps since (exact time without drift),
+    /// counted in a float: exact below 2⁵³ steps, and the multiplication needs no
+    /// integer-to-float conversion (several instructions for a u64).
     time_base_s: f64,
-    steps_since_base: u64,
+    steps_since_base: f64,
     /// `time_base_s + steps_since_base × dt_s`, updated with them (read several times a step).
     time_now_s: f64,
     /// Steps since start: the noise stream index.
@@ -483,7 +485,7 @@ impl Plant {
             sensors,
             dt_s,
             time_base_s: 0.0,
-            steps_since_base: 0,
+            steps_since_base: 0.0,
             time_now_s: 0.0,
             step_index: 0,
             fault_held: None,
@@ -555,8 +557,8 @@ impl Plant {
                 );
             }
         }
-        self.steps_since_base += 1;
-        self.time_now_s = self.time_base_s + self.steps_since_base as f64 * self.dt_s;
+        self.steps_since_base += 1.0;
+        self.time_now_s = self.time_base_s + self.steps_since_base * self.dt_s;
         self.step_index += 1;
         let time_s = self.time_s();
         if let Model::Ideal(p) = &mut self.model {
@@ -875,7 +877,7 @@ impl Plant {
         validate_options(&opts)?;
         if opts.physics_hz != self.opts.physics_hz {
             self.time_base_s = self.time_s();
-            self.steps_since_base = 0;
+            self.steps_since_base = 0.0;
             self.time_now_s = self.time_base_s;
             self.dt_s = 1.0 / opts.physics_hz;
             self.sensors.set_dt(self.dt_s);
@@ -1148,6 +1150,32 @@ mod tests {
             }
             let s = plant.ideal_state().expect("ideal state");
             assert!(s.beta_rad.abs() > 1e-4 && s.p_s_radps.abs() > 1e-3, "{s:?}");
+        }
+    }
+
+    /// The clock's float step count against the integer one it replaces: time = base +
+    /// (steps as f64) × dt to the bit, across a change of the physics rate.
+    #[test]
+    fn the_float_step_count_keeps_the_integer_counts_time() {
+        let mut plant = ideal_plant(PlantOptions {
+            physics_hz: 10_000.0,
+            ..PlantOptions::default()
+        });
+        let cmd = ActuatorCommands::default();
+        let (mut base_s, mut steps, mut dt_s) = (0.0, 0_u64, 1e-4);
+        for k in 0..30_000 {
+            if k == 12_345 {
+                let opts = PlantOptions {
+                    physics_hz: 7_000.0,
+                    ..*plant.options()
+                };
+                plant.set_options(opts).expect("new rate");
+                (base_s, steps, dt_s) = (base_s + steps as f64 * dt_s, 0, 1.0 / 7_000.0);
+            }
+            plant.step(&cmd);
+            steps += 1;
+            let want = base_s + steps as f64 * dt_s;
+            assert_eq!(plant.time_s().to_bits(), want.to_bits(), "step {k}");
         }
     }
 
