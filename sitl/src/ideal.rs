@@ -204,6 +204,7 @@ impl IdealModel {
     /// stages' sines and cosines evaluated near `refs` (equal to round-off) and their C_L
     /// from the interval `cl_near` while they lie in it (the same bits).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub(crate) fn rk4_step_near(
         &self,
         af: &Airframe,
