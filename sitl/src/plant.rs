@@ -937,6 +937,7 @@ impl Plant {
     }
 
     /// True when α is outside the airframe's real data (e.g. above 30° for gam).
+    #[inline]
     pub fn out_of_model(&self) -> bool {
         let (lo, hi) = self.alpha_valid_range_rad;
         let alpha = match &self.model {
