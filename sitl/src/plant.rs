@@ -2,7 +2,7 @@
 //! in fixed physics steps. Pure: no clock, no I/O; time is the count of steps taken.
 
 use crate::actuators::{ActuatorCommands, DelayLine, Engine, SurfaceActuator};
-use crate::aero::body_force_coefficients_sin_cos;
+use crate::aero::{body_force_coefficients_sin_cos, ClInterval};
 use crate::airframe::{Airframe, AirframeKind};
 use crate::atmosphere::{isa, speed_of_sound_mps, PressureRatioRef};
 use crate::ideal::{FlowAngles, FlowSinCosRefs, IdealCondition, IdealModel, IdealState};
@@ -238,25 +238,29 @@ struct IdealPlant {
     refs: FlowSinCosRefs,
     /// C_L(α) of `state`: the next step's first RK4 stage and the accelerometer's lift.
     cl_now: f64,
+    /// The C_L interval of `state`'s α, kept while α stays in it (the stages' lookups).
+    cl_near: ClInterval,
+    /// The truth's wind in body axes of the frozen attitude (what the inertial velocity
+    /// adds to the air-relative one), None in calm air; set with the wind.
+    wind_body_mps: Option<Vector3<f64>>,
     /// ½ ρ V_T² S of the frozen condition (the accelerometer's force per coefficient).
     qbar_s_n: f64,
-    /// The quaternion `Plant::sensors` last built for reported (roll, pitch, yaw): the
-    /// attitude is frozen, so without noise or faults the same angles are reported at
-    /// every read.
+    /// `af.ideal`'s C_Yβ (the accelerometer's side force per rad of β).
+    cy_beta_per_rad: f64,
+    /// The quaternion `Plant::sensors` built for reported (roll, pitch, yaw) with the
+    /// current options: the attitude is frozen, so without noise or faults the same angles
+    /// (the frozen ones plus the biases) are reported at every read.
     reported_quaternion: ([f64; 3], [f64; 4]),
 }
 
 impl IdealPlant {
-    /// `half_angle_refs.quaternion(roll, pitch, yaw)`, from the last one built when the
-    /// angles are the same.
+    /// The reported quaternion for the noise- and fault-free (roll, pitch, yaw): the one
+    /// built with the options (the same angles, so no comparison is needed).
     #[inline]
-    fn quaternion(&self, refs: &HalfAngleRefs, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+    fn quaternion(&self, roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
         let (key, q) = &self.reported_quaternion;
-        if *key == [roll, pitch, yaw] {
-            *q
-        } else {
-            refs.quaternion(roll, pitch, yaw)
-        }
+        debug_assert_eq!(key.map(f64::to_bits), [roll, pitch, yaw].map(f64::to_bits));
+        *q
     }
 }
 
@@ -276,9 +280,11 @@ pub struct Plant {
     truth: AircraftState,
     sensors: SensorDynamics,
     dt_s: f64,
-    /// Time at the last physics-rate change, and steps since (exact time without drift).
+    /// Time at the last physics-rate change, and steps since (exact time without drift),
+    /// counted in a float: exact below 2⁵³ steps, and the multiplication needs no
+    /// integer-to-float conversion (several instructions for a u64).
     time_base_s: f64,
-    steps_since_base: u64,
+    steps_since_base: f64,
     /// `time_base_s + steps_since_base × dt_s`, updated with them (read several times a step).
     time_now_s: f64,
     /// Steps since start: the noise stream index.
@@ -449,13 +455,17 @@ impl Plant {
                     angles: FlowAngles::of(state.alpha_rad, state.beta_rad),
                     refs: FlowSinCosRefs::new(&state),
                     cl_now: 0.0,
+                    cl_near: af.aero.packed.cl_interval(state.alpha_rad),
+                    wind_body_mps: None,
                     qbar_s_n: 0.5
                         * condition.density_kgm3
                         * condition.airspeed_mps.powi(2)
                         * af.geometry.s_ref_m2,
+                    cy_beta_per_rad: af.ideal.map_or(0.0, |i| i.cy_beta_per_rad),
                     reported_quaternion: ([f64::NAN; 3], [f64::NAN; 4]),
                 };
                 let mut truth = AircraftState::at_rest(wind);
+                init_ideal_truth(&mut plant, &mut truth);
                 update_ideal_truth(&af, &mut plant, &mut truth, 0.0);
                 (Model::Ideal(Box::new(plant)), truth)
             }
@@ -475,7 +485,7 @@ impl Plant {
             sensors,
             dt_s,
             time_base_s: 0.0,
-            steps_since_base: 0,
+            steps_since_base: 0.0,
             time_now_s: 0.0,
             step_index: 0,
             fault_held: None,
@@ -542,13 +552,13 @@ impl Plant {
                 let u = cmd
                     .omega_dot_stab_radps2
                     .map(|v| if v.is_finite() { v } else { 0.0 });
-                p.state = p
-                    .model
-                    .rk4_step_near(&self.af, &p.state, &p.angles, p.cl_now, &u, dt, &p.refs);
+                p.state = p.model.rk4_step_near(
+                    &self.af, &p.state, &p.angles, p.cl_now, &u, dt, &p.refs, &p.cl_near,
+                );
             }
         }
-        self.steps_since_base += 1;
-        self.time_now_s = self.time_base_s + self.steps_since_base as f64 * self.dt_s;
+        self.steps_since_base += 1.0;
+        self.time_now_s = self.time_base_s + self.steps_since_base * self.dt_s;
         self.step_index += 1;
         let time_s = self.time_s();
         if let Model::Ideal(p) = &mut self.model {
@@ -611,7 +621,7 @@ impl Plant {
             Model::Ideal(p) if self.opts.fault.is_none() && !self.bias.any_noise() => {
                 let mut s = true_signals_of(&self.model, &self.truth);
                 self.bias.add_to(&mut s);
-                let q = p.quaternion(&self.half_angle_refs, s.roll_rad, s.pitch_rad, s.yaw_rad);
+                let q = p.quaternion(s.roll_rad, s.pitch_rad, s.yaw_rad);
                 (s, true, q, self.ideal_specific_force_mps2(p))
             }
             _ => self.signals_general(),
@@ -694,7 +704,7 @@ impl Plant {
         let qbar_s = p.qbar_s_n;
         let a = &p.angles;
         let (cx, cz) = body_force_coefficients_sin_cos(p.cl_now, 0.0, a.sin_alpha, a.cos_alpha);
-        let cy = self.af.ideal.map_or(0.0, |i| i.cy_beta_per_rad) * p.state.beta_rad;
+        let cy = p.cy_beta_per_rad * p.state.beta_rad;
         Vector3::new(cx * qbar_s + c.thrust_n, cy * qbar_s, cz * qbar_s) / self.af.mass.mass_kg
     }
 
@@ -867,7 +877,7 @@ impl Plant {
         validate_options(&opts)?;
         if opts.physics_hz != self.opts.physics_hz {
             self.time_base_s = self.time_s();
-            self.steps_since_base = 0;
+            self.steps_since_base = 0.0;
             self.time_now_s = self.time_base_s;
             self.dt_s = 1.0 / opts.physics_hz;
             self.sensors.set_dt(self.dt_s);
@@ -908,7 +918,10 @@ impl Plant {
             }
             // The velocity takes the new wind at the next step; until then the air data
             // are computed from the fields.
-            Model::Ideal(_) => self.truth.clear_derived(),
+            Model::Ideal(p) => {
+                set_ideal_wind(p, &self.truth);
+                self.truth.clear_derived();
+            }
         }
         if opts.sensor_dynamics && !self.opts.sensor_dynamics {
             // Switching the dynamics on starts the filters at rest on the current truth.
@@ -924,6 +937,7 @@ impl Plant {
     }
 
     /// True when α is outside the airframe's real data (e.g. above 30° for gam).
+    #[inline]
     pub fn out_of_model(&self) -> bool {
         let (lo, hi) = self.alpha_valid_range_rad;
         let alpha = match &self.model {
@@ -998,33 +1012,49 @@ impl Plant {
     }
 }
 
+/// The reduced model's frozen part of the truth `t`: its attitude, no effectors, the trim
+/// thrust (written once: nothing else writes them on an ideal plant's truth); and the
+/// truth's wind in body axes.
+fn init_ideal_truth(p: &mut IdealPlant, t: &mut AircraftState) {
+    t.attitude = p.attitude;
+    t.effectors = EffectorPositions::default();
+    t.thrust_n = p.model.condition.thrust_n;
+    set_ideal_wind(p, t);
+}
+
+/// `p.wind_body_mps` for the truth's wind.
+fn set_ideal_wind(p: &mut IdealPlant, t: &AircraftState) {
+    let w = t.wind_ned_mps;
+    p.wind_body_mps = (w != Vector3::zeros()).then(|| p.attitude.inverse_transform_vector(&w));
+}
+
 /// The reduced model seen as an aircraft, written into the truth `t` (which holds the
-/// wind): velocity from (V_T, α, β) with the air mass, rates from stability axes, the
-/// frozen attitude, a straight track at V_T. Its air data are the model's own V_T, α, β
-/// (what atan2 and asin of that velocity give, to round-off).
+/// wind, and the frozen part of `init_ideal_truth`): velocity from (V_T, α, β) with the air
+/// mass, rates from stability axes, a straight track at V_T. Its air data are the model's
+/// own V_T, α, β (what atan2 and asin of that velocity give, to round-off).
+#[inline(always)]
 fn update_ideal_truth(af: &Airframe, p: &mut IdealPlant, t: &mut AircraftState, time_s: f64) {
     p.angles = p.refs.angles_updating(&p.state);
-    p.cl_now = af.aero.packed.cl(p.state.alpha_rad);
+    p.cl_now = af
+        .aero
+        .packed
+        .cl_updating(&mut p.cl_near, p.state.alpha_rad);
     let c = &p.model.condition;
     let s = &p.state;
     let a = &p.angles;
     let (sa, ca) = (a.sin_alpha, a.cos_alpha);
     let (sb, cb) = (a.sin_beta, a.cos_beta);
-    let wind_ned_mps = t.wind_ned_mps;
     let v_air = Vector3::new(ca * cb, sb, sa * cb) * c.airspeed_mps;
-    t.velocity_body_mps = if wind_ned_mps == Vector3::zeros() {
-        v_air
-    } else {
-        v_air + p.attitude.inverse_transform_vector(&wind_ned_mps)
+    t.velocity_body_mps = match p.wind_body_mps {
+        None => v_air,
+        Some(w) => v_air + w,
     };
     t.position_ned_m =
-        Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m) + wind_ned_mps * time_s;
-    t.attitude = p.attitude;
+        Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m) + t.wind_ned_mps * time_s;
     t.omega_body_radps = Vector3::from(s.omega_body_radps_with(sa, ca));
-    t.effectors = EffectorPositions::default();
-    t.thrust_n = c.thrust_n;
     let v_ned = p.rotation * t.velocity_body_mps;
-    t.attach_derived(
+    // The attitude and wind are those of the last attach, or it was cleared (new wind).
+    t.reattach_derived_velocity(
         (c.airspeed_mps, s.alpha_rad, s.beta_rad),
         p.euler_rad,
         v_ned,
@@ -1121,6 +1151,32 @@ mod tests {
             }
             let s = plant.ideal_state().expect("ideal state");
             assert!(s.beta_rad.abs() > 1e-4 && s.p_s_radps.abs() > 1e-3, "{s:?}");
+        }
+    }
+
+    /// The clock's float step count against the integer one it replaces: time = base +
+    /// (steps as f64) × dt to the bit, across a change of the physics rate.
+    #[test]
+    fn the_float_step_count_keeps_the_integer_counts_time() {
+        let mut plant = ideal_plant(PlantOptions {
+            physics_hz: 10_000.0,
+            ..PlantOptions::default()
+        });
+        let cmd = ActuatorCommands::default();
+        let (mut base_s, mut steps, mut dt_s) = (0.0, 0_u64, 1e-4);
+        for k in 0..30_000 {
+            if k == 12_345 {
+                let opts = PlantOptions {
+                    physics_hz: 7_000.0,
+                    ..*plant.options()
+                };
+                plant.set_options(opts).expect("new rate");
+                (base_s, steps, dt_s) = (base_s + steps as f64 * dt_s, 0, 1.0 / 7_000.0);
+            }
+            plant.step(&cmd);
+            steps += 1;
+            let want = base_s + steps as f64 * dt_s;
+            assert_eq!(plant.time_s().to_bits(), want.to_bits(), "step {k}");
         }
     }
 

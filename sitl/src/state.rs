@@ -136,6 +136,35 @@ impl AircraftState {
         });
     }
 
+    /// [`AircraftState::attach_derived`] after the velocity alone has changed since the last
+    /// attach (the attitude and wind, hence the Euler angles, are those it was made for):
+    /// only the velocity's part of the key and the velocity's values are renewed. Attaches
+    /// in full when nothing is attached.
+    #[inline]
+    pub(crate) fn reattach_derived_velocity(
+        &mut self,
+        (airspeed_mps, alpha_rad, beta_rad): (f64, f64, f64),
+        euler_rad: (f64, f64, f64),
+        velocity_ned_mps: Vector3<f64>,
+    ) {
+        let v = &self.velocity_body_mps;
+        let velocity_key = [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+        let Some(d) = &mut self.derived else {
+            return self.attach_derived(
+                (airspeed_mps, alpha_rad, beta_rad),
+                euler_rad,
+                velocity_ned_mps,
+            );
+        };
+        d.key[..3].copy_from_slice(&velocity_key);
+        debug_assert_eq!(d.euler_rad, euler_rad);
+        d.airspeed_mps = airspeed_mps;
+        d.alpha_rad = alpha_rad;
+        d.beta_rad = beta_rad;
+        d.velocity_ned_mps = velocity_ned_mps;
+        debug_assert_eq!(self.derived.map(|d| d.key), Some(self.derived_key()));
+    }
+
     /// The attached values without the check against the fields, for the plant's own truth:
     /// the plant replaces or clears them whenever it changes one of those fields.
     #[inline]
@@ -236,5 +265,36 @@ impl AircraftState {
         let (s, c) = self.alpha_rad().sin_cos();
         let w = &self.omega_body_radps;
         Vector3::new(w.x * c + w.z * s, w.y, -w.x * s + w.z * c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Renewing the velocity's part of the attached values against attaching them in
+    /// full: the same key and values, so the checked accessors serve them.
+    #[test]
+    fn reattaching_after_a_velocity_change_is_a_full_attach() {
+        let attitude = UnitQuaternion::from_euler_angles(0.1, 0.05, -0.2);
+        let wind = Vector3::new(3.0, -2.0, 1.0);
+        let mut t = AircraftState::at_rest(wind);
+        t.attitude = attitude;
+        t.velocity_body_mps = Vector3::new(170.0, 1.0, 8.0);
+        let euler = attitude.euler_angles();
+        t.attach_derived((170.2, 0.047, 0.006), euler, Vector3::new(169.0, 2.0, -3.0));
+        t.velocity_body_mps = Vector3::new(171.0, -0.5, 9.0);
+        let (air, v_ned) = ((171.3, 0.052, -0.003), Vector3::new(170.0, 1.0, -2.0));
+        let mut full = t;
+        full.attach_derived(air, euler, v_ned);
+        t.reattach_derived_velocity(air, euler, v_ned);
+        assert_eq!(t.derived, full.derived);
+        assert_eq!((t.airspeed_mps(), t.alpha_rad(), t.beta_rad()), air);
+        assert_eq!(t.velocity_ned_mps(), v_ned);
+        // With nothing attached (a cleared truth), it attaches in full.
+        let mut cleared = t;
+        cleared.clear_derived();
+        cleared.reattach_derived_velocity(air, euler, v_ned);
+        assert_eq!(cleared.derived, full.derived);
     }
 }
