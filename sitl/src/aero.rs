@@ -174,6 +174,20 @@ pub(crate) struct ClInterval {
     cubic: [f64; 4],
 }
 
+/// One interval of the packed rows, both the longitudinal and the lateral one (copied, so
+/// that an evaluation in it reads them at fixed places, without an index or its bounds
+/// checks), and its index (as a float) and the next, between which the grid position of an
+/// α in it lies: the 6-DOF plant's RK4 stages and next step keep the interval of the step's
+/// α while theirs stay in it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RowInterval {
+    /// NaN when the interval holds nothing (every α is then looked up in full).
+    lo: f64,
+    hi: f64,
+    longitudinal: LongitudinalRow,
+    lateral: LateralRow,
+}
+
 /// The aerodynamic tables laid out for the plant's hot loop: per α interval, the tables that
 /// [`quasi_steady`] multiplies by the same input side by side, so that an evaluation reads
 /// one longitudinal and one lateral row. The same tables and interpolation as
@@ -348,15 +362,6 @@ impl PackedAeroTables {
     #[inline(always)]
     pub fn quasi_steady(&self, i: &AeroInput) -> (AeroCoefficients, UnsteadyDerivatives) {
         let GridPoint { index, fraction: f } = self.longitudinal_grid.locate(i.alpha_rad);
-        let lon = &self.longitudinal[index];
-        let curve = |k: usize| cubic_at(&lon.cubic[k], f);
-        let lin = |l: &Lanes, k: usize| l.lower[k] + f * l.increment[k];
-        let (q_hat, de) = (i.q_hat, i.elevator_rad);
-        let cl = curve(0) + lin(&lon.per_q, 0) * q_hat + lin(&lon.per_elevator, 0) * de;
-        let cm = curve(1) + lin(&lon.per_q, 1) * q_hat + lin(&lon.per_elevator, 1) * de;
-        let cd_lon = lin(&lon.values, 0) + lin(&lon.per_elevator, 2) * de;
-        let (cl_alphadot, cm_alphadot) = (lin(&lon.values, 1), lin(&lon.values, 2));
-
         let (lat, g) = match &self.lateral_grid {
             None => (&self.lateral[index], f),
             Some(grid) => {
@@ -364,55 +369,137 @@ impl PackedAeroTables {
                 (&self.lateral[index], fraction)
             }
         };
-        let x = [i.beta_rad, i.p_hat, i.r_hat, i.aileron_rad, i.rudder_rad];
-        let c = &lat.per_input;
-        // Σ_j (table_j at α) x_j (β, p̂, r̂, δa, δr) as Σ_j lower_j x_j + g Σ_j increment_j x_j:
-        // the same sum (to round-off) with the interpolation done once per coefficient.
-        let side = |k: usize| {
-            let dot = |l: fn(&Lanes) -> &[f64; 4]| {
-                l(&c[0])[k] * x[0]
-                    + l(&c[1])[k] * x[1]
-                    + l(&c[2])[k] * x[2]
-                    + l(&c[3])[k] * x[3]
-                    + l(&c[4])[k] * x[4]
-            };
-            dot(|l| &l.lower) + g * dot(|l| &l.increment)
-        };
-        let v = &lat.values;
-        let lat_lin = |l: &Lanes, k: usize| l.lower[k] + g * l.increment[k];
-        // Symmetric flight (β, p̂, r̂, δa and δr all exactly 0, as in a pure pitch maneuver):
-        // every lateral term is a product by zero, so the build-up is C_Y = C_l = C_n = 0
-        // and C_D without increments (the same values, up to the sign of a zero).
-        let (cd, cy, cl_roll, cn) = if x == [0.0; 5] {
-            (cd_lon, 0.0, 0.0, 0.0)
-        } else {
-            let da_rel = i.aileron_rad / DRAG_INCREMENT_REF_RAD;
-            let dr_rel = i.rudder_rad / DRAG_INCREMENT_REF_RAD;
-            (
-                cd_lon + lat_lin(&v[0], 3) * da_rel * da_rel + lat_lin(&v[1], 0) * dr_rel * dr_rel,
-                side(0),
-                side(1),
-                side(2),
-            )
-        };
-        (
-            AeroCoefficients {
-                cl,
-                cd,
-                cm,
-                cy,
-                cl_roll,
-                cn,
-            },
-            UnsteadyDerivatives {
-                cl_alphadot,
-                cm_alphadot,
-                cy_betadot: lat_lin(&v[0], 0),
-                cl_roll_betadot: lat_lin(&v[0], 1),
-                cn_betadot: lat_lin(&v[0], 2),
-            },
-        )
+        combine(&self.longitudinal[index], f, lat, g, i)
     }
+
+    /// The rows' interval that holds α, for [`PackedAeroTables::quasi_steady_near`] (one
+    /// that holds nothing on a non-uniform grid, with a lateral grid of its own, or beyond
+    /// the grid's ends).
+    pub(crate) fn row_interval(&self, alpha_rad: f64) -> RowInterval {
+        let g = &self.longitudinal_grid;
+        let s = g.uniform_position(alpha_rad);
+        let at = g.locate(alpha_rad);
+        let lo = at.index as f64;
+        // Only where `locate` itself would find this interval without clamping, and where
+        // the lateral rows share it.
+        let holds = g.is_uniform() && self.lateral_grid.is_none() && s >= lo && s < lo + 1.0;
+        RowInterval {
+            lo: if holds { lo } else { f64::NAN },
+            hi: lo + 1.0,
+            longitudinal: self.longitudinal[at.index],
+            lateral: self.lateral[at.index.min(self.lateral.len() - 1)],
+        }
+    }
+
+    /// [`PackedAeroTables::quasi_steady`] (the same bits), from `near`'s rows while α lies
+    /// in its interval: there `locate`'s index is the interval's, its clamps do nothing and
+    /// the fraction is the same exact difference (as in [`PackedAeroTables::cl_near`]), so
+    /// the search, its float–integer round trip and the rows' indexing leave α's chain.
+    #[inline(always)]
+    pub(crate) fn quasi_steady_near(
+        &self,
+        near: &RowInterval,
+        i: &AeroInput,
+    ) -> (AeroCoefficients, UnsteadyDerivatives) {
+        let s = self.longitudinal_grid.uniform_position(i.alpha_rad);
+        // False for NaN (α or an interval that holds nothing).
+        if s >= near.lo && s < near.hi {
+            let f = s - near.lo;
+            combine(&near.longitudinal, f, &near.lateral, f, i)
+        } else {
+            self.quasi_steady_elsewhere(i)
+        }
+    }
+
+    /// [`PackedAeroTables::quasi_steady`] out of line, for α outside the kept interval.
+    #[cold]
+    #[inline(never)]
+    fn quasi_steady_elsewhere(&self, i: &AeroInput) -> (AeroCoefficients, UnsteadyDerivatives) {
+        self.quasi_steady(i)
+    }
+
+    /// Moves `near` to α's interval when α has left it.
+    #[inline]
+    pub(crate) fn follow_rows(&self, near: &mut RowInterval, alpha_rad: f64) {
+        let s = self.longitudinal_grid.uniform_position(alpha_rad);
+        if !(s >= near.lo && s < near.hi) {
+            self.renew_rows(near, alpha_rad);
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn renew_rows(&self, near: &mut RowInterval, alpha_rad: f64) {
+        *near = self.row_interval(alpha_rad);
+    }
+}
+
+/// The build-up of [`quasi_steady`] from the longitudinal row at fraction `f` and the lateral
+/// row at fraction `g`.
+#[inline(always)]
+fn combine(
+    lon: &LongitudinalRow,
+    f: f64,
+    lat: &LateralRow,
+    g: f64,
+    i: &AeroInput,
+) -> (AeroCoefficients, UnsteadyDerivatives) {
+    let curve = |k: usize| cubic_at(&lon.cubic[k], f);
+    let lin = |l: &Lanes, k: usize| l.lower[k] + f * l.increment[k];
+    let (q_hat, de) = (i.q_hat, i.elevator_rad);
+    let cl = curve(0) + lin(&lon.per_q, 0) * q_hat + lin(&lon.per_elevator, 0) * de;
+    let cm = curve(1) + lin(&lon.per_q, 1) * q_hat + lin(&lon.per_elevator, 1) * de;
+    let cd_lon = lin(&lon.values, 0) + lin(&lon.per_elevator, 2) * de;
+    let (cl_alphadot, cm_alphadot) = (lin(&lon.values, 1), lin(&lon.values, 2));
+
+    let x = [i.beta_rad, i.p_hat, i.r_hat, i.aileron_rad, i.rudder_rad];
+    let c = &lat.per_input;
+    // Σ_j (table_j at α) x_j (β, p̂, r̂, δa, δr) as Σ_j lower_j x_j + g Σ_j increment_j x_j:
+    // the same sum (to round-off) with the interpolation done once per coefficient.
+    let side = |k: usize| {
+        let dot = |l: fn(&Lanes) -> &[f64; 4]| {
+            l(&c[0])[k] * x[0]
+                + l(&c[1])[k] * x[1]
+                + l(&c[2])[k] * x[2]
+                + l(&c[3])[k] * x[3]
+                + l(&c[4])[k] * x[4]
+        };
+        dot(|l| &l.lower) + g * dot(|l| &l.increment)
+    };
+    let v = &lat.values;
+    let lat_lin = |l: &Lanes, k: usize| l.lower[k] + g * l.increment[k];
+    // Symmetric flight (β, p̂, r̂, δa and δr all exactly 0, as in a pure pitch maneuver):
+    // every lateral term is a product by zero, so the build-up is C_Y = C_l = C_n = 0
+    // and C_D without increments (the same values, up to the sign of a zero).
+    let (cd, cy, cl_roll, cn) = if x == [0.0; 5] {
+        (cd_lon, 0.0, 0.0, 0.0)
+    } else {
+        let da_rel = i.aileron_rad / DRAG_INCREMENT_REF_RAD;
+        let dr_rel = i.rudder_rad / DRAG_INCREMENT_REF_RAD;
+        (
+            cd_lon + lat_lin(&v[0], 3) * da_rel * da_rel + lat_lin(&v[1], 0) * dr_rel * dr_rel,
+            side(0),
+            side(1),
+            side(2),
+        )
+    };
+    (
+        AeroCoefficients {
+            cl,
+            cd,
+            cm,
+            cy,
+            cl_roll,
+            cn,
+        },
+        UnsteadyDerivatives {
+            cl_alphadot,
+            cm_alphadot,
+            cy_betadot: lat_lin(&v[0], 0),
+            cl_roll_betadot: lat_lin(&v[0], 1),
+            cn_betadot: lat_lin(&v[0], 2),
+        },
+    )
 }
 
 /// Nodes this close (rad) count as the same node.
@@ -622,6 +709,85 @@ mod tests {
             }
             // The kept intervals are used (gam's α inside its grid, about half of them),
             // never on the uneven grid.
+            if uniform {
+                let n = alphas.len();
+                assert!(kept > n / 3 && held > n, "kept {kept}, held {held} of {n}");
+            } else {
+                assert_eq!((kept, held), (0, 0));
+            }
+        }
+    }
+
+    /// Every coefficient from a kept rows' interval against the full lookup: the same bits
+    /// for α in the interval, next to it, on its nodes, beyond the grid and NaN, with and
+    /// without lateral inputs, on gam's grids and on a non-uniform one (where no interval
+    /// holds anything), and for an interval that follows α.
+    #[test]
+    fn coefficients_from_a_kept_row_interval_are_the_full_lookup() {
+        let text = Airframe::builtin_text("gam").expect("gam's text");
+        let irregular = text.replacen("alpha_deg = [-10.0, -7.5,", "alpha_deg = [-10.0, -7.0,", 1);
+        let uneven = Airframe::from_toml_str(&irregular, "test").expect("uneven grid");
+        let gam = Airframe::builtin("gam").expect("builtin gam");
+        let mut x = 0.25_f64;
+        let mut next = || {
+            x = (x * 3.7 + 0.123).fract();
+            x - 0.5
+        };
+        let step = 2.5_f64.to_radians();
+        let mut alphas: Vec<f64> = (0..1000).map(|_| 2.4 * next()).collect();
+        for k in -6..=30 {
+            let node = f64::from(k) * step;
+            alphas.extend([node, node.next_up(), node.next_down()]);
+        }
+        alphas.extend([(-10_f64).to_radians(), 60_f64.to_radians(), f64::NAN]);
+        let bits = |(c, u): (AeroCoefficients, UnsteadyDerivatives)| {
+            [
+                c.cl,
+                c.cd,
+                c.cy,
+                c.cl_roll,
+                c.cm,
+                c.cn,
+                u.cl_alphadot,
+                u.cm_alphadot,
+                u.cy_betadot,
+                u.cl_roll_betadot,
+                u.cn_betadot,
+            ]
+            .map(f64::to_bits)
+        };
+        for (af, uniform) in [(&gam, true), (&uneven, false)] {
+            let p = &af.aero.packed;
+            let (mut kept, mut held) = (0, 0);
+            let mut moving = p.row_interval(0.0);
+            for (k, &alpha) in alphas.iter().enumerate() {
+                let symmetric = k % 2 == 0;
+                let lateral = |v: f64| if symmetric { 0.0 } else { v };
+                let input = AeroInput {
+                    alpha_rad: alpha,
+                    beta_rad: lateral(0.1 * next()),
+                    p_hat: lateral(0.05 * next()),
+                    q_hat: 0.02 * next(),
+                    r_hat: lateral(0.01 * next()),
+                    elevator_rad: 0.3 * next(),
+                    aileron_rad: lateral(0.3 * next()),
+                    rudder_rad: lateral(0.3 * next()),
+                    ..AeroInput::default()
+                };
+                let want = bits(p.quasi_steady(&input));
+                for from in [alpha, alpha + 1e-3 * next(), alphas[(k * 7) % alphas.len()]] {
+                    let near = p.row_interval(from);
+                    assert_eq!(
+                        bits(p.quasi_steady_near(&near, &input)),
+                        want,
+                        "{alpha} from {from}"
+                    );
+                    held += usize::from(near.lo.is_finite());
+                }
+                p.follow_rows(&mut moving, alpha);
+                kept += usize::from(moving.lo.is_finite());
+                assert_eq!(bits(p.quasi_steady_near(&moving, &input)), want, "{alpha}");
+            }
             if uniform {
                 let n = alphas.len();
                 assert!(kept > n / 3 && held > n, "kept {kept}, held {held} of {n}");

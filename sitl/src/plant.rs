@@ -126,7 +126,7 @@ impl SixDofPlant {
         self.derivative_now = self
             .body
             .derivative_near(af, &self.state, &inputs, &self.flow_refs);
-        self.flow_refs.follow(&self.derivative_now);
+        self.flow_refs.follow(af, &self.derivative_now);
     }
 
     /// Brings the truth `t` (which holds the wind) to the state after `refresh`, in place:
@@ -421,7 +421,7 @@ impl Plant {
                     air_now: LocalDensity::isa_at(-state.position_ned_m.z),
                     derivative_now: BodyDerivative::default(),
                     // Out of reach until `refresh` and `update_truth` take their own.
-                    flow_refs: FlowAngleRefs::new(&Vector3::new(f64::NAN, f64::NAN, f64::NAN)),
+                    flow_refs: FlowAngleRefs::new(&af, &Vector3::new(f64::NAN, f64::NAN, f64::NAN)),
                     euler_refs: EulerRefs::unset(),
                     pressure_ref: PressureRatioRef::new(f64::NAN),
                     euler_rad: (f64::NAN, f64::NAN, f64::NAN),

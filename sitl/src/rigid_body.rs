@@ -7,7 +7,7 @@
 //! dependence is linear, so it is solved in closed form instead of being neglected
 //! (the short-period root depends on C_mα̇, gam_m05.toml [trim.short_period]).
 
-use crate::aero::{body_force_coefficients_sin_cos, AeroInput};
+use crate::aero::{body_force_coefficients_sin_cos, AeroInput, RowInterval};
 use crate::airframe::Airframe;
 use crate::atmosphere::{density_gradient_kgm4, isa, isa_near, PressureRatioRef};
 use crate::state::EffectorPositions;
@@ -77,6 +77,70 @@ impl BodyState {
     }
 }
 
+/// The weighted sum of RK4's stage derivatives, k1 + 2 k2 + 2 k3 + k4, as it accumulates:
+/// position, velocity, attitude (w, i, j, k) and body rates, component by component.
+#[derive(Debug, Clone, Copy)]
+struct Increment([f64; 13]);
+
+impl Increment {
+    #[inline(always)]
+    fn components(d: &BodyDerivative) -> [f64; 13] {
+        let (p, v, q, w) = (
+            &d.position_ned_mps,
+            &d.velocity_body_mps2,
+            &d.attitude_per_s,
+            &d.omega_body_radps2,
+        );
+        [
+            p.x, p.y, p.z, v.x, v.y, v.z, q.w, q.i, q.j, q.k, w.x, w.y, w.z,
+        ]
+    }
+
+    #[inline(always)]
+    fn of(d: &BodyDerivative) -> Increment {
+        Increment(Increment::components(d))
+    }
+
+    /// + 2 d (as `2.0 * d` and `d * 2.0` in the written-out sum: the same product).
+    #[inline(always)]
+    fn add_twice(&mut self, d: &BodyDerivative) {
+        for (a, c) in self.0.iter_mut().zip(Increment::components(d)) {
+            *a += 2.0 * c;
+        }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, d: &BodyDerivative) {
+        for (a, c) in self.0.iter_mut().zip(Increment::components(d)) {
+            *a += c;
+        }
+    }
+
+    /// The state `s` advanced by the sum times `h`.
+    #[inline(always)]
+    fn step_from(&self, s: &BodyState, h: f64) -> BodyState {
+        let c = &self.0;
+        let (p, v, q, w) = (
+            &s.position_ned_m,
+            &s.velocity_body_mps,
+            &s.attitude,
+            &s.omega_body_radps,
+        );
+        BodyState {
+            position_ned_m: Vector3::new(p.x + c[0] * h, p.y + c[1] * h, p.z + c[2] * h),
+            velocity_body_mps: Vector3::new(v.x + c[3] * h, v.y + c[4] * h, v.z + c[5] * h),
+            attitude: Quaternion::new(
+                q.w + c[6] * h,
+                q.i + c[7] * h,
+                q.j + c[8] * h,
+                q.k + c[9] * h,
+            )
+            .normalize(),
+            omega_body_radps: Vector3::new(w.x + c[10] * h, w.y + c[11] * h, w.z + c[12] * h),
+        }
+    }
+}
+
 /// Air density near one altitude, ρ(h) ≈ ρ0 + (dρ/dh)(h − h0): exact at h0 and
 /// second-order accurate over the ~0.2 m an aircraft climbs in one physics step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -123,23 +187,29 @@ pub(crate) struct FlowAngleRefs {
     alpha: AngleRef,
     /// Direction (√(u² + w²), v), angle β.
     beta: AngleRef,
+    /// The aerodynamic rows' interval of α.
+    rows: RowInterval,
 }
 
 impl FlowAngleRefs {
-    /// References at the air-relative velocity `v_air`.
-    pub(crate) fn new(v_air: &Vector3<f64>) -> FlowAngleRefs {
+    /// References at the air-relative velocity `v_air`, on `af`'s tables.
+    pub(crate) fn new(af: &Airframe, v_air: &Vector3<f64>) -> FlowAngleRefs {
         let (u, v, w) = (v_air.x, v_air.y, v_air.z);
         let uw = (u * u + w * w).sqrt();
+        let alpha = AngleRef::new(w, u);
         FlowAngleRefs {
-            alpha: AngleRef::new(w, u),
+            alpha,
             beta: AngleRef::with_angle(v, uw, exact_beta(v, v_air.norm())),
+            rows: af.aero.packed.row_interval(w.atan2(u)),
         }
     }
 
     /// Moves a reference to the derivative's state once that state has drifted half way to
     /// the end of the reference's reach (a new libm evaluation, not the derivative's value,
     /// so that no error is carried from one reference to the next).
-    pub(crate) fn follow(&mut self, d: &BodyDerivative) {
+    /// The rows' interval follows α whenever α leaves it.
+    pub(crate) fn follow(&mut self, af: &Airframe, d: &BodyDerivative) {
+        af.aero.packed.follow_rows(&mut self.rows, d.alpha_rad);
         let a = &d.air_velocity_body_mps;
         let (u, v, w) = (a.x, a.y, a.z);
         self.alpha.near_updating(w, u, || w.atan2(u));
@@ -285,9 +355,10 @@ impl RigidBody {
         let half_b_over_v = g.b_ref_m / (2.0 * vt);
         let half_c_over_v = g.c_ref_m / (2.0 * vt);
         // The coefficients first, while little else is live.
-        let coefficients = aero_on.then(|| {
+        // (An `if`, not a closure: the evaluation must stay in one piece.)
+        let coefficients = if aero_on {
             let e = &inp.effectors;
-            af.aero.packed.quasi_steady(&AeroInput {
+            let input = AeroInput {
                 alpha_rad: alpha,
                 beta_rad: beta,
                 p_hat: p * half_b_over_v,
@@ -298,8 +369,15 @@ impl RigidBody {
                 elevator_rad: e.elevator_rad,
                 aileron_rad: e.aileron_rad,
                 rudder_rad: e.rudder_rad,
+            };
+            let tables = &af.aero.packed;
+            Some(match refs {
+                Some(r) => tables.quasi_steady_near(&r.rows, &input),
+                None => tables.quasi_steady(&input),
             })
-        });
+        } else {
+            None
+        };
 
         let r = rotation();
         // Ṗ_ned = R v, done with R at once.
@@ -315,12 +393,15 @@ impl RigidBody {
         let kin_y = gy - (rr * ug - p * wg);
         let kin_z = gz - (p * vg - q * ug);
         // Non-gravitational acceleration (the accelerometer's) and moment, term by term.
-        let (mut sfx, mut sfy, mut sfz) = (0.0, 0.0, 0.0);
-        let (mut mx, mut my, mut mz) = (0.0, 0.0, 0.0);
-        if self.switches.thrust {
-            sfx = inp.thrust_n / m;
-            my = self.thrust_z_from_cg_m * inp.thrust_n;
-        }
+        let (thrust_x, thrust_my) = if self.switches.thrust {
+            (inp.thrust_n / m, self.thrust_z_from_cg_m * inp.thrust_n)
+        } else {
+            (0.0, 0.0)
+        };
+        // Without aerodynamics: thrust alone. With them, the sums start from the first term
+        // that acts (the side force and roll and yaw moments have no thrust part).
+        let (mut sfx, mut sfy, mut sfz) = (thrust_x, 0.0, 0.0);
+        let (mut mx, mut my, mut mz) = (0.0, thrust_my, 0.0);
         let mut alphadot = 0.0;
         let mut betadot = 0.0;
         if let Some((c, uns)) = coefficients {
@@ -338,7 +419,7 @@ impl RigidBody {
             let k_bd = qbar_s_over_m * half_b_over_v * uns.cy_betadot;
             // Air-relative acceleration without the α̇, β̇ terms (constant NED wind seen
             // from rotating axes: + ω × w_body).
-            let (mut b0x, mut b0y, mut b0z) = (kin_x + sfx + ax, kin_y + ay, kin_z + az);
+            let (mut b0x, mut b0y, mut b0z) = (kin_x + thrust_x + ax, kin_y + ay, kin_z + az);
             if let Some(wb) = wind_body {
                 b0x += q * wb.z - rr * wb.y;
                 b0y += rr * wb.x - p * wb.z;
@@ -351,18 +432,18 @@ impl RigidBody {
             let fy = ay + k_bd * betadot;
             let fz = az - ca * k_ad * alphadot;
             sfx += fx;
-            sfy += fy;
-            sfz += fz;
+            sfy = fy;
+            sfz = fz;
 
             let ad_hat = alphadot * half_c_over_v;
             let bd_hat = betadot * half_b_over_v;
             // Moments about the ARP, moved to the c.g.: M_cg = M_arp + (r_arp − r_cg) × F,
             // with r_cg − r_arp = (x_cg, 0, z_cg) and F = m (fx, fy, fz).
             let (x_cg, z_cg) = (self.cg_from_arp_m.x, self.cg_from_arp_m.z);
-            mx += g.b_ref_m * (c.cl_roll + uns.cl_roll_betadot * bd_hat) * qbar_s + z_cg * fy * m;
+            mx = g.b_ref_m * (c.cl_roll + uns.cl_roll_betadot * bd_hat) * qbar_s + z_cg * fy * m;
             my += g.c_ref_m * (c.cm + uns.cm_alphadot * ad_hat) * qbar_s
                 - (z_cg * fx - x_cg * fz) * m;
-            mz += g.b_ref_m * (c.cn + uns.cn_betadot * bd_hat) * qbar_s - x_cg * fy * m;
+            mz = g.b_ref_m * (c.cn + uns.cn_betadot * bd_hat) * qbar_s - x_cg * fy * m;
         }
 
         // I ω and I⁻¹ M with the tensor's zeros skipped: I = [[Ixx, 0, −Ixz], [0, Iyy, 0],
@@ -459,36 +540,112 @@ impl RigidBody {
         dt_s: f64,
         refs: Option<&FlowAngleRefs>,
     ) -> BodyState {
+        // k1 + 2 k2 + 2 k3 + k4, summed as each stage is known (the same additions in the
+        // same order as the sum written out): only the running sum stays live across the
+        // next stage's evaluation, not every stage's derivative.
+        let mut sum = Increment::of(k1);
         let k2 = self.evaluate(af, &s.plus(k1, 0.5 * dt_s), mid, refs);
+        sum.add_twice(&k2);
         let k3 = self.evaluate(af, &s.plus(&k2, 0.5 * dt_s), mid, refs);
+        sum.add_twice(&k3);
         let k4 = self.evaluate(af, &s.plus(&k3, dt_s), end, refs);
-        let sixth = dt_s / 6.0;
-        let q = s.attitude
-            + (k1.attitude_per_s
-                + k2.attitude_per_s * 2.0
-                + k3.attitude_per_s * 2.0
-                + k4.attitude_per_s)
-                * sixth;
-        BodyState {
-            position_ned_m: s.position_ned_m
-                + (k1.position_ned_mps
-                    + 2.0 * k2.position_ned_mps
-                    + 2.0 * k3.position_ned_mps
-                    + k4.position_ned_mps)
-                    * sixth,
-            velocity_body_mps: s.velocity_body_mps
-                + (k1.velocity_body_mps2
-                    + 2.0 * k2.velocity_body_mps2
-                    + 2.0 * k3.velocity_body_mps2
-                    + k4.velocity_body_mps2)
-                    * sixth,
-            attitude: q.normalize(),
-            omega_body_radps: s.omega_body_radps
-                + (k1.omega_body_radps2
-                    + 2.0 * k2.omega_body_radps2
-                    + 2.0 * k3.omega_body_radps2
-                    + k4.omega_body_radps2)
-                    * sixth,
+        sum.add(&k4);
+        sum.step_from(s, dt_s / 6.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The RK4 step with its stage sum accumulated as the stages come is the step with the
+    /// sum written out, k1 + 2 k2 + 2 k3 + k4, to the bit (the same additions in the same
+    /// order), in calm air and in wind, symmetric and with lateral motion.
+    #[test]
+    fn rk4_with_an_accumulated_sum_is_the_written_out_step() {
+        let af = Airframe::builtin("gam").expect("builtin gam");
+        let body = RigidBody::new(&af);
+        let q = Quaternion::new(0.99, 0.05, 0.1, -0.02);
+        let state = |lateral: f64| BodyState {
+            position_ned_m: Vector3::new(10.0, -3.0, -1000.0),
+            velocity_body_mps: Vector3::new(165.0, 4.0 * lateral, 8.0),
+            attitude: if lateral == 0.0 {
+                Quaternion::new(0.9995, 0.0, 0.03, 0.0).normalize()
+            } else {
+                q.normalize()
+            },
+            omega_body_radps: Vector3::new(0.3 * lateral, 0.05, -0.1 * lateral),
+        };
+        let forcing = |k: f64, lateral: f64, wind: Vector3<f64>| ForceInputs {
+            effectors: EffectorPositions {
+                elevator_rad: -0.01 + 0.001 * k,
+                aileron_rad: 0.02 * lateral,
+                rudder_rad: -0.01 * lateral,
+            },
+            thrust_n: 10_000.0 + 50.0 * k,
+            wind_ned_mps: wind,
+            air: LocalDensity::isa_at(1000.0),
+        };
+        let dt = 1e-3;
+        for lateral in [0.0, 1.0] {
+            for wind in [Vector3::zeros(), Vector3::new(3.0, -2.0, 0.5)] {
+                let s = state(lateral);
+                let inputs = [0.0, 0.5, 1.0].map(|k| forcing(k, lateral, wind));
+                let stepped = body.rk4_step(&af, &s, &inputs, dt);
+                // The written-out form.
+                let k1 = body.derivative(&af, &s, &inputs[0]);
+                let k2 = body.derivative(&af, &s.plus(&k1, 0.5 * dt), &inputs[1]);
+                let k3 = body.derivative(&af, &s.plus(&k2, 0.5 * dt), &inputs[1]);
+                let k4 = body.derivative(&af, &s.plus(&k3, dt), &inputs[2]);
+                let sixth = dt / 6.0;
+                let attitude = s.attitude
+                    + (k1.attitude_per_s
+                        + k2.attitude_per_s * 2.0
+                        + k3.attitude_per_s * 2.0
+                        + k4.attitude_per_s)
+                        * sixth;
+                let sum = |a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>, d: Vector3<f64>| {
+                    (a + 2.0 * b + 2.0 * c + d) * sixth
+                };
+                let plain = BodyState {
+                    position_ned_m: s.position_ned_m
+                        + sum(
+                            k1.position_ned_mps,
+                            k2.position_ned_mps,
+                            k3.position_ned_mps,
+                            k4.position_ned_mps,
+                        ),
+                    velocity_body_mps: s.velocity_body_mps
+                        + sum(
+                            k1.velocity_body_mps2,
+                            k2.velocity_body_mps2,
+                            k3.velocity_body_mps2,
+                            k4.velocity_body_mps2,
+                        ),
+                    attitude: attitude.normalize(),
+                    omega_body_radps: s.omega_body_radps
+                        + sum(
+                            k1.omega_body_radps2,
+                            k2.omega_body_radps2,
+                            k3.omega_body_radps2,
+                            k4.omega_body_radps2,
+                        ),
+                };
+                let bits = |b: &BodyState| {
+                    let mut v: Vec<u64> = Vec::new();
+                    v.extend(b.position_ned_m.iter().map(|x| x.to_bits()));
+                    v.extend(b.velocity_body_mps.iter().map(|x| x.to_bits()));
+                    v.extend(b.attitude.coords.iter().map(|x| x.to_bits()));
+                    v.extend(b.omega_body_radps.iter().map(|x| x.to_bits()));
+                    v
+                };
+                assert_eq!(
+                    bits(&stepped),
+                    bits(&plain),
+                    "lateral {lateral}, wind {wind:?}"
+                );
+                assert_ne!(stepped, s);
+            }
         }
     }
 }
