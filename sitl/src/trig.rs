@@ -52,11 +52,25 @@ fn sin_cos_small(d: f64) -> (f64, f64) {
     (s, c)
 }
 
-/// y/x when the direction (x, y) is within [`ATAN_MAX_TAN`] of the +x axis.
-#[inline]
+/// y/x when the direction (x, y) is within [`ATAN_MAX_TAN`] of the +x axis (the plain form
+/// of [`small_atan`], which the tests compare it with).
+#[cfg(test)]
 fn small_tan(y: f64, x: f64) -> Option<f64> {
     // False for NaN.
     (x > 0.0 && y.abs() <= ATAN_MAX_TAN * x).then(|| y / x)
+}
+
+/// atan(y/x) by the series when the direction (x, y) is within [`ATAN_MAX_TAN`] of the +x
+/// axis. An angle of exactly zero (β, roll and yaw in symmetric flight) skips the division
+/// and the series, whose value for t = ±0 is +0.
+#[inline]
+fn small_atan(y: f64, x: f64) -> Option<f64> {
+    // False for NaN, as in `small_tan`.
+    if x > 0.0 && y.abs() <= ATAN_MAX_TAN * x {
+        Some(if y == 0.0 { 0.0 } else { atan_small(y / x) })
+    } else {
+        None
+    }
 }
 
 /// Largest |x − θ0| for [`rotated_sin_cos`]: its series stop at d⁵/5! and d⁴/4!, the first
@@ -127,8 +141,8 @@ impl AngleRef {
     /// further away (the caller evaluates it its own way).
     #[inline]
     pub(crate) fn near(&self, y: f64, x: f64) -> Option<f64> {
-        if let Some(t) = small_tan(y, x) {
-            return Some(atan_small(t));
+        if let Some(a) = small_atan(y, x) {
+            return Some(a);
         }
         self.tan_from(y, x, ATAN_MAX_TAN)
             .map(|t| self.angle_rad + atan_small(t))
@@ -145,8 +159,8 @@ impl AngleRef {
     /// way, and is the result then).
     #[inline]
     pub(crate) fn near_updating(&mut self, y: f64, x: f64, angle_of: impl FnOnce() -> f64) -> f64 {
-        if let Some(t) = small_tan(y, x) {
-            return atan_small(t);
+        if let Some(a) = small_atan(y, x) {
+            return a;
         }
         match self.tan_from(y, x, ATAN_REREF_TAN) {
             Some(t) => self.angle_rad + atan_small(t),
@@ -278,6 +292,28 @@ mod tests {
                 .wrapping_add(1_442_695_040_888_963_407);
             Some((s >> 11) as f64 / (1u64 << 52) as f64 - 1.0)
         })
+    }
+
+    /// The small-angle path's shortcut for a zero angle gives the series' own value (+0 for
+    /// either zero), and elsewhere the series of y/x.
+    #[test]
+    fn a_zero_angle_is_the_series_value_of_zero() {
+        for x in [1e-300, 0.5, 1.0, 180.0, 1e300] {
+            for y in [0.0, -0.0, 1e-3 * x, -0.02 * x] {
+                let want = small_tan(y, x).map(|t| atan_small(t).to_bits());
+                assert_eq!(small_atan(y, x).map(f64::to_bits), want, "{y} / {x}");
+                let r = AngleRef::new(0.3, 1.0);
+                assert_eq!(r.near(y, x).map(f64::to_bits), want, "{y} / {x}");
+            }
+            assert_eq!(small_atan(0.0, x), Some(0.0));
+            assert_eq!(
+                small_atan(-0.0, x).map(f64::to_bits),
+                Some(0.0_f64.to_bits())
+            );
+        }
+        for (y, x) in [(0.0, 0.0), (0.0, -1.0), (f64::NAN, 1.0), (0.0, f64::NAN)] {
+            assert_eq!(small_atan(y, x), None, "{y} / {x}");
+        }
     }
 
     #[test]
