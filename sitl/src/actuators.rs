@@ -50,7 +50,11 @@ impl DelayLine {
             return cmd;
         }
         let out = std::mem::replace(&mut self.buffer[self.next], cmd);
-        self.next = (self.next + 1) % self.buffer.len();
+        // A wrap-around compare, not `% len` (an integer division every step).
+        self.next += 1;
+        if self.next == self.buffer.len() {
+            self.next = 0;
+        }
         out
     }
 
@@ -129,7 +133,8 @@ impl SurfaceActuator {
 
     /// Advances one step towards `command_rad`; returns the positions at dt/2 and dt.
     /// A NaN command holds the previous target (a NaN must never reach a surface).
-    #[inline]
+    /// Inlined into the plant's step (three surfaces), where a call cost more than the body.
+    #[inline(always)]
     pub fn step(&mut self, command_rad: f64) -> (f64, f64) {
         let target = if command_rad.is_nan() {
             self.rate_limited_rad
