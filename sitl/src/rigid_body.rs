@@ -274,6 +274,8 @@ impl RigidBody {
     }
 
     /// [`RigidBody::derivative`] with α and β evaluated near `refs` (equal to round-off).
+    /// Inlined into the plant's refresh, which stores the result where it is kept.
+    #[inline(always)]
     pub(crate) fn derivative_near(
         &self,
         af: &Airframe,
