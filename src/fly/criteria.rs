@@ -279,8 +279,8 @@ impl Columns {
 /// flight and resident ([`super::resident_vec`]), so that a step costs one
 /// capacity check and one fixed-size store. Storing every signal costs
 /// less than picking out the kept ones each step (a gather through an
-/// index list cost about 100 instructions a step at 10 kHz, the whole row
-/// about 25) and it is 176 bytes a step, less than the run's records.
+/// index list cost about 100 instructions a step, the whole row
+/// about 45) and it is 176 bytes a step, less than the run's records.
 /// [`TraceRecorder::finish`] keeps the columns the criteria read.
 #[derive(Debug, Clone)]
 pub struct TraceRecorder {
