@@ -306,7 +306,11 @@ impl Vehicle {
                     let _ = self.set_mode(m);
                 }
             }
-            VehicleRequest::Command { command, params: p } => {
+            VehicleRequest::Command {
+                command,
+                params: p,
+                from,
+            } => {
                 let result = match command {
                     C::MAV_CMD_DO_SET_MODE => match integral(p[1]).and_then(Mode::from_custom) {
                         Some(m) => self.set_mode(m),
@@ -338,7 +342,7 @@ impl Vehicle {
                     },
                     _ => R::MAV_RESULT_UNSUPPORTED,
                 };
-                self.outbox.push(ack(command, result));
+                self.outbox.push(ack(command, result, from));
             }
         }
     }
@@ -590,4 +594,86 @@ impl Vehicle {
 
 fn integral(v: f32) -> Option<u32> {
     (v.is_finite() && v >= 0.0 && v.fract() == 0.0 && v <= 1e6).then_some(v as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::autopilot::plant_adapter::{controller_model, trim_commands};
+    use backstep_sitl::{Airframe, TrimCondition};
+
+    fn vehicle() -> Vehicle {
+        let af = Airframe::builtin("gam").expect("built-in gam");
+        let cond = TrimCondition {
+            mach: 0.5,
+            altitude_m: 1000.0,
+        };
+        let trim = backstep_sitl::trim(&af, &cond).expect("trim");
+        let info = TrimInfo {
+            alpha_rad: trim.alpha_rad,
+            airspeed_mps: trim.airspeed_mps,
+            commands: trim_commands(&trim),
+            max_thrust_n: af.engine.max_thrust_n,
+            engine_tau_s: af.engine.tau_s,
+        };
+        Vehicle::new(
+            controller_model(&af).expect("model"),
+            ParamSet::defaults(),
+            info,
+        )
+    }
+
+    /// The COMMAND_ACKs in the outbox: (command, result, target system, target component).
+    fn acks(v: &mut Vehicle) -> Vec<(apm::MavCmd, apm::MavResult, u8, u8)> {
+        v.take_outbox()
+            .into_iter()
+            .filter_map(|m| match m {
+                Msg::Std(apm::MavMessage::COMMAND_ACK(a)) => {
+                    Some((a.command, a.result, a.target_system, a.target_component))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Each command's ACK is addressed to the system and component that sent
+    /// it (COMMAND_ACK's target_system / target_component), whatever the result.
+    #[test]
+    fn command_acks_address_the_sender() {
+        use apm::MavCmd as C;
+        use apm::MavResult as R;
+        let mut v = vehicle();
+        let arm = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        for (command, params, from, result) in [
+            (
+                C::MAV_CMD_COMPONENT_ARM_DISARM,
+                arm,
+                (255, 190),
+                R::MAV_RESULT_ACCEPTED,
+            ),
+            (
+                C::MAV_CMD_COMPONENT_ARM_DISARM,
+                [7.0; 7],
+                (254, 0),
+                R::MAV_RESULT_DENIED,
+            ),
+            (
+                C::MAV_CMD_NAV_TAKEOFF,
+                [0.0; 7],
+                (42, 17),
+                R::MAV_RESULT_UNSUPPORTED,
+            ),
+        ] {
+            v.on_request(VehicleRequest::Command {
+                command,
+                params,
+                from,
+            });
+            assert_eq!(
+                acks(&mut v),
+                vec![(command, result, from.0, from.1)],
+                "{command:?} from {from:?}"
+            );
+        }
+    }
 }

@@ -51,10 +51,12 @@ pub struct SetpointIn {
 /// A request the control loop must answer (it owns modes and arming).
 #[derive(Debug, Clone)]
 pub enum VehicleRequest {
-    /// COMMAND_LONG / COMMAND_INT: command and its seven parameters.
+    /// COMMAND_LONG / COMMAND_INT: command, its seven parameters and the
+    /// (system, component) that sent it, whom the COMMAND_ACK addresses.
     Command {
         command: apm::MavCmd,
         params: [f32; 7],
+        from: (u8, u8),
     },
     /// SET_MODE message.
     SetMode { base_mode: u8, custom_mode: u32 },
@@ -452,8 +454,9 @@ async fn serve_client(
 enum PersistJob {
     /// Write `params`, then send `replies`.
     Save { params: ParamSet, replies: Vec<Msg> },
-    /// MAV_CMD_PREFLIGHT_STORAGE param1: 0 load, 1 save, 2 reset.
-    Storage { action: u8 },
+    /// MAV_CMD_PREFLIGHT_STORAGE param1: 0 load, 1 save, 2 reset; the ACK
+    /// goes to `from`.
+    Storage { action: u8, from: (u8, u8) },
 }
 
 #[derive(Clone)]
@@ -482,9 +485,10 @@ async fn persister(mut rx: mpsc::Receiver<PersistJob>, h: RouterHandles) {
                     send_now(&h.out, m).await;
                 }
             }
-            PersistJob::Storage { action } => {
+            PersistJob::Storage { action, from } => {
                 let (result, text) = storage(&h, action).await;
-                send_now(&h.out, ack(apm::MavCmd::MAV_CMD_PREFLIGHT_STORAGE, result)).await;
+                let reply = ack(apm::MavCmd::MAV_CMD_PREFLIGHT_STORAGE, result, from);
+                send_now(&h.out, reply).await;
                 for m in statustext(apm::MavSeverity::MAV_SEVERITY_INFO, &text) {
                     send_now(&h.out, m).await;
                 }
@@ -578,11 +582,15 @@ async fn send_now(out: &mpsc::Sender<Msg>, m: Msg) {
     let _ = out.send(m).await;
 }
 
-/// COMMAND_ACK for `command`.
-pub fn ack(command: apm::MavCmd, result: apm::MavResult) -> Msg {
+/// COMMAND_ACK for `command`, addressed to `to` = (system, component) of
+/// the command's sender, as the message's definition asks of its
+/// target_system / target_component.
+pub fn ack(command: apm::MavCmd, result: apm::MavResult, to: (u8, u8)) -> Msg {
     Msg::Std(apm::MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
         command,
         result,
+        target_system: to.0,
+        target_component: to.1,
         ..apm::COMMAND_ACK_DATA::default()
     }))
 }
@@ -728,7 +736,7 @@ impl Router {
                 let p = [
                     c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
                 ];
-                self.command(c.command, p);
+                self.command(c.command, p, sender);
             }
             Msg::Std(apm::MavMessage::COMMAND_INT(c))
                 if addressed_to_us(c.target_system, c.target_component) =>
@@ -736,7 +744,7 @@ impl Router {
                 let p = [
                     c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
                 ];
-                self.command(c.command, p);
+                self.command(c.command, p, sender);
             }
             Msg::Raw(f) => {
                 // A COMMAND_LONG / COMMAND_INT the typed decode refused: a
@@ -771,19 +779,22 @@ impl Router {
         self.persist(PersistJob::Save { params, replies });
     }
 
-    fn forward(&self, req: VehicleRequest, command: Option<apm::MavCmd>) {
+    /// Hand `req` to the control loop; a full queue answers the command
+    /// `ack_to` = (command, its sender), if any, TEMPORARILY_REJECTED.
+    fn forward(&self, req: VehicleRequest, ack_to: Option<(apm::MavCmd, (u8, u8))>) {
         if self.requests.try_send(req).is_err() {
-            if let Some(c) = command {
+            if let Some((c, from)) = ack_to {
                 self.reply(vec![ack(
                     c,
                     apm::MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                    from,
                 )]);
             }
         }
     }
 
     #[allow(deprecated)]
-    fn command(&mut self, command: apm::MavCmd, p: [f32; 7]) {
+    fn command(&mut self, command: apm::MavCmd, p: [f32; 7], from: (u8, u8)) {
         use apm::MavCmd as C;
         use apm::MavResult as R;
         match command {
@@ -791,27 +802,35 @@ impl Router {
             | C::MAV_CMD_COMPONENT_ARM_DISARM
             | C::MAV_CMD_DO_CHANGE_SPEED => {
                 self.forward(
-                    VehicleRequest::Command { command, params: p },
-                    Some(command),
+                    VehicleRequest::Command {
+                        command,
+                        params: p,
+                        from,
+                    },
+                    Some((command, from)),
                 );
             }
             C::MAV_CMD_REQUEST_MESSAGE => {
                 if p[0] == 148.0 {
                     self.reply(vec![
                         autopilot_version(),
-                        ack(command, R::MAV_RESULT_ACCEPTED),
+                        ack(command, R::MAV_RESULT_ACCEPTED, from),
                     ]);
                 } else {
                     self.forward(
-                        VehicleRequest::Command { command, params: p },
-                        Some(command),
+                        VehicleRequest::Command {
+                            command,
+                            params: p,
+                            from,
+                        },
+                        Some((command, from)),
                     );
                 }
             }
             C::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
                 self.reply(vec![
                     autopilot_version(),
-                    ack(command, R::MAV_RESULT_ACCEPTED),
+                    ack(command, R::MAV_RESULT_ACCEPTED, from),
                 ]);
             }
             C::MAV_CMD_PREFLIGHT_STORAGE => {
@@ -819,19 +838,20 @@ impl Router {
                 if action.fract() == 0.0 && (0.0..=2.0).contains(&action) {
                     self.persist(PersistJob::Storage {
                         action: action as u8,
+                        from,
                     });
                 } else {
-                    self.reply(vec![ack(command, R::MAV_RESULT_DENIED)]);
+                    self.reply(vec![ack(command, R::MAV_RESULT_DENIED, from)]);
                 }
             }
-            C::MAV_CMD_SET_MESSAGE_INTERVAL => self.set_interval(p),
-            _ => self.reply(vec![ack(command, R::MAV_RESULT_UNSUPPORTED)]),
+            C::MAV_CMD_SET_MESSAGE_INTERVAL => self.set_interval(p, from),
+            _ => self.reply(vec![ack(command, R::MAV_RESULT_UNSUPPORTED, from)]),
         }
     }
 
     /// MAV_CMD_SET_MESSAGE_INTERVAL sets the message's SR_* parameter, so the
     /// parameter and the actual rate never disagree.
-    fn set_interval(&mut self, p: [f32; 7]) {
+    fn set_interval(&mut self, p: [f32; 7], from: (u8, u8)) {
         use apm::MavResult as R;
         let command = apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL;
         let id = p[0];
@@ -840,7 +860,7 @@ impl Router {
             .then(|| rate_param(id as u32))
             .flatten();
         let Some(name) = name else {
-            self.reply(vec![ack(command, R::MAV_RESULT_DENIED)]);
+            self.reply(vec![ack(command, R::MAV_RESULT_DENIED, from)]);
             return;
         };
         let hz = if interval_us == -1.0 {
@@ -856,18 +876,18 @@ impl Router {
         match hz.map(|hz| next.set(name, hz)) {
             Some(Ok(i)) => {
                 let reply = ParamServer::new(next.clone()).param_value(i);
-                self.reply(vec![ack(command, R::MAV_RESULT_ACCEPTED)]);
+                self.reply(vec![ack(command, R::MAV_RESULT_ACCEPTED, from)]);
                 self.accept_params(next, reply.into_iter().collect());
             }
             Some(Err(e)) => {
-                let mut msgs = vec![ack(command, R::MAV_RESULT_DENIED)];
+                let mut msgs = vec![ack(command, R::MAV_RESULT_DENIED, from)];
                 msgs.extend(statustext(
                     apm::MavSeverity::MAV_SEVERITY_WARNING,
                     &format!("message interval refused: {e}"),
                 ));
                 self.reply(msgs);
             }
-            None => self.reply(vec![ack(command, R::MAV_RESULT_DENIED)]),
+            None => self.reply(vec![ack(command, R::MAV_RESULT_DENIED, from)]),
         }
     }
 }

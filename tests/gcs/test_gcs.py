@@ -92,6 +92,8 @@ def test_fetch_set_fly(sitl_speedup):
     )
     ack = recv(conn, "COMMAND_ACK", cond=lambda m: m.command == mavutil.mavlink.MAV_CMD_DO_SET_MODE)
     assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED
+    # COMMAND_ACK names its recipient: the system and component that sent the command.
+    assert (ack.target_system, ack.target_component) == (conn.mav.srcSystem, conn.mav.srcComponent)
 
     # Command alpha = 8 deg: the vanes (AOA_SSA, degrees) follow.
     aoa = []
@@ -130,6 +132,7 @@ def test_tcp_client_sees_the_same_vehicle(sitl_speedup):
         tcp.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 0)
         ack = recv(tcp, "COMMAND_ACK", cond=lambda m: m.command == mavutil.mavlink.MAV_CMD_NAV_TAKEOFF)
         assert ack is not None and ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+        assert (ack.target_system, ack.target_component) == (254, tcp.mav.srcComponent)
     finally:
         tcp.close()
 
