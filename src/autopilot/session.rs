@@ -39,7 +39,12 @@ pub fn load_params(path: &Path) -> anyhow::Result<ParamSet> {
     }
 }
 
-fn vehicle_for(af: &Airframe, params: ParamSet, cond: &TrimCondition) -> anyhow::Result<Vehicle> {
+/// The vehicle for `af` trimmed at `cond`, with `params`.
+pub(crate) fn vehicle_for(
+    af: &Airframe,
+    params: ParamSet,
+    cond: &TrimCondition,
+) -> anyhow::Result<Vehicle> {
     let trim = backstep_sitl::trim(af, cond).context("trim")?;
     let info = TrimInfo {
         alpha_rad: trim.alpha_rad,

@@ -599,7 +599,6 @@ fn integral(v: f32) -> Option<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::autopilot::plant_adapter::{controller_model, trim_commands};
     use backstep_sitl::{Airframe, TrimCondition};
 
     fn vehicle() -> Vehicle {
@@ -608,19 +607,7 @@ mod tests {
             mach: 0.5,
             altitude_m: 1000.0,
         };
-        let trim = backstep_sitl::trim(&af, &cond).expect("trim");
-        let info = TrimInfo {
-            alpha_rad: trim.alpha_rad,
-            airspeed_mps: trim.airspeed_mps,
-            commands: trim_commands(&trim),
-            max_thrust_n: af.engine.max_thrust_n,
-            engine_tau_s: af.engine.tau_s,
-        };
-        Vehicle::new(
-            controller_model(&af).expect("model"),
-            ParamSet::defaults(),
-            info,
-        )
+        crate::autopilot::session::vehicle_for(&af, ParamSet::defaults(), &cond).expect("vehicle")
     }
 
     /// The COMMAND_ACKs in the outbox: (command, result, target system, target component).
