@@ -303,17 +303,26 @@ impl PackedAeroTables {
     /// The C_L interval that holds α, for [`PackedAeroTables::cl_near`] (one that holds
     /// nothing on a non-uniform grid, or beyond the grid's ends).
     pub(crate) fn cl_interval(&self, alpha_rad: f64) -> ClInterval {
+        let (index, lo) = self.kept_interval(alpha_rad, true);
+        ClInterval {
+            lo,
+            hi: index as f64 + 1.0,
+            cubic: self.longitudinal[index].cubic[0],
+        }
+    }
+
+    /// The longitudinal grid's interval that holds α, for a kept interval ([`ClInterval`],
+    /// [`RowInterval`]): its index, and its lower end as a grid position, NaN where a kept
+    /// interval would hold nothing (a non-uniform grid, beyond the grid's ends, or not
+    /// `usable` for the caller's rows): only where `locate` itself finds this interval
+    /// without clamping.
+    fn kept_interval(&self, alpha_rad: f64, usable: bool) -> (usize, f64) {
         let g = &self.longitudinal_grid;
         let s = g.uniform_position(alpha_rad);
         let at = g.locate(alpha_rad);
         let lo = at.index as f64;
-        // Only where `locate` itself would find this interval without clamping.
-        let holds = g.is_uniform() && s >= lo && s < lo + 1.0;
-        ClInterval {
-            lo: if holds { lo } else { f64::NAN },
-            hi: lo + 1.0,
-            cubic: self.longitudinal[at.index].cubic[0],
-        }
+        let holds = usable && g.is_uniform() && s >= lo && s < lo + 1.0;
+        (at.index, if holds { lo } else { f64::NAN })
     }
 
     /// [`PackedAeroTables::cl`] (the same bits), from `near`'s interval while α lies in it:
@@ -376,18 +385,13 @@ impl PackedAeroTables {
     /// that holds nothing on a non-uniform grid, with a lateral grid of its own, or beyond
     /// the grid's ends).
     pub(crate) fn row_interval(&self, alpha_rad: f64) -> RowInterval {
-        let g = &self.longitudinal_grid;
-        let s = g.uniform_position(alpha_rad);
-        let at = g.locate(alpha_rad);
-        let lo = at.index as f64;
-        // Only where `locate` itself would find this interval without clamping, and where
-        // the lateral rows share it.
-        let holds = g.is_uniform() && self.lateral_grid.is_none() && s >= lo && s < lo + 1.0;
+        // Only where the lateral rows share the longitudinal interval.
+        let (index, lo) = self.kept_interval(alpha_rad, self.lateral_grid.is_none());
         RowInterval {
-            lo: if holds { lo } else { f64::NAN },
-            hi: lo + 1.0,
-            longitudinal: self.longitudinal[at.index],
-            lateral: self.lateral[at.index.min(self.lateral.len() - 1)],
+            lo,
+            hi: index as f64 + 1.0,
+            longitudinal: self.longitudinal[index],
+            lateral: self.lateral[index.min(self.lateral.len() - 1)],
         }
     }
 
