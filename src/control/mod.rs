@@ -411,11 +411,10 @@ impl Controller {
         }
     }
 
-    /// The command for this sample, written into `outputs[slot]` (in place:
-    /// the slot is taken before the output is built, so that no panic can
-    /// come between and the output needs no copy); the observers and
-    /// prefilters are not advanced here (their inputs are in the telemetry:
-    /// y, f and the saturated u of each channel).
+    /// The command for this sample, written into `outputs[slot]` rather than
+    /// returned and moved there (the move was a second 400-byte copy); the
+    /// observers and prefilters are not advanced here (their inputs are in
+    /// the telemetry: y, f and the saturated u of each channel).
     #[inline]
     fn compute(&mut self, m: &Measurements, sp: &Setpoint, slot: usize) {
         let half_rho = self.half_density_kgm3(m.altitude_m);
