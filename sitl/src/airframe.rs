@@ -466,8 +466,8 @@ pub struct Airframe {
     pub ideal: Option<IdealSpec>,
 }
 
-const GAM_TOML: &str = include_str!("../airframes/gam.toml");
-const IDEAL_TOML: &str = include_str!("../airframes/ideal.toml");
+const GAM_TOML: &str = include_str!("../../airframe/airframes/gam.toml");
+const IDEAL_TOML: &str = include_str!("../../airframe/airframes/ideal.toml");
 
 impl Airframe {
     /// Parses and validates an airframe file's text; `origin` names it in errors.
