@@ -8,6 +8,7 @@
 
 pub mod airframe;
 pub mod atmosphere;
+pub mod commands;
 pub mod table;
 
 pub use airframe::{
@@ -16,4 +17,5 @@ pub use airframe::{
     MassProperties, SensorSpecs, TransferFunction,
 };
 pub use atmosphere::{isa, speed_of_sound_mps, Atmosphere};
+pub use commands::ActuatorCommands;
 pub use table::{hermite, interp, Grid, GridPoint, TableError};
