@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Regenerate the README's Results section and its figures (docs/img/): fly every shipped maneuver
+# Regenerate docs/results.md and its figures (docs/img/): fly every shipped maneuver
 # script (tests/maneuvers/*.toml) through `backstep fly`, check that each
 # verdict is the one its script expects, and copy the paper-reproduction
 # plots into docs/img/.
@@ -60,9 +60,9 @@ c_α 75, c_β 50, c_ps 25, κ 1, γ 1, ε 0.001) at 10 kHz: smooth α steps, a p
 doublet, β_ref = 0. Tracking and estimation errors stay below 0.01° — the
 seed's "perfect tracking" holds on the model it was designed for.
 
-![paper: references and responses](docs/img/paper-references.png)
-![paper: states and estimates](docs/img/paper-estimates.png)
-![paper: control signals](docs/img/paper-controls.png)
+![paper: references and responses](img/paper-references.png)
+![paper: states and estimates](img/paper-estimates.png)
+![paper: control signals](img/paper-controls.png)
 
 ### Why \`paper-400hz.toml\` fails
 
@@ -77,9 +77,9 @@ within a tenth of a degree — and the runner stops the flight and reports the
 divergence once u2 has been pinned at its limit for 0.5 s. The limit is the
 sampling, not the observer: the exact (ZOH) observer discretisation is stable
 at 400 Hz. Flying the realistic plant at 400 Hz needs the retuned gains of
-\`params/default.parm\` ([docs/tuning.md](docs/tuning.md)).
+\`params/default.parm\` ([tuning.md](tuning.md)).
 
-![paper at 400 Hz: u2 chatters between its limits](docs/img/paper-400hz-controls.png)
+![paper at 400 Hz: u2 chatters between its limits](img/paper-400hz-controls.png)
 
 ### The realistic plant
 
@@ -92,28 +92,28 @@ sideslip during rolls ≤ 6°) plus α rise time ≤ 0.6 s and overshoot ≤ 10 
 \`failsafe\` stops the setpoint stream mid-maneuver and checks that the
 autopilot holds trim α with the wings level.
 
-![alpha-steps](docs/img/alpha-steps-references.png)
+![alpha-steps](img/alpha-steps-references.png)
 
 ### All scripts
 
 Speed on this machine: \`alpha-steps\` $(speed alpha-steps)× real time (1 kHz physics,
 400 Hz control), \`paper\` $(speed paper)× (10 kHz): the lockstep loop alone, while it
 keeps every step's record for run.csv; without run.csv and plots
-(\`bash scripts/speed.sh\`) it is faster, see [Benchmarks](#benchmarks).
+(\`bash scripts/speed.sh\`) it is faster, see [benchmarks.md](benchmarks.md).
 
 MD
   cat "$OUT/table.md"
 } > "$OUT/results.md"
 
-# splice it into README.md between the results markers
+# splice it into docs/results.md between the results markers
 python3 - "$OUT/results.md" <<'PY'
 import pathlib, sys
 section = pathlib.Path(sys.argv[1]).read_text()
-readme = pathlib.Path("README.md")
+readme = pathlib.Path("docs/results.md")
 text = readme.read_text()
 begin, end = "<!-- results:begin -->\n", "<!-- results:end -->"
 a = text.index(begin) + len(begin)
 b = text.index(end)
 readme.write_text(text[:a] + section + text[b:])
 PY
-echo "results.sh: wrote the Results section of README.md and docs/img/"
+echo "results.sh: wrote docs/results.md and docs/img/"
