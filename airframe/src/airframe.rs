@@ -741,4 +741,23 @@ mod tests {
         }
         assert!(Airframe::builtin("nope").is_none());
     }
+
+    /// norm → rad → norm inside the limits: a multiply and a divide of round-off.
+    const ROUND_TRIP_TOL: f64 = 1e-12;
+
+    #[test]
+    fn normalised_mapping_is_symmetric_and_clamped() {
+        let spec = ActuatorSpec {
+            tau_s: 0.05,
+            min_deg: -30.0,
+            max_deg: 25.0,
+            rate_limit_dps: 150.0,
+        };
+        // Full scale is max(|min|, |max|) = 30°, clamped to [−30°, 25°].
+        assert!((spec.norm_to_rad(1.0) - 25.0_f64.to_radians()).abs() < ROUND_TRIP_TOL);
+        assert!((spec.norm_to_rad(-1.0) + 30.0_f64.to_radians()).abs() < ROUND_TRIP_TOL);
+        assert!((spec.norm_to_rad(0.5) - 15.0_f64.to_radians()).abs() < ROUND_TRIP_TOL);
+        let x = -0.2;
+        assert!((spec.rad_to_norm(spec.norm_to_rad(x)) - x).abs() < ROUND_TRIP_TOL);
+    }
 }

@@ -65,9 +65,28 @@ pub fn speed_of_sound_mps(altitude_m: f64) -> f64 {
     speed_of_sound_at_mps(isa_temperature_k(altitude_m))
 }
 
+/// dρ/dh of the ISA (kg/m⁴), `a` = `isa(altitude_m)`: ρ ∝ T^(n − 1) with n = g/(R L)
+/// below the tropopause, ρ ∝ e^(−g h/(R T)) above it.
+pub fn density_gradient_kgm4(a: &Atmosphere, altitude_m: f64) -> f64 {
+    if altitude_m <= TROPOPAUSE_M {
+        let n = G_ISA_MPS2 / (R_AIR_JPKGK * LAPSE_KPM);
+        -a.density_kgm3 * (n - 1.0) * LAPSE_KPM / a.temperature_k
+    } else {
+        -a.density_kgm3 * G_ISA_MPS2 / (R_AIR_JPKGK * a.temperature_k)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn density_gradient_matches_a_finite_difference() {
+        for h in [0.0, 1000.0, 10_000.0, 15_000.0] {
+            let fd = (isa(h + 0.5).density_kgm3 - isa(h - 0.5).density_kgm3) / 1.0;
+            assert!((density_gradient_kgm4(&isa(h), h) - fd).abs() < 1e-9, "{h}");
+        }
+    }
 
     /// The shared data file prints these to 5–6 significant digits.
     const PRINTED_REL_TOL: f64 = 1e-5;

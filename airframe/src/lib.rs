@@ -16,6 +16,6 @@ pub use airframe::{
     Geometry, IdealSpec, LateralAt, LateralTables, LongitudinalAt, LongitudinalTables,
     MassProperties, SensorSpecs, TransferFunction,
 };
-pub use atmosphere::{isa, speed_of_sound_mps, Atmosphere};
+pub use atmosphere::{density_gradient_kgm4, isa, speed_of_sound_mps, Atmosphere};
 pub use commands::ActuatorCommands;
 pub use table::{hermite, interp, Grid, GridPoint, TableError};

@@ -8,9 +8,7 @@
 //! Because the lag output's rate is itself a low-pass of the ramp slope, the surface
 //! never exceeds the rate limit nor leaves the position limits.
 
-use crate::airframe::{ActuatorSpec, EngineSpec};
-
-pub use backstep_airframe::ActuatorCommands;
+use backstep_airframe::{ActuatorCommands, ActuatorSpec, EngineSpec};
 
 /// Pure transport delay of a whole number of physics steps.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,18 +31,24 @@ impl DelayLine {
     }
 
     /// Pushes this step's command and returns the one from `steps` steps ago.
-    #[inline]
     pub fn push(&mut self, cmd: ActuatorCommands) -> ActuatorCommands {
         if self.buffer.is_empty() {
             return cmd;
         }
         let out = std::mem::replace(&mut self.buffer[self.next], cmd);
-        // A wrap-around compare, not `% len` (an integer division every step).
-        self.next += 1;
-        if self.next == self.buffer.len() {
-            self.next = 0;
-        }
+        self.next = (self.next + 1) % self.buffer.len();
         out
+    }
+
+    /// A delay of `steps` keeping the commands in flight: the newest `steps` of them,
+    /// padded with the oldest (or `fallback` when none is in flight) when it grows.
+    pub fn resized(&self, steps: usize, fallback: ActuatorCommands) -> DelayLine {
+        let pending: Vec<ActuatorCommands> = self.pending().copied().collect();
+        let oldest = pending.first().copied().unwrap_or(fallback);
+        let kept = pending.len().min(steps);
+        let mut buffer = vec![oldest; steps - kept];
+        buffer.extend_from_slice(&pending[pending.len() - kept..]);
+        DelayLine { buffer, next: 0 }
     }
 
     /// The commands in the line, oldest first.
@@ -72,13 +76,6 @@ pub struct SurfaceActuator {
     decay_half: f64,
     decay_full: f64,
     dt_s: f64,
-    /// The spec's limits in rad and the rate limit's travel in one step, converted once
-    /// rather than in every step.
-    min_rad: f64,
-    max_rad: f64,
-    max_step_rad: f64,
-    /// [`ActuatorSpec::full_scale_rad`], for normalised commands.
-    full_scale_rad: f64,
 }
 
 impl SurfaceActuator {
@@ -92,10 +89,6 @@ impl SurfaceActuator {
             decay_half: 0.0,
             decay_full: 0.0,
             dt_s,
-            min_rad: spec.min_rad(),
-            max_rad: spec.max_rad(),
-            max_step_rad: 0.0,
-            full_scale_rad: spec.full_scale_rad(),
         };
         a.set_dt(dt_s);
         a
@@ -103,7 +96,6 @@ impl SurfaceActuator {
 
     pub fn set_dt(&mut self, dt_s: f64) {
         self.dt_s = dt_s;
-        self.max_step_rad = self.spec.rate_limit_radps() * dt_s;
         self.decay_half = (-0.5 * dt_s / self.spec.tau_s).exp();
         self.decay_full = (-dt_s / self.spec.tau_s).exp();
     }
@@ -113,24 +105,21 @@ impl SurfaceActuator {
         (self.rate_limited_rad - self.position_rad) / self.spec.tau_s
     }
 
-    /// [`SurfaceActuator::step`] towards a normalised command, mapped as
-    /// [`ActuatorSpec::norm_to_rad`] does (same bits) with the spec's figures converted once.
-    #[inline]
+    /// [`SurfaceActuator::step`] towards a normalised command ([`ActuatorSpec::norm_to_rad`]).
     pub fn step_normalised(&mut self, command_norm: f64) -> (f64, f64) {
-        self.step((command_norm * self.full_scale_rad).clamp(self.min_rad, self.max_rad))
+        self.step(self.spec.norm_to_rad(command_norm))
     }
 
     /// Advances one step towards `command_rad`; returns the positions at dt/2 and dt.
     /// A NaN command holds the previous target (a NaN must never reach a surface).
-    /// Inlined into the plant's step (three surfaces), where a call cost more than the body.
-    #[inline(always)]
     pub fn step(&mut self, command_rad: f64) -> (f64, f64) {
+        let (min_rad, max_rad) = (self.spec.min_rad(), self.spec.max_rad());
         let target = if command_rad.is_nan() {
             self.rate_limited_rad
         } else {
-            command_rad.clamp(self.min_rad, self.max_rad)
+            command_rad.clamp(min_rad, max_rad)
         };
-        let max_step = self.max_step_rad;
+        let max_step = self.spec.rate_limit_radps() * self.dt_s;
         let u0 = self.rate_limited_rad;
         let u1 = u0 + (target - u0).clamp(-max_step, max_step);
         let slope = (u1 - u0) / self.dt_s;
@@ -140,7 +129,7 @@ impl SurfaceActuator {
         let end = lag_ramp(y0, u0, slope, tau, self.dt_s, self.decay_full);
         self.rate_limited_rad = u1;
         // Round-off must not let the position creep past the limits.
-        self.position_rad = end.clamp(self.min_rad, self.max_rad);
+        self.position_rad = end.clamp(min_rad, max_rad);
         (mid, self.position_rad)
     }
 }
@@ -258,16 +247,6 @@ mod tests {
     }
 
     #[test]
-    fn normalised_mapping_is_symmetric_and_clamped() {
-        let spec = elevator();
-        assert!((spec.norm_to_rad(1.0) - 25.0_f64.to_radians()).abs() < LIMIT_TOL);
-        assert!((spec.norm_to_rad(-1.0) + 30.0_f64.to_radians()).abs() < LIMIT_TOL);
-        assert!((spec.norm_to_rad(0.5) - 15.0_f64.to_radians()).abs() < LIMIT_TOL);
-        let x = -0.2;
-        assert!((spec.rad_to_norm(spec.norm_to_rad(x)) - x).abs() < LIMIT_TOL);
-    }
-
-    #[test]
     fn delay_line_delays_by_its_length() {
         let mut d = DelayLine::new(3, ActuatorCommands::default());
         let outs: Vec<f64> = (1..=6)
@@ -280,5 +259,26 @@ mod tests {
             })
             .collect();
         assert_eq!(outs, vec![0.0, 0.0, 0.0, 1.0, 2.0, 3.0]);
+    }
+
+    #[test]
+    fn a_resized_delay_line_keeps_the_commands_in_flight() {
+        let cmd = |k: f64| ActuatorCommands {
+            throttle: k,
+            ..Default::default()
+        };
+        let mut d = DelayLine::new(3, cmd(0.0));
+        for k in 1..=3 {
+            d.push(cmd(k as f64));
+        }
+        let throttles = |d: &DelayLine| d.pending().map(|c| c.throttle).collect::<Vec<_>>();
+        assert_eq!(
+            throttles(&d.resized(5, cmd(9.0))),
+            vec![1.0, 1.0, 1.0, 2.0, 3.0]
+        );
+        assert_eq!(throttles(&d.resized(2, cmd(9.0))), vec![2.0, 3.0]);
+        assert_eq!(throttles(&d.resized(0, cmd(9.0))), Vec::<f64>::new());
+        let empty = DelayLine::new(0, cmd(0.0));
+        assert_eq!(throttles(&empty.resized(2, cmd(9.0))), vec![9.0, 9.0]);
     }
 }

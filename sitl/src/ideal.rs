@@ -7,14 +7,14 @@
 //!   g2 = g (cos β cos θ sin φ + sin β cos α sin θ − sin α sin β cos θ cos φ)
 //!
 //! with L = q̄ S C_L(α) (the airframe's table), Y = q̄ S C_Y_β β, and V_T, θ, φ, h, F_T
-//! frozen at the trim condition. Everything constant is folded into coefficients once,
-//! so a derivative costs one table lookup and a few trig calls (10 kHz paper runs).
+//! frozen at the trim condition.
 
-use crate::aero::ClInterval;
-use crate::airframe::Airframe;
-use crate::trig::{rotated_sin_cos, SinCosRef};
+use crate::aero::body_force_coefficients;
+use crate::state::{AircraftState, EffectorPositions};
+use backstep_airframe::Airframe;
+use nalgebra::{UnitQuaternion, Vector3};
 
-/// The five states of the reduced model.
+/// The five states of the reduced model (also its derivative, per second).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct IdealState {
     pub p_s_radps: f64,
@@ -25,7 +25,6 @@ pub struct IdealState {
 }
 
 impl IdealState {
-    #[inline]
     fn plus(&self, d: &IdealState, h: f64) -> IdealState {
         IdealState {
             p_s_radps: self.p_s_radps + d.p_s_radps * h,
@@ -39,13 +38,6 @@ impl IdealState {
     /// Body rates: p = p_s cos α − r_s sin α, q = q_s, r = p_s sin α + r_s cos α.
     pub fn omega_body_radps(&self) -> [f64; 3] {
         let (s, c) = self.alpha_rad.sin_cos();
-        self.omega_body_radps_with(s, c)
-    }
-
-    /// [`IdealState::omega_body_radps`] with sin α and cos α already known.
-    #[inline]
-    pub(crate) fn omega_body_radps_with(&self, sin_alpha: f64, cos_alpha: f64) -> [f64; 3] {
-        let (s, c) = (sin_alpha, cos_alpha);
         [
             self.p_s_radps * c - self.r_s_radps * s,
             self.q_s_radps,
@@ -65,326 +57,207 @@ pub struct IdealCondition {
     pub thrust_n: f64,
 }
 
+/// What the state alone determines (not the input u): f_α, f_β, C_L(α), and the sines and
+/// cosines of α and β they were computed with.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct IdealFlow {
+    pub f_alpha_radps: f64,
+    pub f_beta_radps: f64,
+    pub cl: f64,
+    pub sin_alpha: f64,
+    pub cos_alpha: f64,
+    pub sin_beta: f64,
+    pub cos_beta: f64,
+}
+
 /// The reduced model with its constants folded.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IdealModel {
     pub condition: IdealCondition,
-    /// q̄ S / (m V_T): turns C_L into an α̇ contribution.
-    qs_over_mv: f64,
-    /// F_T / (m V_T).
+    mass_kg: f64,
+    /// q̄ S, the force per unit coefficient.
+    qbar_s_n: f64,
+    cy_beta_per_rad: f64,
+    /// g / V_T, F_T / (m V_T), q̄ S / (m V_T) and the frozen attitude's sines and cosines.
+    g_over_v: f64,
     thrust_over_mv: f64,
-    /// g / V_T.
-    /// The products of constants in f_α and f_β: (g/V_T) cos θ cos φ, (g/V_T) sin θ −
-    /// F_T/(m V_T), (g/V_T) cos θ sin φ and q̄ S C_Yβ / (m V_T).
-    g_cos_theta_cos_phi: f64,
-    g_sin_theta_less_thrust: f64,
-    g_cos_theta_sin_phi: f64,
-    side_force_per_rad: f64,
+    qbar_s_over_mv: f64,
+    sin_theta: f64,
+    cos_theta: f64,
+    sin_phi: f64,
+    cos_phi: f64,
 }
 
 impl IdealModel {
     pub fn new(af: &Airframe, condition: IdealCondition) -> IdealModel {
         let m = af.mass.mass_kg;
         let v = condition.airspeed_mps;
-        let qbar = 0.5 * condition.density_kgm3 * v * v;
+        let qbar_s_n = 0.5 * condition.density_kgm3 * v * v * af.geometry.s_ref_m2;
         let (sin_theta, cos_theta) = condition.theta_rad.sin_cos();
         let (sin_phi, cos_phi) = condition.phi_rad.sin_cos();
-        let qs_over_mv = qbar * af.geometry.s_ref_m2 / (m * v);
-        let thrust_over_mv = condition.thrust_n / (m * v);
-        let g_over_v = af.mass.g_mps2 / v;
         IdealModel {
             condition,
-            qs_over_mv,
-            thrust_over_mv,
-            g_cos_theta_cos_phi: g_over_v * cos_theta * cos_phi,
-            g_sin_theta_less_thrust: g_over_v * sin_theta - thrust_over_mv,
-            g_cos_theta_sin_phi: g_over_v * cos_theta * sin_phi,
-            side_force_per_rad: qs_over_mv * af.ideal.map_or(0.0, |i| i.cy_beta_per_rad),
+            mass_kg: m,
+            qbar_s_n,
+            cy_beta_per_rad: af.ideal.map_or(0.0, |i| i.cy_beta_per_rad),
+            g_over_v: af.mass.g_mps2 / v,
+            thrust_over_mv: condition.thrust_n / (m * v),
+            qbar_s_over_mv: qbar_s_n / (m * v),
+            sin_theta,
+            cos_theta,
+            sin_phi,
+            cos_phi,
         }
     }
 
-    /// (f_α, f_β) of eqs. 5–9.
-    #[inline]
-    pub fn f_alpha_beta(
-        &self,
-        af: &Airframe,
-        alpha_rad: f64,
-        beta_rad: f64,
-        p_s_radps: f64,
-    ) -> (f64, f64) {
-        let angles = FlowAngles::of(alpha_rad, beta_rad);
-        self.f_alpha_beta_at(af, &angles, p_s_radps)
+    /// f_α and f_β of eqs. 5–9 at `s` (the module docs).
+    pub fn flow(&self, af: &Airframe, s: &IdealState) -> IdealFlow {
+        let (sa, ca) = s.alpha_rad.sin_cos();
+        let (sb, cb) = s.beta_rad.sin_cos();
+        let cl = af.aero.cl(s.alpha_rad);
+        let (st, ct, sp, cp) = (self.sin_theta, self.cos_theta, self.sin_phi, self.cos_phi);
+        let g1_over_v = self.g_over_v * (ca * ct * cp + sa * st);
+        let g2_over_v = self.g_over_v * (cb * ct * sp + sb * ca * st - sa * sb * ct * cp);
+        IdealFlow {
+            f_alpha_radps: -s.p_s_radps * sb / cb
+                + (-self.qbar_s_over_mv * cl - self.thrust_over_mv * sa + g1_over_v) / cb,
+            f_beta_radps: self.qbar_s_over_mv * self.cy_beta_per_rad * s.beta_rad
+                - self.thrust_over_mv * ca * sb
+                + g2_over_v,
+            cl,
+            sin_alpha: sa,
+            cos_alpha: ca,
+            sin_beta: sb,
+            cos_beta: cb,
+        }
     }
 
-    /// [`IdealModel::f_alpha_beta`] with the sines and cosines already known. The terms
-    /// are grouped by sine and cosine around the folded constants:
-    ///   f_α = (−p_s sin β − q̄S/(mV) C_L + (g/V) cos θ cos φ cos α
-    ///          + ((g/V) sin θ − F_T/(mV)) sin α) / cos β,
-    ///   f_β = q̄S C_Yβ/(mV) β + (g/V) cos θ sin φ cos β
-    ///          + sin β (((g/V) sin θ − F_T/(mV)) cos α − (g/V) cos θ cos φ sin α).
-    #[inline(always)]
-    fn f_alpha_beta_at(&self, af: &Airframe, a: &FlowAngles, p_s_radps: f64) -> (f64, f64) {
-        self.f_alpha_beta_with_cl(af.aero.packed.cl(a.alpha_rad), a, p_s_radps)
-    }
-
-    /// [`IdealModel::f_alpha_beta_at`] with C_L(α) already looked up.
-    #[inline(always)]
-    fn f_alpha_beta_with_cl(&self, cl: f64, a: &FlowAngles, p_s_radps: f64) -> (f64, f64) {
-        let (sa, ca) = (a.sin_alpha, a.cos_alpha);
-        let (sb, cb) = (a.sin_beta, a.cos_beta);
-        let (k_cc, k_s, k_cs) = (
-            self.g_cos_theta_cos_phi,
-            self.g_sin_theta_less_thrust,
-            self.g_cos_theta_sin_phi,
-        );
-        // 1/cos β is ready long before the sum that needs it (β's chain is short, C_L's
-        // long): a multiplication at the end of α's chain instead of a division
-        let sec_beta = 1.0 / cb;
-        let f_alpha = (-p_s_radps * sb - self.qs_over_mv * cl + k_cc * ca + k_s * sa) * sec_beta;
-        let f_beta = self.side_force_per_rad * a.beta_rad + k_cs * cb + sb * (k_s * ca - k_cc * sa);
-        (f_alpha, f_beta)
-    }
-
-    /// The derivative with C_L(α) from `cl_near`'s interval when α lies in it.
-    #[inline(always)]
-    fn derivative_at(
-        &self,
-        af: &Airframe,
-        s: &IdealState,
-        a: &FlowAngles,
-        u: &[f64; 3],
-        cl_near: &ClInterval,
-    ) -> IdealState {
-        self.derivative_with_cl(af.aero.packed.cl_near(cl_near, a.alpha_rad), s, a, u)
-    }
-
-    /// [`IdealModel::derivative_at`] with C_L(α) already looked up.
-    #[inline(always)]
-    fn derivative_with_cl(
-        &self,
-        cl: f64,
-        s: &IdealState,
-        a: &FlowAngles,
-        u: &[f64; 3],
-    ) -> IdealState {
-        let (f_alpha, f_beta) = self.f_alpha_beta_with_cl(cl, a, s.p_s_radps);
+    /// The state derivative at `s` (whose flow is `flow`) under u = ω̇_s.
+    pub fn derivative(s: &IdealState, flow: &IdealFlow, u: &[f64; 3]) -> IdealState {
         IdealState {
             p_s_radps: u[0],
-            alpha_rad: s.q_s_radps + f_alpha,
+            alpha_rad: s.q_s_radps + flow.f_alpha_radps,
             q_s_radps: u[1],
-            beta_rad: -s.r_s_radps + f_beta,
+            beta_rad: -s.r_s_radps + flow.f_beta_radps,
             r_s_radps: u[2],
         }
     }
 
-    #[inline]
-    pub fn derivative(&self, af: &Airframe, s: &IdealState, u: &[f64; 3]) -> IdealState {
-        let (f_alpha, f_beta) = self.f_alpha_beta(af, s.alpha_rad, s.beta_rad, s.p_s_radps);
-        IdealState {
-            p_s_radps: u[0],
-            alpha_rad: s.q_s_radps + f_alpha,
-            q_s_radps: u[1],
-            beta_rad: -s.r_s_radps + f_beta,
-            r_s_radps: u[2],
-        }
-    }
-
-    /// One RK4 step with u held over the step.
-    pub fn rk4_step(&self, af: &Airframe, s: &IdealState, u: &[f64; 3], dt_s: f64) -> IdealState {
-        let k1 = self.derivative(af, s, u);
-        let k2 = self.derivative(af, &s.plus(&k1, 0.5 * dt_s), u);
-        let k3 = self.derivative(af, &s.plus(&k2, 0.5 * dt_s), u);
-        let k4 = self.derivative(af, &s.plus(&k3, dt_s), u);
-        let sum = k1.plus(&k2, 2.0).plus(&k3, 2.0).plus(&k4, 1.0);
-        s.plus(&sum, dt_s / 6.0)
-    }
-
-    /// [`IdealModel::rk4_step`] from `start` (the state's sines and cosines already known,
-    /// and `cl_start` = C_L(α) of the state, which the plant's sensors read too) with the
-    /// stages' sines and cosines evaluated near `refs` (equal to round-off) and their C_L
-    /// from the interval `cl_near` while they lie in it (the same bits).
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    pub(crate) fn rk4_step_near(
+    /// One RK4 step with u held over the step, from `s` whose flow `flow` is known.
+    pub fn rk4_step(
         &self,
         af: &Airframe,
         s: &IdealState,
-        start: &FlowAngles,
-        cl_start: f64,
+        flow: &IdealFlow,
         u: &[f64; 3],
         dt_s: f64,
-        refs: &FlowSinCosRefs,
-        cl_near: &ClInterval,
     ) -> IdealState {
-        let near = |x: &IdealState| start.advanced(x.alpha_rad, x.beta_rad, refs);
-        let k1 = self.derivative_with_cl(cl_start, s, start, u);
-        let s2 = s.plus(&k1, 0.5 * dt_s);
-        let k2 = self.derivative_at(af, &s2, &near(&s2), u, cl_near);
-        let s3 = s.plus(&k2, 0.5 * dt_s);
-        let k3 = self.derivative_at(af, &s3, &near(&s3), u, cl_near);
-        let s4 = s.plus(&k3, dt_s);
-        let k4 = self.derivative_at(af, &s4, &near(&s4), u, cl_near);
+        let stage = |x: &IdealState| IdealModel::derivative(x, &self.flow(af, x), u);
+        let k1 = IdealModel::derivative(s, flow, u);
+        let k2 = stage(&s.plus(&k1, 0.5 * dt_s));
+        let k3 = stage(&s.plus(&k2, 0.5 * dt_s));
+        let k4 = stage(&s.plus(&k3, dt_s));
         let sum = k1.plus(&k2, 2.0).plus(&k3, 2.0).plus(&k4, 1.0);
         s.plus(&sum, dt_s / 6.0)
     }
-}
 
-/// α and β with their sines and cosines.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct FlowAngles {
-    pub alpha_rad: f64,
-    pub sin_alpha: f64,
-    pub cos_alpha: f64,
-    pub beta_rad: f64,
-    pub sin_beta: f64,
-    pub cos_beta: f64,
-}
-
-impl FlowAngles {
-    /// libm's sines and cosines.
-    #[inline]
-    pub(crate) fn of(alpha_rad: f64, beta_rad: f64) -> FlowAngles {
-        let (sin_alpha, cos_alpha) = alpha_rad.sin_cos();
-        let (sin_beta, cos_beta) = beta_rad.sin_cos();
-        FlowAngles {
-            alpha_rad,
-            sin_alpha,
-            cos_alpha,
-            beta_rad,
-            sin_beta,
-            cos_beta,
-        }
-    }
-
-    /// The angles of a nearby state (an RK4 stage): its sines and cosines by a small
-    /// rotation from these, or near `refs` further away.
-    #[inline(always)]
-    fn advanced(&self, alpha_rad: f64, beta_rad: f64, refs: &FlowSinCosRefs) -> FlowAngles {
-        // The references' way out of line: a stage is beyond the rotation's reach only
-        // after a jump (a reset), and its call's register spills stay off the hot path.
-        #[cold]
-        #[inline(never)]
-        fn far(r: &SinCosRef, x: f64) -> (f64, f64) {
-            r.sin_cos(x)
-        }
-        let (sin_alpha, cos_alpha) =
-            rotated_sin_cos(self.alpha_rad, self.sin_alpha, self.cos_alpha, alpha_rad)
-                .unwrap_or_else(|| far(&refs.alpha, alpha_rad));
-        let (sin_beta, cos_beta) =
-            rotated_sin_cos(self.beta_rad, self.sin_beta, self.cos_beta, beta_rad)
-                .unwrap_or_else(|| far(&refs.beta, beta_rad));
-        FlowAngles {
-            alpha_rad,
-            sin_alpha,
-            cos_alpha,
-            beta_rad,
-            sin_beta,
-            cos_beta,
-        }
+    /// What an accelerometer at the c.g. reads: lift, side force and thrust (the reduced
+    /// model has no drag).
+    pub fn specific_force_body_mps2(&self, s: &IdealState, flow: &IdealFlow) -> Vector3<f64> {
+        let (cx, cz) = body_force_coefficients(flow.cl, 0.0, flow.sin_alpha, flow.cos_alpha);
+        let cy = self.cy_beta_per_rad * s.beta_rad;
+        Vector3::new(
+            cx * self.qbar_s_n + self.condition.thrust_n,
+            cy * self.qbar_s_n,
+            cz * self.qbar_s_n,
+        ) / self.mass_kg
     }
 }
 
-/// sin/cos references that follow the reduced model's α and β (see [`crate::trig`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct FlowSinCosRefs {
-    alpha: SinCosRef,
-    beta: SinCosRef,
+/// The reduced model the plant steps: its state, the flow at that state, and the frozen
+/// attitude.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ideal {
+    pub model: IdealModel,
+    pub state: IdealState,
+    /// The flow at `state`: the next step's first RK4 stage and the accelerometer's.
+    pub flow_now: IdealFlow,
+    pub attitude: UnitQuaternion<f64>,
+    pub euler_rad: (f64, f64, f64),
 }
 
-impl FlowSinCosRefs {
-    pub(crate) fn new(s: &IdealState) -> FlowSinCosRefs {
-        FlowSinCosRefs {
-            alpha: SinCosRef::new(s.alpha_rad),
-            beta: SinCosRef::new(s.beta_rad),
+impl Ideal {
+    pub fn new(af: &Airframe, condition: IdealCondition, state: IdealState) -> Ideal {
+        let model = IdealModel::new(af, condition);
+        let attitude =
+            UnitQuaternion::from_euler_angles(condition.phi_rad, condition.theta_rad, 0.0);
+        Ideal {
+            flow_now: model.flow(af, &state),
+            model,
+            state,
+            attitude,
+            euler_rad: attitude.euler_angles(),
         }
     }
 
-    /// The state's angles with sines and cosines, the references following the state.
-    #[inline]
-    pub(crate) fn angles_updating(&mut self, s: &IdealState) -> FlowAngles {
-        let (sin_alpha, cos_alpha) = self.alpha.sin_cos_updating(s.alpha_rad);
-        let (sin_beta, cos_beta) = self.beta.sin_cos_updating(s.beta_rad);
-        FlowAngles {
-            alpha_rad: s.alpha_rad,
-            sin_alpha,
-            cos_alpha,
-            beta_rad: s.beta_rad,
-            sin_beta,
-            cos_beta,
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::atmosphere::isa;
-
-    /// Round-off a 2 s open-loop flight may gather between two exact forms
-    /// of the same RK4 step (rad, rad/s).
-    const ROUND_OFF_TOL: f64 = 1e-12;
-
-    /// The plant's step (sines and cosines near references, rotated between
-    /// the RK4 stages) against the plain step with libm's sin_cos: the same
-    /// trajectory to round-off while α sweeps across many references.
-    #[test]
-    fn stepping_near_references_follows_the_libm_step() {
-        // Rolling and yawing inputs (β moves), then pitch alone (β held at exactly 0, the
-        // stages' β "rotation" is the identity).
-        stepping_near_references_follows_the_libm_step_with([3.0, 0.6, -0.3]);
-        stepping_near_references_follows_the_libm_step_with([0.0, 0.6, 0.0]);
+    pub fn set_state(&mut self, af: &Airframe, state: IdealState) {
+        self.state = state;
+        self.flow_now = self.model.flow(af, &state);
     }
 
-    fn stepping_near_references_follows_the_libm_step_with(gains: [f64; 3]) {
-        let af = Airframe::builtin("ideal").expect("built-in ideal airframe");
-        let model = IdealModel::new(
-            &af,
-            IdealCondition {
-                airspeed_mps: 170.0,
-                theta_rad: 0.05,
-                phi_rad: 0.0,
-                altitude_m: 1000.0,
-                density_kgm3: isa(1000.0).density_kgm3,
-                thrust_n: 10_000.0,
-            },
-        );
-        let start = IdealState {
-            alpha_rad: 0.05,
-            ..IdealState::default()
-        };
-        let (mut plain, mut near) = (start, start);
-        let mut refs = FlowSinCosRefs::new(&near);
-        let mut cl_near = af.aero.packed.cl_interval(near.alpha_rad);
-        let dt_s = 1e-4;
-        let (mut alpha_lo, mut alpha_hi) = (start.alpha_rad, start.alpha_rad);
-        for k in 0..20_000 {
-            let t = k as f64 * dt_s;
-            let u = [
-                gains[0] * (5.0 * t).sin(),
-                gains[1] * (3.0 * t).cos(),
-                gains[2] * (4.0 * t).sin(),
-            ];
-            let angles = refs.angles_updating(&near);
-            let cl = af.aero.packed.cl_updating(&mut cl_near, near.alpha_rad);
-            near = model.rk4_step_near(&af, &near, &angles, cl, &u, dt_s, &refs, &cl_near);
-            plain = model.rk4_step(&af, &plain, &u, dt_s);
-            alpha_lo = alpha_lo.min(plain.alpha_rad);
-            alpha_hi = alpha_hi.max(plain.alpha_rad);
+    /// One physics step under u = ω̇_s (a non-finite component counts as 0, so a NaN
+    /// input cannot poison the state).
+    pub fn step(&mut self, af: &Airframe, u: &[f64; 3], dt_s: f64) {
+        let u = u.map(|v| if v.is_finite() { v } else { 0.0 });
+        let next = self
+            .model
+            .rk4_step(af, &self.state, &self.flow_now, &u, dt_s);
+        self.set_state(af, next);
+    }
+
+    /// The reduced model seen as an aircraft at `time_s`: velocity from (V_T, α, β) with
+    /// the air mass, rates from stability axes, a straight track at V_T, the frozen
+    /// attitude, no effectors, the trim thrust.
+    pub fn truth(&self, wind_ned_mps: Vector3<f64>, time_s: f64) -> AircraftState {
+        let c = &self.model.condition;
+        let f = &self.flow_now;
+        let s = &self.state;
+        let v_air = Vector3::new(
+            f.cos_alpha * f.cos_beta,
+            f.sin_beta,
+            f.sin_alpha * f.cos_beta,
+        ) * c.airspeed_mps;
+        let (sa, ca) = (f.sin_alpha, f.cos_alpha);
+        AircraftState {
+            position_ned_m: Vector3::new(c.airspeed_mps * time_s, 0.0, -c.altitude_m)
+                + wind_ned_mps * time_s,
+            velocity_body_mps: v_air + self.attitude.inverse_transform_vector(&wind_ned_mps),
+            attitude: self.attitude,
+            omega_body_radps: Vector3::new(
+                s.p_s_radps * ca - s.r_s_radps * sa,
+                s.q_s_radps,
+                s.p_s_radps * sa + s.r_s_radps * ca,
+            ),
+            effectors: EffectorPositions::default(),
+            thrust_n: c.thrust_n,
+            wind_ned_mps,
         }
-        assert!(
-            (alpha_hi - alpha_lo).to_degrees() > 3.0,
-            "α swept {:.2}°..{:.2}°",
-            alpha_lo.to_degrees(),
-            alpha_hi.to_degrees()
-        );
-        for (name, a, b) in [
-            ("p_s", plain.p_s_radps, near.p_s_radps),
-            ("alpha", plain.alpha_rad, near.alpha_rad),
-            ("q_s", plain.q_s_radps, near.q_s_radps),
-            ("beta", plain.beta_rad, near.beta_rad),
-            ("r_s", plain.r_s_radps, near.r_s_radps),
-        ] {
-            assert!((a - b).abs() <= ROUND_OFF_TOL, "{name}: {a} vs {b}");
-        }
+    }
+
+    pub fn specific_force_body_mps2(&self) -> Vector3<f64> {
+        self.model
+            .specific_force_body_mps2(&self.state, &self.flow_now)
+    }
+
+    /// The state derivative at the current state with u = 0 (to check trim).
+    pub fn state_derivative(&self) -> Vec<(&'static str, f64)> {
+        let d = IdealModel::derivative(&self.state, &self.flow_now, &[0.0; 3]);
+        vec![
+            ("p_s_dot", d.p_s_radps),
+            ("alpha_dot", d.alpha_rad),
+            ("q_s_dot", d.q_s_radps),
+            ("beta_dot", d.beta_rad),
+            ("r_s_dot", d.r_s_radps),
+        ]
     }
 }

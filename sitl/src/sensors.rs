@@ -6,8 +6,8 @@
 //! the trajectory, reading twice in a step gives the same frame, and the same seed gives
 //! bit-identical readings.
 
-use crate::airframe::TransferFunction;
 use crate::options::{FaultKind, FaultSpec, NoiseOptions, SensorChannel};
+use backstep_airframe::{SensorSpecs, TransferFunction};
 use nalgebra::{Matrix2, Matrix3, Vector2};
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
@@ -28,9 +28,6 @@ pub struct LinearFilter {
     x: Vector2<f64>,
     u_prev: f64,
     dc_gain: f64,
-    /// Order ≤ 1: the second state is the unexcited pad (its row and column of the
-    /// discrete matrices are exact zeros), so a step updates the first state alone.
-    single_state: bool,
 }
 
 impl LinearFilter {
@@ -87,7 +84,6 @@ impl LinearFilter {
             x: Vector2::zeros(),
             u_prev: 0.0,
             dc_gain: tf.dc_gain(),
-            single_state: tf.den.len() < 3,
         };
         f.set_dt(dt_s);
         f
@@ -115,14 +111,8 @@ impl LinearFilter {
     }
 
     /// Advances one step: the previous sample was held over the step, `u` is the new sample.
-    #[inline]
     pub fn step(&mut self, u: f64) -> f64 {
-        if self.single_state {
-            // The full update with its exact-zero terms left out (same value).
-            self.x.x = self.ad[(0, 0)] * self.x.x + self.bd.x * self.u_prev;
-        } else {
-            self.x = self.ad * self.x + self.bd * self.u_prev;
-        }
+        self.x = self.ad * self.x + self.bd * self.u_prev;
         self.u_prev = u;
         self.output()
     }
@@ -150,16 +140,8 @@ pub struct SensorSignals {
     pub yaw_rad: f64,
 }
 
-/// Below this |a| (< π by a margin that rounding cannot cross) `wrap_pi` is the identity.
-const WRAP_PI_IDENTITY_MAX_RAD: f64 = 3.0;
-
-#[inline]
+/// `a` wrapped to [−π, π).
 fn wrap_pi(a: f64) -> f64 {
-    if a.abs() <= WRAP_PI_IDENTITY_MAX_RAD {
-        // floor((a + π)/2π) = 0: the general form below gives a − 0 = a (and skips a
-        // floor call, which SSE2 has no instruction for).
-        return a;
-    }
     let two_pi = 2.0 * std::f64::consts::PI;
     a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
 }
@@ -181,11 +163,7 @@ pub struct SensorDynamics {
 }
 
 impl SensorDynamics {
-    pub fn new(
-        specs: &crate::airframe::SensorSpecs,
-        dt_s: f64,
-        at: &SensorSignals,
-    ) -> SensorDynamics {
+    pub fn new(specs: &SensorSpecs, dt_s: f64, at: &SensorSignals) -> SensorDynamics {
         let air = LinearFilter::new(&specs.air_data, dt_s);
         let gyro = LinearFilter::new(&specs.inertial, dt_s);
         let att = LinearFilter::new(&specs.attitude, dt_s);
@@ -238,7 +216,6 @@ impl SensorDynamics {
         self.yaw_rad = at.yaw_rad;
     }
 
-    #[inline]
     pub fn step(&mut self, truth: &SensorSignals) {
         self.airspeed.step(truth.airspeed_mps);
         self.alpha.step(truth.alpha_rad);
@@ -323,26 +300,19 @@ impl RngCore for StepNoise {
     }
 }
 
-/// Adds bias and this step's white noise (a pure function of seed and step index).
-pub fn add_bias_and_noise(s: &mut SensorSignals, noise: &NoiseOptions, seed: u64, step_index: u64) {
-    add_bias_and_noise_with(s, &SensorBias::new(noise), noise, seed, step_index);
-}
-
-/// The options' biases in SI units (as [`add_bias_and_noise`] converts them) and whether
-/// any channel is noisy, found once per set of options rather than at every read.
+/// The options' biases in SI units, converted once per set of options.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct SensorBias {
+pub struct SensorBias {
     alpha_rad: f64,
     beta_rad: f64,
     airspeed_mps: f64,
     altitude_m: f64,
     omega_body_radps: [f64; 3],
     attitude_rad: f64,
-    any_noise: bool,
 }
 
 impl SensorBias {
-    pub(crate) fn new(noise: &NoiseOptions) -> SensorBias {
+    pub fn new(noise: &NoiseOptions) -> SensorBias {
         SensorBias {
             alpha_rad: noise.alpha_bias_deg * RAD_PER_DEG,
             beta_rad: noise.beta_bias_deg * RAD_PER_DEG,
@@ -350,19 +320,11 @@ impl SensorBias {
             altitude_m: noise.altitude_bias_m,
             omega_body_radps: noise.gyro_bias_dps.map(|b| b * RAD_PER_DEG),
             attitude_rad: noise.attitude_bias_deg * RAD_PER_DEG,
-            any_noise: noise.any_noise(),
         }
     }
 
-    /// Whether any channel has white noise.
-    #[inline]
-    pub(crate) fn any_noise(&self) -> bool {
-        self.any_noise
-    }
-
-    /// Adds the biases (the first half of [`add_bias_and_noise_with`]).
-    #[inline]
-    pub(crate) fn add_to(&self, s: &mut SensorSignals) {
+    /// Adds the biases (to roll and pitch for the attitude).
+    pub fn add_to(&self, s: &mut SensorSignals) {
         s.alpha_rad += self.alpha_rad;
         s.beta_rad += self.beta_rad;
         s.airspeed_mps += self.airspeed_mps;
@@ -375,17 +337,9 @@ impl SensorBias {
     }
 }
 
-/// [`add_bias_and_noise`] with the biases converted (`bias` from the same `noise`).
-#[inline]
-pub(crate) fn add_bias_and_noise_with(
-    s: &mut SensorSignals,
-    bias: &SensorBias,
-    noise: &NoiseOptions,
-    seed: u64,
-    step_index: u64,
-) {
-    bias.add_to(s);
-    if !bias.any_noise {
+/// Adds this step's white noise: a pure function of seed and step index.
+pub fn add_noise(s: &mut SensorSignals, noise: &NoiseOptions, seed: u64, step_index: u64) {
+    if !noise.any_noise() {
         return;
     }
     let mut rng = StepNoise::new(seed, step_index);
@@ -479,21 +433,19 @@ mod tests {
     /// Exact discretisation: agreement with the continuous response to round-off scale.
     const EXACT_TOL: f64 = 1e-9;
 
-    /// The general form a − 2π ⌊(a + π) / 2π⌋, without the identity shortcut.
-    fn wrap_pi_general(a: f64) -> f64 {
-        let two_pi = 2.0 * std::f64::consts::PI;
-        a - two_pi * ((a + std::f64::consts::PI) / two_pi).floor()
-    }
-
     #[test]
-    fn wrapping_to_pi_keeps_the_general_form_bit_for_bit() {
+    fn wrapping_to_pi_keeps_angles_inside_and_moves_others_by_whole_turns() {
         let pi = std::f64::consts::PI;
-        let mut a = -4.0 * pi;
-        while a <= 4.0 * pi {
-            for x in [a, f64::from_bits(a.to_bits() + 1), 3.0, -3.0, pi, -pi] {
-                assert_eq!(wrap_pi(x).to_bits(), wrap_pi_general(x).to_bits(), "{x}");
-            }
-            a += 1e-3;
+        for a in [0.0, 1.0, -3.0, 3.1, pi - 1e-9, -pi] {
+            assert_eq!(wrap_pi(a), a, "{a}");
+        }
+        for a in [3.5, -3.5, 7.0, 20.0, -20.0] {
+            let w = wrap_pi(a);
+            let turns = (a - w) / (2.0 * pi);
+            assert!(
+                (-pi..pi).contains(&w) && (turns - turns.round()).abs() < 1e-12,
+                "{a}"
+            );
         }
         assert!(wrap_pi(f64::NAN).is_nan());
     }
@@ -634,7 +586,7 @@ mod tests {
         };
         let draw = |seed, step| {
             let mut s = SensorSignals::default();
-            add_bias_and_noise(&mut s, &opts, seed, step);
+            add_noise(&mut s, &opts, seed, step);
             s
         };
         assert_eq!(draw(7, 100), draw(7, 100));

@@ -5,12 +5,10 @@
 //! the trim is a fixed point of the plant to Newton precision, not of an approximation).
 //! Ideal: θ = α, φ = 0, F_T = q̄ S C_D(α) and L(α) + F_T sin α = m g (see ideal.toml).
 
-use crate::actuators::ActuatorCommands;
-use crate::airframe::{Airframe, AirframeKind};
-use crate::atmosphere::isa;
-use crate::rigid_body::{BodyState, ForceInputs, LocalDensity, RigidBody};
+use crate::six_dof::{BodyState, Forcing, LocalDensity, RigidBody};
 use crate::state::EffectorPositions;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use backstep_airframe::{isa, ActuatorCommands, Airframe, AirframeKind};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// The requested flight condition (ISA, no wind).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -162,7 +160,7 @@ fn residual(
     let d = body.derivative(
         af,
         &s,
-        &ForceInputs {
+        &Forcing {
             effectors: EffectorPositions {
                 elevator_rad: x[1],
                 ..Default::default()
@@ -299,13 +297,11 @@ fn trim_ideal(
     })
 }
 
-/// The attitude quaternion (body → NED) of a wings-level trim at pitch θ.
-pub(crate) fn trim_attitude(theta_rad: f64) -> Quaternion<f64> {
-    *UnitQuaternion::from_euler_angles(0.0, theta_rad, 0.0).quaternion()
-}
-
-pub(crate) fn trim_body_state(p: &TrimPoint) -> BodyState {
-    let mut s = level_state(p.airspeed_mps, p.alpha_rad, p.altitude_m);
-    s.attitude = trim_attitude(p.theta_rad);
-    s
+impl TrimPoint {
+    /// The rigid-body state of the trim (air-relative, wings level at pitch θ).
+    pub fn body_state(&self) -> BodyState {
+        let mut s = level_state(self.airspeed_mps, self.alpha_rad, self.altitude_m);
+        s.attitude = *UnitQuaternion::from_euler_angles(0.0, self.theta_rad, 0.0).quaternion();
+        s
+    }
 }

@@ -309,48 +309,12 @@ fn ideal_airframe_flies_the_reduced_model_behind_the_same_api() {
     assert!((s.alpha_rad - trim.alpha_rad).abs() < 1e-12);
 }
 
-/// Round-off allowance between the truth's served air data and Euler angles and the same
-/// quantities computed here from its fields (angles in rad, speeds in m/s).
+/// Round-off allowance between the plant's own air data and Euler angles and the same
+/// quantities computed from the truth's fields (angles in rad, speeds in m/s).
 const DERIVED_TOL: f64 = 1e-12;
 
-/// α, β, V_T, Euler angles and NED velocity computed from the fields alone, as the
-/// accessors define them.
-fn derived_from_fields(t: &backstep_sitl::AircraftState) -> [f64; 9] {
-    let v = t.velocity_body_mps - t.attitude.inverse_transform_vector(&t.wind_ned_mps);
-    let vt = v.norm();
-    let (roll, pitch, yaw) = t.attitude.euler_angles();
-    let v_ned = t.attitude.transform_vector(&t.velocity_body_mps);
-    [
-        v.z.atan2(v.x),
-        (v.y / vt).asin(),
-        vt,
-        roll,
-        pitch,
-        yaw,
-        v_ned.x,
-        v_ned.y,
-        v_ned.z,
-    ]
-}
-
-fn served(t: &backstep_sitl::AircraftState) -> [f64; 9] {
-    let (roll, pitch, yaw) = t.euler_rad();
-    let v_ned = t.velocity_ned_mps();
-    [
-        t.alpha_rad(),
-        t.beta_rad(),
-        t.airspeed_mps(),
-        roll,
-        pitch,
-        yaw,
-        v_ned.x,
-        v_ned.y,
-        v_ned.z,
-    ]
-}
-
 #[test]
-fn truth_air_data_follow_the_fields_also_after_an_edit() {
+fn true_air_data_and_euler_angles_are_those_of_the_truth() {
     for name in ["gam", "ideal"] {
         let opts = PlantOptions {
             wind_ned_mps: [3.0, -4.0, 1.0],
@@ -368,17 +332,24 @@ fn truth_air_data_follow_the_fields_also_after_an_edit() {
         };
         for _ in 0..5 {
             plant.advance(&cmd, 0.1);
-            let t = *plant.truth();
-            for (k, (a, b)) in served(&t).iter().zip(derived_from_fields(&t)).enumerate() {
-                assert!((a - b).abs() < DERIVED_TOL, "{name} #{k}: {a} vs {b}");
+            let t = plant.truth();
+            let (roll, pitch, yaw) = t.euler_rad();
+            let from_fields = [
+                t.airspeed_mps(),
+                t.alpha_rad(),
+                t.beta_rad(),
+                roll,
+                pitch,
+                yaw,
+            ];
+            let (v, a, b) = plant.true_air_data();
+            let (r, p, y) = plant.true_euler_rad();
+            for (k, (got, want)) in [v, a, b, r, p, y].iter().zip(from_fields).enumerate() {
+                assert!(
+                    (got - want).abs() < DERIVED_TOL * want.abs().max(1.0),
+                    "{name} #{k}: {got} vs {want}"
+                );
             }
-            // An edited copy serves its own values, not the plant's.
-            let mut edited = t;
-            edited.velocity_body_mps.z += 7.0;
-            edited.velocity_body_mps.y -= 3.0;
-            edited.attitude = nalgebra::UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0);
-            edited.wind_ned_mps.x += 2.0;
-            assert_eq!(served(&edited), derived_from_fields(&edited), "{name}");
         }
     }
 }

@@ -6,7 +6,6 @@
 //! model mismatch scales it ([`ModelScales`], the MDL_* parameters) without
 //! touching the plant.
 
-use backstep_sitl::SinCosRef;
 use nalgebra::{Matrix3, Vector3};
 
 use super::allocation::ControlEffectiveness;
@@ -85,28 +84,16 @@ impl SinCos {
     }
 }
 
-/// Sines and cosines of an angle that moves little from one sample to the
-/// next (α, β, the Euler angles): libm's at a reference angle, and near it
-/// the addition theorem with short series ([`backstep_sitl::trig`]), equal
-/// to libm's to a few ulp. The reference follows the angle; an angle held at
-/// the reference (a sensor slower than the loop, the ideal model's frozen
-/// attitude) gets libm's values themselves.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SinCosNear(SinCosRef);
-
-impl Default for SinCosNear {
-    fn default() -> Self {
-        // no reference yet: the first angle becomes one
-        Self(SinCosRef::new(f64::NAN))
-    }
-}
+/// Sines and cosines of an angle, libm's (kept as a type so that callers
+/// hold one per angle).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SinCosNear;
 
 impl SinCosNear {
-    /// `SinCos::of(angle_rad)` to a few ulp.
+    /// `SinCos::of(angle_rad)`.
     #[inline]
     pub fn of(&mut self, angle_rad: f64) -> SinCos {
-        let (sin, cos) = self.0.sin_cos_updating(angle_rad);
-        SinCos { sin, cos }
+        SinCos::of(angle_rad)
     }
 }
 

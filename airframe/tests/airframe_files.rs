@@ -1,6 +1,6 @@
 //! Bad airframe files fail with a message that names the field.
 
-use backstep_sitl::{Airframe, AirframeError, AirframeKind};
+use backstep_airframe::{Airframe, AirframeError, AirframeKind};
 
 fn gam_text() -> String {
     Airframe::builtin_text("gam")
@@ -43,7 +43,7 @@ fn builtins_load_and_are_of_their_kind() {
 
 #[test]
 fn load_reads_a_file_and_reports_a_missing_one() {
-    let dir = std::env::temp_dir().join(format!("backstep-sitl-test-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("backstep-airframe-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("gam.toml");
     std::fs::write(&path, gam_text()).expect("write");
