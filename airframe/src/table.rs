@@ -30,6 +30,8 @@ pub struct GridPoint {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     points: Vec<f64>,
+    /// 1 / width of each interval, so that locating multiplies instead of dividing.
+    inv_spacing: Vec<f64>,
     /// 1 / spacing, for a uniform grid
     inv_step: Option<f64>,
 }
@@ -58,6 +60,7 @@ impl Grid {
             .all(|w| ((w[1] - w[0]) - step).abs() <= UNIFORM_REL_TOL * step);
         Ok(Grid {
             inv_step: uniform.then_some(1.0 / step),
+            inv_spacing: points.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect(),
             points,
         })
     }
@@ -124,17 +127,22 @@ impl Grid {
                     guess
                 }
             }
-            None => self
-                .points
-                .partition_point(|&p| p <= x)
-                .saturating_sub(1)
-                .min(last_interval),
+            None => self.search(x),
         };
-        let fraction = ((x - self.points[index]) / self.spacing(index)).clamp(0.0, 1.0);
+        let fraction = ((x - self.points[index]) * self.inv_spacing[index]).clamp(0.0, 1.0);
         GridPoint {
             index,
             fraction: if fraction.is_nan() { 0.0 } else { fraction },
         }
+    }
+
+    /// The interval holding `x` on a non-uniform grid (binary search, clamped to the ends).
+    #[inline(never)]
+    fn search(&self, x: f64) -> usize {
+        self.points
+            .partition_point(|&p| p <= x)
+            .saturating_sub(1)
+            .min(self.points.len() - 2)
     }
 
     /// A column of values on this grid, checked.
@@ -155,8 +163,8 @@ impl Grid {
 /// Linear interpolation of `values` (one per grid node) at a located point.
 #[inline]
 pub fn interp(values: &[f64], at: GridPoint) -> f64 {
-    let v0 = values[at.index];
-    v0 + at.fraction * (values[at.index + 1] - v0)
+    let (v0, v1) = (values[at.index], values[at.index + 1]);
+    v0 + at.fraction * (v1 - v0)
 }
 
 /// Cubic Hermite interpolation through node values and node slopes (per unit of the

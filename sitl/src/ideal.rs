@@ -119,8 +119,11 @@ impl IdealModel {
         let g1_over_v = self.g_over_v * (ca * ct * cp + sa * st);
         let g2_over_v = self.g_over_v * (cb * ct * sp + sb * ca * st - sa * sb * ct * cp);
         IdealFlow {
-            f_alpha_radps: -s.p_s_radps * sb / cb
-                + (-self.qbar_s_over_mv * cl - self.thrust_over_mv * sa + g1_over_v) / cb,
+            f_alpha_radps: (-s.p_s_radps * sb
+                - self.qbar_s_over_mv * cl
+                - self.thrust_over_mv * sa
+                + g1_over_v)
+                / cb,
             f_beta_radps: self.qbar_s_over_mv * self.cy_beta_per_rad * s.beta_rad
                 - self.thrust_over_mv * ca * sb
                 + g2_over_v,

@@ -84,16 +84,90 @@ impl SinCos {
     }
 }
 
-/// Sines and cosines of an angle, libm's (kept as a type so that callers
-/// hold one per angle).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SinCosNear;
+/// Sines and cosines of an angle that moves little from one sample to the
+/// next (α, β, the Euler angles): libm's at a reference angle, and near it
+/// the addition theorem with short series, equal
+/// to libm's to a few ulp. The reference follows the angle; an angle held at
+/// the reference (a sensor slower than the loop, the ideal model's frozen
+/// attitude) gets libm's values themselves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SinCosNear(SinCosRef);
+
+impl Default for SinCosNear {
+    fn default() -> Self {
+        // no reference yet: the first angle becomes one
+        Self(SinCosRef::new(f64::NAN))
+    }
+}
 
 impl SinCosNear {
-    /// `SinCos::of(angle_rad)`.
+    /// `SinCos::of(angle_rad)` to a few ulp.
     #[inline]
     pub fn of(&mut self, angle_rad: f64) -> SinCos {
-        SinCos::of(angle_rad)
+        let (sin, cos) = self.0.sin_cos_updating(angle_rad);
+        SinCos { sin, cos }
+    }
+}
+
+/// Largest |d| summed by the series of sin and cos: the first omitted terms, d¹¹/11! and
+/// d¹⁰/10!, are below 2⁻⁶¹ of sin d and 2⁻⁶¹ of cos d (1/16 ≈ 3.6°).
+const SIN_COS_MAX_RAD: f64 = 1.0 / 16.0;
+/// Past this |d| from the reference a new reference is taken.
+const SIN_COS_REREF_RAD: f64 = 1.0 / 32.0;
+
+/// (sin d, cos d) for |d| ≤ [`SIN_COS_MAX_RAD`]: sin to d⁹/9!, cos to d⁸/8!.
+#[inline]
+fn sin_cos_small(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    let s = 1.0 / 120.0 - d2 * (1.0 / 5040.0 - d2 * (1.0 / 362_880.0));
+    let s = d - d * d2 * (1.0 / 6.0 - d2 * s);
+    let c = 1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40_320.0));
+    let c = 1.0 - d2 * (0.5 - d2 * c);
+    (s, c)
+}
+
+/// A reference angle and libm's sine and cosine of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SinCosRef {
+    angle_rad: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl SinCosRef {
+    fn new(angle_rad: f64) -> SinCosRef {
+        let (sin, cos) = angle_rad.sin_cos();
+        SinCosRef {
+            angle_rad,
+            sin,
+            cos,
+        }
+    }
+
+    /// (sin x, cos x): the series for a small x, the addition theorem near the
+    /// reference, a new reference (libm) further away.
+    #[inline]
+    fn sin_cos_updating(&mut self, x: f64) -> (f64, f64) {
+        if x == self.angle_rad {
+            return (self.sin, self.cos);
+        }
+        if x.abs() <= SIN_COS_MAX_RAD {
+            return sin_cos_small(x);
+        }
+        let d = x - self.angle_rad;
+        if d.abs() <= SIN_COS_REREF_RAD {
+            let (sd, cd) = sin_cos_small(d);
+            (self.sin * cd + self.cos * sd, self.cos * cd - self.sin * sd)
+        } else {
+            self.renew(x)
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn renew(&mut self, x: f64) -> (f64, f64) {
+        *self = SinCosRef::new(x);
+        (self.sin, self.cos)
     }
 }
 
