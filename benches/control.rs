@@ -2,9 +2,8 @@
 //! p_s laws and the 3×3 allocation, on the `gam` model at a trimmed
 //! condition with the default (realistic) gains.
 //!
-//! `controller_step` repeats one sample (the controller reuses what depends
-//! only on a repeated β, roll, pitch or altitude, as in the ideal model's
-//! paper scenario). After some 50 000 repeats the β prefilter, commanded to
+//! `controller_step` repeats one sample (as in the ideal model's paper
+//! scenario, whose attitude is frozen). After some 50 000 repeats the β prefilter, commanded to
 //! 0, settles into a limit cycle of subnormal numbers (r ≈ 1e−322), whose
 //! microcode assists then dominate its time; no `fly` script runs long
 //! enough to get there.
@@ -15,9 +14,9 @@
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 
-use backstep::control::{Controller, ControllerModel, Measurements, Setpoint};
-use backstep::params::{gains, ParamSet};
-use backstep_sitl::Airframe;
+use backstep::control::{ControlLaw, Controller, ControllerModel, Measurements, Setpoint};
+use backstep::params::ParamSet;
+use backstep_airframe::Airframe;
 
 fn trim() -> Measurements {
     Measurements {
@@ -32,10 +31,14 @@ fn trim() -> Measurements {
     }
 }
 
-fn controller() -> Controller {
+/// The controller as the vehicle runs it: the law CTRL_LAW names, boxed
+/// behind the seam.
+fn controller() -> Controller<Box<dyn ControlLaw>> {
     let af = Airframe::builtin("gam").expect("built-in gam airframe");
     let model = ControllerModel::from_airframe(&af).expect("gam makes a valid model");
-    Controller::new(model, &gains(&ParamSet::defaults()))
+    let params = ParamSet::defaults();
+    let law = backstep::params::control_law(&params).expect("default law");
+    Controller::new(model, (law.build)(&params).expect("law builds"))
 }
 
 const SETPOINT: Setpoint = Setpoint {

@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 
 use backstep::control::{
     Allocator, ControlStatus, Controller, ControllerModel, DirectInverse, FlightCondition,
-    FlightData, Measurements, Setpoint,
+    FlightData, Measurements, ObserverBackstepping, Setpoint,
 };
 use backstep::params::{gains, ParamSet};
 use backstep_sitl::{aero, isa, AeroInput, Airframe};
@@ -14,7 +14,8 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 
 fn gam() -> (Airframe, ControllerModel) {
     let af = Airframe::builtin("gam").expect("gam");
-    let model = ControllerModel::from_airframe(&af).expect("model");
+    let shared = backstep_airframe::Airframe::builtin("gam").expect("gam");
+    let model = ControllerModel::from_airframe(&shared).expect("model");
     (af, model)
 }
 
@@ -97,7 +98,10 @@ fn trim_measurements() -> Measurements {
 #[test]
 fn non_finite_inputs_never_reach_the_output() {
     let (_, model) = gam();
-    let mut ctl = Controller::new(model, &gains(&ParamSet::defaults()));
+    let mut ctl = Controller::new(
+        model,
+        ObserverBackstepping::new(&gains(&ParamSet::defaults())),
+    );
     let good = trim_measurements();
     ctl.reset(&good);
     let sp = Setpoint {
@@ -108,7 +112,7 @@ fn non_finite_inputs_never_reach_the_output() {
         assert_eq!(ctl.step(&good, &sp).status, ControlStatus::Ok);
     }
     let last_good = *ctl.step(&good, &sp);
-    let estimates = ctl.estimates();
+    let estimates = ctl.law().estimates();
     let bad_inputs = [
         Measurements {
             alpha_rad: f64::NAN,
@@ -136,7 +140,7 @@ fn non_finite_inputs_never_reach_the_output() {
         assert_eq!(out.surfaces_norm, last_good.surfaces_norm);
         assert_eq!(out.u_stab_radps2, last_good.u_stab_radps2);
         assert_eq!(
-            ctl.estimates(),
+            ctl.law().estimates(),
             estimates,
             "a bad sample must not move the observers"
         );
@@ -164,25 +168,25 @@ fn retuning_recomputes_the_discretisation_only_when_needed() {
     use backstep::control::observer::Observer;
     let (_, model) = gam();
     let g = gains(&ParamSet::defaults());
-    let mut ctl = Controller::new(model, &g);
-    let before = *ctl.observers().0.discretisation();
+    let mut ctl = Controller::new(model, ObserverBackstepping::new(&g));
+    let before = *ctl.law().observers().0.discretisation();
 
     let mut g2 = g;
     g2.c_alpha *= 2.0;
-    ctl.set_gains(&g2);
-    assert_eq!(*ctl.observers().0.discretisation(), before);
+    ctl.law_mut().set_gains(&g2);
+    assert_eq!(*ctl.law().observers().0.discretisation(), before);
 
     let mut g3 = g2;
     g3.observer.eps_s = 0.01;
-    ctl.set_gains(&g3);
+    ctl.law_mut().set_gains(&g3);
     let expected = *Observer::new(g3.observer, g3.dt_s()).discretisation();
     assert_ne!(expected, before);
-    assert_eq!(*ctl.observers().0.discretisation(), expected);
-    assert_eq!(*ctl.observers().1.discretisation(), expected);
+    assert_eq!(*ctl.law().observers().0.discretisation(), expected);
+    assert_eq!(*ctl.law().observers().1.discretisation(), expected);
 
     let mut g4 = g3;
     g4.loop_hz = 1000.0;
-    ctl.set_gains(&g4);
+    ctl.law_mut().set_gains(&g4);
     let expected = *Observer::new(g4.observer, 1.0 / 1000.0).discretisation();
-    assert_eq!(*ctl.observers().0.discretisation(), expected);
+    assert_eq!(*ctl.law().observers().0.discretisation(), expected);
 }

@@ -1,8 +1,10 @@
 //! The control core on the seed's reduced model (`ideal` airframe, u = ω̇_s
 //! applied directly), integrated with RK4 at 4–100 substeps per control step.
 
+use backstep::control::laws::observer_backstepping::SIGNALS;
 use backstep::control::{
-    ControlGains, ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
+    ControlGains, ControlOutput, ControlStatus, Controller, ControllerModel, Measurements,
+    ObserverBackstepping, Setpoint,
 };
 use backstep::params::{gains, ParamSet};
 use backstep_sitl::{ActuatorCommands, Airframe, IdealState, Plant, PlantOptions, TrimCondition};
@@ -22,9 +24,15 @@ fn paper_gains(loop_hz: f64, u_max: Option<f32>) -> ControlGains {
     gains(&p)
 }
 
+/// The law's signal `name` in an output.
+fn sig(out: &ControlOutput, name: &str) -> f64 {
+    let i = SIGNALS.iter().position(|s| *s == name);
+    out.signals[i.unwrap_or_else(|| panic!("the law publishes no {name}"))]
+}
+
 struct Sim {
     plant: Plant,
-    ctl: Controller,
+    ctl: Controller<ObserverBackstepping>,
     substeps: usize,
     thrust_n: f64,
 }
@@ -32,7 +40,8 @@ struct Sim {
 impl Sim {
     fn new(g: &ControlGains) -> Sim {
         let af = Airframe::builtin("ideal").expect("ideal airframe");
-        let model = ControllerModel::from_airframe(&af).expect("model");
+        let shared = backstep_airframe::Airframe::builtin("ideal").expect("ideal airframe");
+        let model = ControllerModel::from_airframe(&shared).expect("model");
         let opts = PlantOptions {
             physics_hz: PHYSICS_HZ,
             computer_delay_s: 0.0,
@@ -50,7 +59,7 @@ impl Sim {
         let substeps = (PHYSICS_HZ / g.loop_hz).round() as usize;
         assert_eq!(substeps as f64 * g.loop_hz, PHYSICS_HZ);
         let thrust_n = plant.trim_point().thrust_n;
-        let mut ctl = Controller::new(model, g);
+        let mut ctl = Controller::new(model, ObserverBackstepping::new(g));
         let mut sim = Sim {
             plant,
             ctl: ctl.clone(),
@@ -127,11 +136,10 @@ fn seed_gains_at_10_khz_track_a_smooth_alpha_step() {
         let out = sim.step(&sp);
         assert_eq!(out.status, ControlStatus::Ok, "t={t}");
         // tracking of the reference the law is given (the prefiltered r)
-        let err = (before.alpha_rad - out.telemetry.alpha.r).abs() / DEG;
+        let err = (before.alpha_rad - sig(&out, "alpha_r_rad")).abs() / DEG;
         max_err_deg = max_err_deg.max(err);
         if t > 0.1 {
-            max_rate_err =
-                max_rate_err.max((out.telemetry.alpha.rate_hat - before.q_s_radps).abs());
+            max_rate_err = max_rate_err.max((sig(&out, "qs_hat_radps") - before.q_s_radps).abs());
         }
         max_q = max_q.max(before.q_s_radps.abs());
     }
@@ -164,7 +172,7 @@ fn lyapunov_function_is_non_increasing_with_a_constant_reference() {
     sim.plant.set_ideal_state(&s).unwrap();
     let m = sim.measure();
     sim.ctl.reset(&m);
-    sim.ctl.reset_reference(alpha_ref, 0.0);
+    sim.ctl.law_mut().reset_reference(alpha_ref, 0.0);
     let sp = Setpoint {
         alpha_rad: alpha_ref,
         ..Setpoint::default()
@@ -177,8 +185,8 @@ fn lyapunov_function_is_non_increasing_with_a_constant_reference() {
     let mut first = None;
     for k in 0..5_000 {
         let out = sim.step(&sp);
-        let t = &out.telemetry.alpha;
-        let v2 = 0.5 * (t.z1 * t.z1 + t.z2 * t.z2);
+        let (z1, z2) = (sig(&out, "alpha_z1_rad"), sig(&out, "alpha_z2_radps"));
+        let v2 = 0.5 * (z1 * z1 + z2 * z2);
         first.get_or_insert(v2);
         if prev > V2_FLOOR {
             assert!(
@@ -214,7 +222,7 @@ fn seed_gains_at_400_hz_are_unstable() {
         let t = k as f64 * g.dt_s();
         let before = sim.truth();
         let out = sim.step(&sp);
-        let err = (before.alpha_rad - out.telemetry.alpha.r).abs() / DEG;
+        let err = (before.alpha_rad - sig(&out, "alpha_r_rad")).abs() / DEG;
         if !err.is_finite() || err > DIVERGED_DEG || out.status != ControlStatus::Ok {
             diverged_at = Some(t);
             break;
@@ -257,7 +265,7 @@ fn beta_is_held_during_a_roll_rate_step() {
     sim.plant.set_ideal_state(&s).unwrap();
     let m = sim.measure();
     sim.ctl.reset(&m);
-    sim.ctl.reset_reference(m.alpha_rad, 0.0);
+    sim.ctl.law_mut().reset_reference(m.alpha_rad, 0.0);
     let alpha0 = m.alpha_rad;
     let dt = g.dt_s();
     const BETA_BOUND_DEG: f64 = 0.5 + 1e-6;

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use backstep::fly::cli::{fly_file, Outputs};
+use backstep::fly::trace::Signal;
 use backstep::fly::Expect;
 
 fn script(name: &str) -> PathBuf {
@@ -130,16 +131,21 @@ fn a_flight_writes_csv_summary_tlog_and_plots() {
     assert_eq!(lines.count(), flight.steps, "one row per control step");
     // the criteria's trace, built during the flight, holds the records' values
     let tr = &flight.trace;
-    assert_eq!(tr.t_s.len(), flight.records.len());
-    assert!(
-        tr.columns.ps && tr.columns.beta && tr.columns.cmd[2],
-        "roll-doublet judges p_s and β"
-    );
+    assert_eq!(tr.len(), flight.records.len());
+    for s in [Signal::Ps, Signal::Beta, Signal::CmdPs] {
+        assert!(tr.columns.contains(s), "roll-doublet judges p_s and β");
+    }
+    // the law's β is the sensed one after the link's float32 quantisation
+    const QUANTISATION_RAD: f64 = 1e-6;
+    let beta_y = flight
+        .signal_names
+        .iter()
+        .position(|n| *n == "beta_y_rad")
+        .expect("the law publishes beta_y_rad");
     for (i, r) in flight.records.iter().enumerate() {
-        assert_eq!(tr.t_s[i], r.t_s);
-        assert_eq!(tr.ps[i], r.ps);
-        assert_eq!(tr.beta[i], r.beta.y);
-        assert_eq!(tr.cmd[2][i], r.cmd[2]);
+        assert_eq!(tr.get(Signal::Time)[i], r.t_s);
+        assert_eq!(tr.get(Signal::CmdPs)[i], r.cmd[2]);
+        assert!((tr.get(Signal::Beta)[i] - r.law[beta_y]).abs() < QUANTISATION_RAD);
     }
 
     let summary: serde_json::Value = serde_json::from_str(

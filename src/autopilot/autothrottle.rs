@@ -22,11 +22,11 @@ pub struct Autothrottle {
 }
 
 impl Autothrottle {
-    pub fn new(trim: &TrimInfo) -> Self {
+    pub fn new(trim: &TrimInfo, p: &ParamSet) -> Self {
         let thr = trim.commands.throttle;
         Self {
-            kp: 0.05,
-            ki: 0.01,
+            kp: p.num("THR_KP"),
+            ki: p.num("THR_KI"),
             trim_throttle: thr,
             target_mps: trim.airspeed_mps,
             integral: 0.0,
@@ -39,8 +39,8 @@ impl Autothrottle {
     }
 
     pub fn set_gains(&mut self, p: &ParamSet) {
-        self.kp = f64::from(p.get("THR_KP").unwrap_or(0.05));
-        self.ki = f64::from(p.get("THR_KI").unwrap_or(0.01));
+        self.kp = p.num("THR_KP");
+        self.ki = p.num("THR_KI");
     }
 
     pub fn set_target(&mut self, v_mps: f64) {

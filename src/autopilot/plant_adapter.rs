@@ -196,12 +196,33 @@ pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
     }
 }
 
-/// The controller's own model of the airframe.
+/// The airframe file `af` was read from, in the shared types the
+/// controller reads (the plant keeps its own copy of the file's data).
 ///
 /// # Errors
-/// The airframe's tables cannot be turned into the model's curves.
+/// The file cannot be read again.
+pub fn controller_airframe(af: &Airframe) -> anyhow::Result<backstep_airframe::Airframe> {
+    match af.origin.strip_prefix("builtin:") {
+        Some(name) => backstep_airframe::Airframe::builtin(name)
+            .ok_or_else(|| anyhow::anyhow!("no built-in airframe {name:?}")),
+        None => Ok(backstep_airframe::Airframe::load(Path::new(&af.origin))?),
+    }
+}
+
+/// The controller's own model of the airframe file `af` was read from.
+///
+/// # Errors
+/// The file cannot be read, or its tables cannot serve as the model's.
 pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
-    Ok(ControllerModel::from_airframe(af)?)
+    Ok(ControllerModel::from_airframe(&controller_airframe(af)?)?)
+}
+
+/// The controller's name for a trim condition.
+pub fn model_trim_condition(c: &TrimCondition) -> crate::control::TrimCondition {
+    crate::control::TrimCondition {
+        mach: c.mach,
+        altitude_m: c.altitude_m,
+    }
 }
 
 /// The seam's sensor frame for a plant reading; `vane_time_s` is when the

@@ -179,7 +179,12 @@ pub fn run(
                     armed: vehicle.armed(),
                     alpha_deg: result.sensors.alpha_rad.to_degrees(),
                     beta_deg: result.sensors.beta_rad.to_degrees(),
-                    ps_dps: vehicle.output().telemetry.ps_radps.to_degrees(),
+                    ps_dps: crate::control::frames::body_to_stab_rates(
+                        result.sensors.alpha_rad,
+                        &result.sensors.omega_body_radps.into(),
+                    )
+                    .x
+                    .to_degrees(),
                     airspeed_mps: result.sensors.airspeed_mps,
                     altitude_m: result.sensors.altitude_m,
                     steps,

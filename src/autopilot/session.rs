@@ -20,11 +20,11 @@ use crate::link::plant_link::{
 use crate::params::ParamSet;
 
 use super::plant_adapter::{
-    controller_model, load_airframe, trace_line, trim_commands, SitlPlant, TracedPlant,
+    controller_model, load_airframe, model_trim_condition, trace_line, SitlPlant, TracedPlant,
     DEFAULT_TRIM, TRACE_HEADER,
 };
 use super::runner::{self, RunConfig, RunStats, RunSummary};
-use super::vehicle::{TrimInfo, Vehicle};
+use super::vehicle::Vehicle;
 
 /// The active parameter set: the `.parm` file when it exists (a corrupt one
 /// is an error, never replaced), the table defaults otherwise.
@@ -39,21 +39,15 @@ pub fn load_params(path: &Path) -> anyhow::Result<ParamSet> {
     }
 }
 
-/// The vehicle for `af` trimmed at `cond`, with `params`.
+/// The vehicle whose controller's model is the airframe file of `af`,
+/// with `params`; its trim (FAILSAFE α, trim commands, airspeed target) is
+/// that model's at `cond`, whatever plant it flies against.
 pub(crate) fn vehicle_for(
     af: &Airframe,
     params: ParamSet,
     cond: &TrimCondition,
 ) -> anyhow::Result<Vehicle> {
-    let trim = backstep_sitl::trim(af, cond).context("trim")?;
-    let info = TrimInfo {
-        alpha_rad: trim.alpha_rad,
-        airspeed_mps: trim.airspeed_mps,
-        commands: trim_commands(&trim),
-        max_thrust_n: af.engine.max_thrust_n,
-        engine_tau_s: af.engine.tau_s,
-    };
-    Ok(Vehicle::new(controller_model(af)?, params, info))
+    Vehicle::new(controller_model(af)?, params, &model_trim_condition(cond))
 }
 
 /// Options shared by `sitl` and `autopilot`.
@@ -209,11 +203,23 @@ pub fn start_sitl(
     let params = load_params(&opts.parm_path)?;
     let plant = SitlPlant::new(af.clone(), seed, &params, &DEFAULT_TRIM).context("plant")?;
     let plant = TracedPlant::new(plant, trace).context("trace file")?;
-    let frame_hz = f64::from(params.get("LOOP_HZ").unwrap_or(400.0));
+    let frame_hz = params.num("LOOP_HZ");
     let vehicle = vehicle_for(&af, params.clone(), &DEFAULT_TRIM)?;
     start_session(opts, params, vehicle, move || {
         Ok(Box::new(InProcessLink::new(plant, frame_hz)) as Box<dyn PlantLink>)
     })
+}
+
+/// The parameters and the vehicle of `backstep autopilot`: its model (and
+/// so its trim) is the `--airframe` file's, whatever plant answers on TCP.
+///
+/// # Errors
+/// Bad airframe or parameter file, no trim of the model.
+fn autopilot_vehicle(opts: &AutopilotOptions) -> anyhow::Result<(ParamSet, Vehicle)> {
+    let af = load_airframe(&opts.airframe)?;
+    let params = load_params(&opts.parm_path)?;
+    let vehicle = vehicle_for(&af, params.clone(), &DEFAULT_TRIM)?;
+    Ok((params, vehicle))
 }
 
 /// `backstep autopilot`: the autopilot against a plant listening on TCP.
@@ -226,9 +232,7 @@ pub fn start_autopilot(
     connect_timeout: Duration,
     frame_timeout: Duration,
 ) -> anyhow::Result<Session> {
-    let af = load_airframe(&opts.airframe)?;
-    let params = load_params(&opts.parm_path)?;
-    let vehicle = vehicle_for(&af, params.clone(), &DEFAULT_TRIM)?;
+    let (params, vehicle) = autopilot_vehicle(opts)?;
     start_session(opts, params, vehicle, move || {
         let c = TcpPlantClient::connect(plant_addr, connect_timeout, frame_timeout)?;
         Ok(Box::new(c) as Box<dyn PlantLink>)
@@ -266,7 +270,7 @@ pub fn run_plant(
         None => None,
     };
     let mut cfg = opts.serve.clone();
-    cfg.frame_hz = f64::from(params.get("LOOP_HZ").unwrap_or(400.0));
+    cfg.frame_hz = params.num("LOOP_HZ");
     let summary = serve_plant(listener, &mut plant, &cfg, |s| {
         if let Some(w) = trace.as_mut() {
             let _ = writeln!(w, "{}", trace_line(s));
@@ -276,4 +280,79 @@ pub fn run_plant(
         w.flush()?;
     }
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::autopilot::vehicle::Mode;
+    use crate::control::ControllerModel;
+    use crate::link::hil;
+    use crate::link::plant_link::PlantModel;
+
+    fn options(airframe: &Path, dir: &Path) -> AutopilotOptions {
+        AutopilotOptions {
+            airframe: airframe.display().to_string(),
+            parm_path: dir.join("none.parm"),
+            run: RunConfig {
+                speedup: None,
+                duration_s: None,
+            },
+            udp_bind: "127.0.0.1:0".parse().expect("addr"),
+            udp_out: Vec::new(),
+            tcp_bind: None,
+        }
+    }
+
+    /// `backstep autopilot --airframe FILE` against the built-in GAM plant,
+    /// FILE a GAM with 20 % more mass: the vehicle's trim — the α it holds
+    /// in FAILSAFE — is the trim of FILE's model, not the plant's.
+    #[test]
+    fn autopilot_trims_on_its_own_airframe_file_not_the_plant() {
+        const SAME_RAD: f64 = 1e-12;
+        const DIFFERENT_RAD: f64 = 1e-3;
+        let dir = tempfile::tempdir().expect("tempdir");
+        let gam = backstep_airframe::Airframe::builtin_text("gam").expect("gam");
+        assert!(gam.contains("mass_kg = 9100.0"));
+        let heavy_path = dir.path().join("heavy.toml");
+        std::fs::write(
+            &heavy_path,
+            gam.replace("mass_kg = 9100.0", "mass_kg = 10920.0"),
+        )
+        .expect("write");
+
+        let (_, mut vehicle) =
+            autopilot_vehicle(&options(&heavy_path, dir.path())).expect("vehicle");
+        let cond = crate::autopilot::plant_adapter::model_trim_condition(&DEFAULT_TRIM);
+        let model_alpha = |af: &backstep_airframe::Airframe| {
+            ControllerModel::from_airframe(af)
+                .expect("model")
+                .trim(&cond)
+                .expect("trim")
+                .alpha_rad
+        };
+        let heavy = backstep_airframe::Airframe::load(&heavy_path).expect("heavy");
+        let gam_alpha = model_alpha(&backstep_airframe::Airframe::builtin("gam").expect("gam"));
+        assert!((vehicle.trim().alpha_rad - model_alpha(&heavy)).abs() < SAME_RAD);
+        assert!((vehicle.trim().alpha_rad - gam_alpha).abs() > DIFFERENT_RAD);
+
+        // flown against the built-in GAM plant, FAILSAFE holds FILE's trim α
+        let plant_af = load_airframe("gam").expect("gam");
+        let plant =
+            SitlPlant::new(plant_af, Some(1), &ParamSet::defaults(), &DEFAULT_TRIM).expect("plant");
+        let plant_alpha = plant.trim_point().alpha_rad;
+        assert!((vehicle.trim().alpha_rad - plant_alpha).abs() > DIFFERENT_RAD);
+        vehicle.on_request(crate::link::gcs::VehicleRequest::SetMode {
+            custom_mode: Mode::Failsafe as u32,
+            base_mode: 1,
+        });
+        let s = plant.sample();
+        let seen = hil::quantise_sensors(&s, 0.0, plant.trim_point().theta_rad);
+        let held_alpha = vehicle
+            .step_decoded(&seen, hil::usec(s.time_s))
+            .setpoint
+            .alpha_rad;
+        assert_eq!(vehicle.mode(), Mode::Failsafe);
+        assert!((held_alpha - model_alpha(&heavy)).abs() < SAME_RAD);
+    }
 }

@@ -51,7 +51,7 @@ impl Scheduler {
     pub fn set_rates(&mut self, params: &ParamSet) {
         for (hz, id) in self.rates_hz.iter_mut().zip(STREAMS) {
             *hz = match rate_param(id) {
-                Some(name) => f64::from(params.get(name).unwrap_or(0.0)),
+                Some(name) => params.num(name),
                 None => 1.0, // HEARTBEAT
             };
         }
@@ -215,27 +215,28 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
     Some(Msg::Std(msg))
 }
 
+/// BACKSTEP_CONTROLLER_STATE from the step and the law's named signals
+/// (a field whose signal the law does not publish is NaN).
 fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
     let out = v.output();
-    let tm = &out.telemetry;
-    let [a_hat, q_hat, b_hat, r_hat] = v.estimates();
+    let sig = |name: &str| v.signal(name).unwrap_or(f64::NAN) as f32;
     let f = |x: f64| x as f32;
     backstep::MavMessage::BACKSTEP_CONTROLLER_STATE(backstep::BACKSTEP_CONTROLLER_STATE_DATA {
         time_boot_ms: ms(r.sensors.time_s),
         alpha: f(r.sensors.alpha_rad),
-        alpha_hat: f(a_hat),
-        q_s_hat: f(q_hat),
+        alpha_hat: sig("alpha_yhat_rad"),
+        q_s_hat: sig("qs_hat_radps"),
         beta: f(r.sensors.beta_rad),
-        beta_hat: f(b_hat),
-        r_s_hat: f(r_hat),
-        p_s: f(tm.ps_radps),
-        alpha_ref: f(tm.alpha.r),
-        beta_ref: f(tm.beta.r),
+        beta_hat: sig("beta_yhat_rad"),
+        r_s_hat: -sig("minus_rs_hat_radps"),
+        p_s: sig("ps_radps"),
+        alpha_ref: sig("alpha_r_rad"),
+        beta_ref: sig("beta_r_rad"),
         p_s_ref: f(r.setpoint.ps_radps),
-        z1_alpha: f(tm.alpha.z1),
-        z2_alpha: f(tm.alpha.z2),
-        z1_beta: f(tm.beta.z1),
-        z2_beta: f(tm.beta.z2),
+        z1_alpha: sig("alpha_z1_rad"),
+        z2_alpha: sig("alpha_z2_radps"),
+        z1_beta: sig("beta_z1_rad"),
+        z2_beta: sig("beta_z2_radps"),
         u1: f(out.u_stab_radps2[0]),
         u2: f(out.u_stab_radps2[1]),
         u3: f(out.u_stab_radps2[2]),

@@ -2,8 +2,11 @@
 //! validation, failsafes and the autothrottle. Time is the plant's simulated
 //! time carried by each sensor frame; nothing here reads a clock or a socket.
 
+use anyhow::Context;
+
 use crate::control::{
-    ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
+    ControlLaw, ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
+    TrimCondition,
 };
 use crate::link::dialect::{apm, backstep, Msg};
 use crate::link::gcs::{ack, VehicleRequest};
@@ -48,8 +51,9 @@ const WINGS_LEVEL_GAIN_PER_S: f64 = 2.0;
 /// Airspeed targets MAV_CMD_DO_CHANGE_SPEED accepts (m/s).
 const SPEED_RANGE_MPS: (f64, f64) = (50.0, 400.0);
 
-/// Trim and engine facts the vehicle logic needs.
-#[derive(Debug, Clone, Copy)]
+/// Trim and engine facts the vehicle logic needs, from the controller's
+/// own model ([`ControllerModel::trim`]), never from the plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrimInfo {
     pub alpha_rad: f64,
     pub airspeed_mps: f64,
@@ -75,15 +79,15 @@ struct Limits {
 
 impl Limits {
     fn of(p: &ParamSet) -> Self {
-        let deg = |name: &str| f64::from(p.get(name).unwrap_or(0.0)).to_radians();
-        let loop_hz = f64::from(p.get("LOOP_HZ").unwrap_or(400.0));
+        let deg = |name: &str| p.num(name).to_radians();
+        let loop_hz = p.num("LOOP_HZ");
         Self {
             alpha_min_rad: deg("ALPHA_MIN"),
             alpha_max_rad: deg("ALPHA_MAX"),
             beta_max_rad: deg("BETA_MAX"),
             ps_max_rad: deg("PS_MAX"),
-            sp_timeout_s: f64::from(p.get("FS_SP_TIMEOUT").unwrap_or(0.5)),
-            sens_timeout_s: f64::from(p.get("FS_SENS_TIMEOUT").unwrap_or(0.1)),
+            sp_timeout_s: p.num("FS_SP_TIMEOUT"),
+            sens_timeout_s: p.num("FS_SENS_TIMEOUT"),
             loop_hz,
             dt_s: 1.0 / loop_hz,
         }
@@ -109,7 +113,9 @@ pub struct Vehicle {
     params: ParamSet,
     /// derived from `params`, kept in step by [`Self::apply_params`]
     limits: Limits,
-    controller: Controller,
+    controller: Controller<Box<dyn ControlLaw>>,
+    /// the CTRL_LAW code of the law flying
+    law_code: f64,
     trim: TrimInfo,
     mode: Mode,
     armed: bool,
@@ -136,10 +142,38 @@ pub struct Vehicle {
 }
 
 impl Vehicle {
-    pub fn new(model: ControllerModel, params: ParamSet, trim: TrimInfo) -> Self {
-        let controller = Controller::new(model, &params::gains(&params));
-        Self {
-            autothrottle: Autothrottle::new(&trim),
+    /// The vehicle flying the law `CTRL_LAW` names on `model`, with the
+    /// trim of that model at `cond` as its FAILSAFE and MANUAL reference.
+    ///
+    /// # Errors
+    /// An unknown CTRL_LAW, or no trim of the model at `cond`.
+    pub fn new(
+        model: ControllerModel,
+        params: ParamSet,
+        cond: &TrimCondition,
+    ) -> anyhow::Result<Self> {
+        let t = model
+            .trim(cond)
+            .with_context(|| format!("trimming the controller's model {}", model.name))?;
+        let trim = TrimInfo {
+            alpha_rad: t.alpha_rad,
+            airspeed_mps: t.airspeed_mps,
+            commands: EffectorCommands {
+                elevator_norm: t.commands.elevator_norm,
+                aileron_norm: t.commands.aileron_norm,
+                rudder_norm: t.commands.rudder_norm,
+                throttle: t.commands.throttle,
+                omega_dot_stab_radps2: t.commands.omega_dot_stab_radps2,
+            },
+            max_thrust_n: model.engine.max_thrust_n,
+            engine_tau_s: model.engine.tau_s,
+        };
+        let spec = params::control_law(&params)?;
+        let mut controller = Controller::new(model, (spec.build)(&params)?);
+        controller.set_model_scales(&params::model_scales(&params));
+        Ok(Self {
+            autothrottle: Autothrottle::new(&trim, &params),
+            law_code: f64::from(spec.code),
             setpoint: Setpoint {
                 alpha_rad: trim.alpha_rad,
                 beta_rad: 0.0,
@@ -168,7 +202,28 @@ impl Vehicle {
                 commands: trim.commands,
                 ..StepResult::default()
             },
-        }
+        })
+    }
+
+    /// The trim the vehicle holds in FAILSAFE (the controller model's).
+    pub fn trim(&self) -> &TrimInfo {
+        &self.trim
+    }
+
+    /// The name of the law flying.
+    pub fn law_name(&self) -> &'static str {
+        self.controller.law().name()
+    }
+
+    /// The law's signal names, the order of [`ControlOutput::signals`].
+    pub fn signal_names(&self) -> &'static [&'static str] {
+        self.controller.signal_names()
+    }
+
+    /// The last step's value of the law's signal `name` (`None` when the
+    /// law does not publish it).
+    pub fn signal(&self, name: &str) -> Option<f64> {
+        self.controller.signal(name)
     }
 
     pub fn mode(&self) -> Mode {
@@ -204,10 +259,6 @@ impl Vehicle {
         self.autothrottle.target_mps()
     }
 
-    pub fn estimates(&self) -> [f64; 4] {
-        self.controller.estimates()
-    }
-
     /// Messages (STATUSTEXT, COMMAND_ACK) produced since the last call.
     pub fn take_outbox(&mut self) -> Vec<Msg> {
         std::mem::take(&mut self.outbox)
@@ -226,7 +277,27 @@ impl Vehicle {
     /// New parameters between two steps: gains (and the observer's
     /// discretisation, when ε, γ, a1 or LOOP_HZ changed) apply at once.
     pub fn apply_params(&mut self, p: ParamSet) {
-        self.controller.set_gains(&params::gains(&p));
+        let code = p.num("CTRL_LAW");
+        if code != self.law_code {
+            match params::control_law(&p).and_then(|spec| (spec.build)(&p)) {
+                Ok(law) => {
+                    *self.controller.law_mut() = law;
+                    self.law_code = code;
+                    self.pending_reset = true;
+                    let text = format!("control law {}", self.controller.law().name());
+                    self.say(apm::MavSeverity::MAV_SEVERITY_INFO, &text);
+                }
+                Err(e) => {
+                    let text = format!("CTRL_LAW refused: {e}");
+                    self.say(apm::MavSeverity::MAV_SEVERITY_WARNING, &text);
+                }
+            }
+        }
+        if let Err(e) = self.controller.law_mut().set_params(&p) {
+            let text = format!("gains refused: {e}");
+            self.say(apm::MavSeverity::MAV_SEVERITY_WARNING, &text);
+        }
+        self.controller.set_model_scales(&params::model_scales(&p));
         self.autothrottle.set_gains(&p);
         self.limits = Limits::of(&p);
         self.params = p;
@@ -498,6 +569,7 @@ impl Vehicle {
             thrust_n: self.autothrottle.thrust_estimate_n(),
         };
         if !self.started || (self.pending_reset && self.sensors_ok) {
+            // a new law or an entry from MANUAL starts at the measurement
             self.controller.reset(&m);
             self.started = true;
             self.pending_reset = false;

@@ -5,13 +5,12 @@
 //! `.tlog` (8-byte big-endian timestamp in µs of simulated time, then the
 //! MAVLink 2 frame — the format pymavlink's `mavlogdump.py` reads).
 
-use backstep_sitl::{ActuatorCommands, Airframe, SensorReadings, TrimPoint};
+use backstep_sitl::{ActuatorCommands, Airframe, SensorReadings, TrimCondition};
 
-use super::runner::{Driver, DriverStep, FlightMode};
+use super::runner::{Driver, DriverStep};
 use crate::autopilot::plant_adapter::plant_sample;
-use crate::autopilot::plant_adapter::{controller_model, trim_commands};
 use crate::autopilot::telemetry::{self, LoopHealth, Scheduler};
-use crate::autopilot::vehicle::{Mode, TrimInfo, Vehicle};
+use crate::autopilot::vehicle::{Mode, Vehicle};
 use crate::control::Setpoint;
 use crate::link::dialect::{self, backstep};
 use crate::link::hil;
@@ -35,26 +34,21 @@ pub struct AutopilotDriver {
 }
 
 impl AutopilotDriver {
-    /// A vehicle in AERO, armed, at `trim`. `tlog`: record the telemetry.
+    /// A vehicle in AERO, armed, its controller's model `af`'s, trimmed on
+    /// that model at `cond`. `tlog`: record the telemetry.
     ///
     /// # Errors
-    /// The airframe cannot serve as the controller's model.
+    /// The airframe cannot serve as the controller's model, CTRL_LAW names
+    /// no law, or the model has no trim at `cond`.
     pub fn new(
         af: &Airframe,
         params: ParamSet,
-        trim: &TrimPoint,
+        cond: &TrimCondition,
         tlog: bool,
     ) -> anyhow::Result<Self> {
-        let info = TrimInfo {
-            alpha_rad: trim.alpha_rad,
-            airspeed_mps: trim.airspeed_mps,
-            commands: trim_commands(trim),
-            max_thrust_n: af.engine.max_thrust_n,
-            engine_tau_s: af.engine.tau_s,
-        };
         let scheduler = Scheduler::new(&params);
         Ok(AutopilotDriver {
-            vehicle: Vehicle::new(controller_model(af)?, params, info),
+            vehicle: crate::autopilot::session::vehicle_for(af, params, cond)?,
             telemetry_period_s: scheduler.fastest_period_s(),
             scheduler,
             health: LoopHealth::default(),
@@ -121,6 +115,10 @@ impl Driver for AutopilotDriver {
         )
     }
 
+    fn signal_names(&self) -> &'static [&'static str] {
+        self.vehicle.signal_names()
+    }
+
     fn take_tlog(&mut self) -> Vec<u8> {
         self.tlog
             .take()
@@ -143,11 +141,7 @@ fn step_of<'a>(
             throttle: c.throttle,
             omega_dot_stab_radps2: c.omega_dot_stab_radps2,
         },
-        mode: match mode {
-            Mode::Aero => FlightMode::Aero,
-            Mode::Failsafe => FlightMode::Failsafe,
-            Mode::Manual => FlightMode::Manual,
-        },
+        mode,
         setpoint: r.setpoint,
         control,
     }

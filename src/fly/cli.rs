@@ -135,15 +135,16 @@ pub fn write_outputs(
         let p = dir.join("run.csv");
         let f = std::fs::File::create(&p).map_err(io_err(&p))?;
         let mut w = BufWriter::with_capacity(1 << 20, f);
-        super::record::Record::write_header(&mut w).map_err(io_err(&p))?;
+        let law = flight.signal_names;
+        super::record::Record::write_header(&mut w, law).map_err(io_err(&p))?;
         for r in &flight.records {
-            r.write_csv(&mut w).map_err(io_err(&p))?;
+            r.write_csv(&mut w, law.len()).map_err(io_err(&p))?;
         }
         w.flush().map_err(io_err(&p))?;
     }
     if outputs.plots {
         // a machine without fonts still gets its CSV and verdicts
-        if let Err(e) = super::plot::write_all(dir, o, flight.plot_records()) {
+        if let Err(e) = super::plot::write_all(dir, o, flight.plot_records(), flight.signal_names) {
             eprintln!("warning: {}: plots not written: {e}", dir.display());
         }
     }

@@ -6,7 +6,7 @@
 //! script.toml ─► script::parse ─► Script ─► runner::fly ─► Flight (trace, records)
 //!                                   │          │ plant.sensors → driver → plant.step × N
 //!                                   │          ▼
-//!                                   └─► criteria::evaluate ─► report (table, summary.json)
+//!                                   └─► metrics::evaluate ─► report (table, summary.json)
 //!                                                  output: run.csv, plots, .tlog
 //! ```
 //!
@@ -19,18 +19,19 @@
 //! real-time loop's memory is: the loop itself takes no page faults, which
 //! at 10 kHz had cost more than the trace's own pushes.
 //!
-//! Pure parts: [`script`], [`timeline`], [`criteria`]. The runner owns the
+//! Pure parts: [`script`], [`timeline`], [`trace`], [`metrics`]. The runner owns the
 //! lockstep loop; [`cli`] owns files, progress and the exit code.
 
 pub mod autopilot_driver;
 pub mod cli;
-pub mod criteria;
+pub mod metrics;
 pub mod plot;
 pub mod record;
 pub mod report;
 pub mod runner;
 pub mod script;
 pub mod timeline;
+pub mod trace;
 
 pub use script::{Expect, Script};
 

@@ -138,23 +138,34 @@ fn line<'a>(
     }
 }
 
-/// Write the three figures into `dir`.
+/// Write the three figures into `dir`; `signals` names the law's signals
+/// in the records (a signal the law does not publish draws no line).
 ///
 /// # Errors
 /// A figure that cannot be drawn or written (e.g. no usable font).
-pub fn write_all(dir: &Path, o: &Outcome, records: &[Record]) -> PlotResult {
+pub fn write_all(dir: &Path, o: &Outcome, records: &[Record], signals: &[&str]) -> PlotResult {
     let head = |what: &str| format!("{} — {what} ({}, {} Hz)", o.name, o.airframe, o.loop_hz);
+    // the law's signal `name` of a record, NaN (not drawn) when it has none
+    let law = |name: &str| {
+        let i = signals.iter().position(|s| *s == name);
+        move |r: &Record| i.map_or(f64::NAN, |i| r.law[i])
+    };
+    let (alpha_r, alpha_y) = (law("alpha_r_rad"), law("alpha_y_rad"));
+    let (beta_r, beta_y) = (law("beta_r_rad"), law("beta_y_rad"));
+    let (alpha_hat, beta_hat) = (law("alpha_yhat_rad"), law("beta_yhat_rad"));
+    let (qs_est, minus_rs_est) = (law("qs_hat_radps"), law("minus_rs_hat_radps"));
+    let ps = law("ps_radps");
 
     let a_cmd = |r: &Record| r.cmd[0] * DEG;
-    let a_ref = |r: &Record| r.alpha.r * DEG;
-    let a = |r: &Record| r.alpha.y * DEG;
+    let a_ref = |r: &Record| alpha_r(r) * DEG;
+    let a = |r: &Record| alpha_y(r) * DEG;
     let b_cmd = |r: &Record| r.cmd[1] * DEG;
-    let b_ref = |r: &Record| r.beta.r * DEG;
-    let b = |r: &Record| r.beta.y * DEG;
+    let b_ref = |r: &Record| beta_r(r) * DEG;
+    let b = |r: &Record| beta_y(r) * DEG;
     let p_cmd = |r: &Record| r.cmd[2] * DEG;
-    let p = |r: &Record| r.ps * DEG;
-    let ea = |r: &Record| (r.alpha.y - r.alpha.r) * DEG;
-    let eb = |r: &Record| (r.beta.y - r.beta.r) * DEG;
+    let p = |r: &Record| ps(r) * DEG;
+    let ea = |r: &Record| (alpha_y(r) - alpha_r(r)) * DEG;
+    let eb = |r: &Record| (beta_y(r) - beta_r(r)) * DEG;
     draw(
         &dir.join("references.png"),
         &head("references and responses"),
@@ -197,12 +208,12 @@ pub fn write_all(dir: &Path, o: &Outcome, records: &[Record]) -> PlotResult {
         ],
     )?;
 
-    let a_hat = |r: &Record| r.alpha.y_hat * DEG;
-    let b_hat = |r: &Record| r.beta.y_hat * DEG;
+    let a_hat = |r: &Record| alpha_hat(r) * DEG;
+    let b_hat = |r: &Record| beta_hat(r) * DEG;
     let qs = |r: &Record| r.omega_stab_true[1] * DEG;
-    let qs_hat = |r: &Record| r.alpha.rate_hat * DEG;
+    let qs_hat = |r: &Record| qs_est(r) * DEG;
     let rs = |r: &Record| r.omega_stab_true[2] * DEG;
-    let rs_hat = |r: &Record| -r.beta.rate_hat * DEG;
+    let rs_hat = |r: &Record| -minus_rs_est(r) * DEG;
     draw(
         &dir.join("estimates.png"),
         &head("states and observer estimates"),

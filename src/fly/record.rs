@@ -1,39 +1,26 @@
 //! One row of `run.csv`: everything about one control step, SI units, the
-//! unit in each column name. [`Record::COLUMNS`] and [`Record::values`] are
-//! kept in step by a test.
+//! unit in each column name. The law's signals sit between the commands and
+//! the truth, under the names the law publishes, with the values it used.
 
 use std::io::{self, Write};
 
-use crate::control::ChannelTelemetry;
-
-/// The controller's view of one channel (α or β), as it evaluated it: its
-/// own telemetry ([`ChannelTelemetry`]); the channel's u is logged with u1–u3.
-pub type ChannelRecord = ChannelTelemetry;
-
-/// The CSV columns of one channel, in [`channel_values`] order.
-const CHANNEL_COLUMNS: usize = 10;
-
-/// r, ṙ, r̈, y, ŷ, η̂2, f, f', z1, z2.
-fn channel_values(c: &ChannelRecord) -> [f64; CHANNEL_COLUMNS] {
-    [
-        c.r, c.r_dot, c.r_ddot, c.y, c.y_hat, c.rate_hat, c.f, c.f_prime, c.z1, c.z2,
-    ]
-}
+use crate::control::MAX_SIGNALS;
 
 /// One control step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Record {
     pub t_s: f64,
-    /// 0 AERO (tracking setpoints), 1 FAILSAFE, 2 other
+    /// the vehicle's mode, its MAVLink custom_mode (MANUAL 0, AERO 1,
+    /// FAILSAFE 2)
     pub mode: f64,
-    /// 1 when the controller held its last good command
+    /// 1 when the controller held its last good command (the law's signals
+    /// are then the last good step's)
     pub held: f64,
     /// raw commands from the timeline (or the failsafe)
     pub cmd: [f64; 3],
-    pub alpha: ChannelRecord,
-    pub beta: ChannelRecord,
-    /// p_s from the gyros, as the law used it
-    pub ps: f64,
+    /// the law's signals, in the order of its names (the first as many as
+    /// it publishes)
+    pub law: [f64; MAX_SIGNALS],
     /// truth: α, β, body rates, stability rates, attitude, airspeed, altitude
     pub alpha_true: f64,
     pub beta_true: f64,
@@ -56,35 +43,46 @@ pub struct Record {
     pub throttle: f64,
 }
 
+impl Default for Record {
+    fn default() -> Self {
+        Record {
+            t_s: 0.0,
+            mode: 0.0,
+            held: 0.0,
+            cmd: [0.0; 3],
+            law: [0.0; MAX_SIGNALS],
+            alpha_true: 0.0,
+            beta_true: 0.0,
+            omega_body_true: [0.0; 3],
+            omega_stab_true: [0.0; 3],
+            roll_true: 0.0,
+            pitch_true: 0.0,
+            airspeed_true: 0.0,
+            altitude_true: 0.0,
+            omega_body_meas: [0.0; 3],
+            roll_meas: 0.0,
+            pitch_meas: 0.0,
+            airspeed_meas: 0.0,
+            u: [0.0; 3],
+            surf_cmd: [0.0; 3],
+            surf_pos: [0.0; 3],
+            throttle: 0.0,
+        }
+    }
+}
+
 impl Record {
-    pub const COLUMNS: &'static [&'static str] = &[
+    /// The columns before the law's signals.
+    pub const HEAD: &'static [&'static str] = &[
         "t_s",
         "mode",
         "held",
         "alpha_cmd_rad",
         "beta_cmd_rad",
         "ps_cmd_radps",
-        "alpha_r_rad",
-        "alpha_rdot_radps",
-        "alpha_rddot_radps2",
-        "alpha_y_rad",
-        "alpha_yhat_rad",
-        "qs_hat_radps",
-        "alpha_f_radps",
-        "alpha_fprime_1ps",
-        "alpha_z1_rad",
-        "alpha_z2_radps",
-        "beta_r_rad",
-        "beta_rdot_radps",
-        "beta_rddot_radps2",
-        "beta_y_rad",
-        "beta_yhat_rad",
-        "minus_rs_hat_radps",
-        "beta_f_radps",
-        "beta_fprime_1ps",
-        "beta_z1_rad",
-        "beta_z2_radps",
-        "ps_radps",
+    ];
+    /// The columns after the law's signals.
+    pub const TAIL: &'static [&'static str] = &[
         "alpha_true_rad",
         "beta_true_rad",
         "p_true_radps",
@@ -114,35 +112,66 @@ impl Record {
         "rudder_pos_rad",
         "throttle_norm",
     ];
-    pub const N: usize = 55;
 
-    pub fn values(&self) -> [f64; Self::N] {
-        let mut v = [0.0; Self::N];
-        let mut i = 0;
-        let mut put = |x: &[f64]| {
-            v[i..i + x.len()].copy_from_slice(x);
-            i += x.len();
-        };
-        put(&[self.t_s, self.mode, self.held]);
-        put(&self.cmd);
-        put(&channel_values(&self.alpha));
-        put(&channel_values(&self.beta));
-        put(&[self.ps, self.alpha_true, self.beta_true]);
-        put(&self.omega_body_true);
-        put(&self.omega_stab_true);
-        put(&[
+    /// Every column name for a law publishing `law`.
+    pub fn columns<'a>(law: &[&'a str]) -> Vec<&'a str> {
+        let mut c: Vec<&str> = Self::HEAD.to_vec();
+        c.extend_from_slice(law);
+        c.extend_from_slice(Self::TAIL);
+        c
+    }
+
+    /// The values of the columns after the law's, in [`Self::TAIL`]'s order.
+    fn tail(&self) -> [f64; 28] {
+        let w = &self.omega_body_true;
+        let s = &self.omega_stab_true;
+        let m = &self.omega_body_meas;
+        [
+            self.alpha_true,
+            self.beta_true,
+            w[0],
+            w[1],
+            w[2],
+            s[0],
+            s[1],
+            s[2],
             self.roll_true,
             self.pitch_true,
             self.airspeed_true,
             self.altitude_true,
-        ]);
-        put(&self.omega_body_meas);
-        put(&[self.roll_meas, self.pitch_meas, self.airspeed_meas]);
-        put(&self.u);
-        put(&self.surf_cmd);
-        put(&self.surf_pos);
-        put(&[self.throttle]);
-        debug_assert_eq!(i, Self::N);
+            m[0],
+            m[1],
+            m[2],
+            self.roll_meas,
+            self.pitch_meas,
+            self.airspeed_meas,
+            self.u[0],
+            self.u[1],
+            self.u[2],
+            self.surf_cmd[0],
+            self.surf_cmd[1],
+            self.surf_cmd[2],
+            self.surf_pos[0],
+            self.surf_pos[1],
+            self.surf_pos[2],
+            self.throttle,
+        ]
+    }
+
+    /// Every value, in [`Self::columns`]'s order, for a law of `n_law`
+    /// signals.
+    pub fn values(&self, n_law: usize) -> Vec<f64> {
+        let head = [
+            self.t_s,
+            self.mode,
+            self.held,
+            self.cmd[0],
+            self.cmd[1],
+            self.cmd[2],
+        ];
+        let mut v = head.to_vec();
+        v.extend_from_slice(&self.law[..n_law]);
+        v.extend_from_slice(&self.tail());
         v
     }
 
@@ -150,18 +179,18 @@ impl Record {
     ///
     /// # Errors
     /// From the writer.
-    pub fn write_header(w: &mut impl Write) -> io::Result<()> {
-        writeln!(w, "{}", Self::COLUMNS.join(","))
+    pub fn write_header(w: &mut impl Write, law: &[&str]) -> io::Result<()> {
+        writeln!(w, "{}", Self::columns(law).join(","))
     }
 
     /// One CSV line. Floats print in Rust's shortest round-trip form, so the
-    /// file reads back to the same bits.
+    /// file reads back to the same bits (a law's computation can be
+    /// repeated from it exactly).
     ///
     /// # Errors
     /// From the writer.
-    pub fn write_csv(&self, w: &mut impl Write) -> io::Result<()> {
-        let v = self.values();
-        for (i, x) in v.iter().enumerate() {
+    pub fn write_csv(&self, w: &mut impl Write, n_law: usize) -> io::Result<()> {
+        for (i, x) in self.values(n_law).iter().enumerate() {
             if i > 0 {
                 w.write_all(b",")?;
             }
@@ -176,24 +205,30 @@ mod tests {
     use super::*;
 
     #[test]
-    fn columns_and_values_line_up() {
-        assert_eq!(Record::COLUMNS.len(), Record::N);
+    fn columns_and_values_line_up_and_read_back_to_the_bit() {
+        assert_eq!(Record::TAIL.len(), Record::default().tail().len());
+        let law = ["a_rad", "b_radps"];
+        let cols = Record::columns(&law);
         let mut seen = std::collections::HashSet::new();
-        for c in Record::COLUMNS {
+        for c in &cols {
             assert!(seen.insert(c), "{c} twice");
         }
-        let r = Record {
+        let mut r = Record {
             t_s: 1.5,
             throttle: 0.25,
             ..Record::default()
         };
+        r.law[1] = 0.1 + 0.2;
         let mut out = Vec::new();
-        Record::write_header(&mut out).expect("vec");
-        r.write_csv(&mut out).expect("vec");
+        Record::write_header(&mut out, &law).expect("vec");
+        r.write_csv(&mut out, law.len()).expect("vec");
         let text = String::from_utf8(out).expect("utf8");
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[1].split(',').count(), Record::N);
+        let fields: Vec<&str> = lines[1].split(',').collect();
+        assert_eq!(fields.len(), cols.len());
         assert!(lines[1].starts_with("1.5,"));
         assert!(lines[1].ends_with(",0.25"));
+        let at = cols.iter().position(|c| *c == "b_radps").expect("column");
+        assert_eq!(fields[at].parse::<f64>().expect("number"), 0.1 + 0.2);
     }
 }

@@ -4,7 +4,7 @@
 
 use serde_json::{json, Value};
 
-use super::criteria::{evaluate, CriterionResult};
+use super::metrics::{evaluate, CriterionResult};
 use super::runner::{Flight, Setup};
 use super::script::Expect;
 
@@ -251,7 +251,7 @@ pub fn summary_json(o: &Outcome, setup: &Setup, flight: &Flight) -> Value {
             "control_steps": flight.steps,
         },
         "airframe": o.airframe,
-        "controller": setup.script.controller.name(),
+        "controller": crate::params::control_law(&setup.params).map_or("?", |l| l.name),
         "params_file": setup.params_file.as_ref().map(|p| p.display().to_string()),
         "parameters": params,
         "plant_options": plant,

@@ -15,9 +15,11 @@ use backstep_sitl::{
 };
 use nalgebra::Vector3;
 
-use super::criteria::{Columns, Sample, Trace, TraceRecorder, TrimValues};
+use super::metrics::{columns_of_all, TrimValues};
 use super::record::Record;
 use super::script::{FaultSensor, FaultType, Script};
+use super::trace::{Signal, Trace, TraceRecorder, SIGNALS};
+use crate::autopilot::vehicle::Mode;
 use crate::control::{frames, ControlOutput, ControlStatus, Setpoint};
 use crate::params::ParamSet;
 
@@ -83,6 +85,13 @@ pub fn setup(script: Script, cli: &[(String, f32)]) -> Result<Setup, SetupError>
             field: format!("param_overrides.{name}"),
             message: e.to_string(),
         })?;
+    }
+    if let Some(name) = &script.controller {
+        let law =
+            crate::control::laws::by_name(name).map_err(|e| bad("controller", e.to_string()))?;
+        params
+            .set("CTRL_LAW", law.code as f32)
+            .map_err(|e| bad("controller", e.to_string()))?;
     }
     if let Some(hz) = script.loop_hz {
         params
@@ -193,6 +202,7 @@ pub fn setup(script: Script, cli: &[(String, f32)]) -> Result<Setup, SetupError>
             ));
         }
     }
+    crate::params::control_law(&params).map_err(|e| bad("CTRL_LAW", e.to_string()))?;
     Ok(Setup {
         params,
         params_file,
@@ -204,39 +214,13 @@ pub fn setup(script: Script, cli: &[(String, f32)]) -> Result<Setup, SetupError>
     })
 }
 
-/// What flies the aircraft in AERO mode, or holds it in FAILSAFE.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FlightMode {
-    Aero,
-    Failsafe,
-    Manual,
-}
-
-impl FlightMode {
-    pub fn code(self) -> f64 {
-        match self {
-            FlightMode::Aero => 0.0,
-            FlightMode::Failsafe => 1.0,
-            FlightMode::Manual => 2.0,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            FlightMode::Aero => "AERO",
-            FlightMode::Failsafe => "FAILSAFE",
-            FlightMode::Manual => "MANUAL",
-        }
-    }
-}
-
 /// One control step's result from a driver (the law's output lent by it
 /// until its next step).
 #[derive(Debug, Clone, Copy)]
 pub struct DriverStep<'a> {
     pub commands: ActuatorCommands,
     pub control: &'a ControlOutput,
-    pub mode: FlightMode,
+    pub mode: Mode,
     /// the setpoint the law was given (the script's, or the failsafe's)
     pub setpoint: Setpoint,
 }
@@ -247,24 +231,30 @@ pub trait Driver {
     /// this step (between two of the stream's, or after it stopped).
     fn step(&mut self, sensors: &SensorReadings, setpoint: Option<&Setpoint>) -> DriverStep<'_>;
 
+    /// The names of the law's signals in [`ControlOutput::signals`].
+    fn signal_names(&self) -> &'static [&'static str];
+
     /// The telemetry recorded so far as `.tlog` bytes (empty if none).
     fn take_tlog(&mut self) -> Vec<u8> {
         Vec::new()
     }
 }
 
-/// The driver a flight uses: the autopilot's vehicle logic.
+/// The driver a flight uses: the autopilot's vehicle logic, its trim the
+/// controller model's at the script's trim condition.
 ///
 /// # Errors
-/// The airframe cannot serve as the controller's model.
-pub fn default_driver(
-    setup: &Setup,
-    trim: &TrimPoint,
-    tlog: bool,
-) -> Result<Box<dyn Driver>, SetupError> {
-    super::autopilot_driver::AutopilotDriver::new(&setup.airframe, setup.params.clone(), trim, tlog)
-        .map(|d| Box::new(d) as Box<dyn Driver>)
-        .map_err(|e| SetupError::Airframe(format!("{e:#}")))
+/// The airframe cannot serve as the controller's model, or the model has
+/// no trim there.
+pub fn default_driver(setup: &Setup, tlog: bool) -> Result<Box<dyn Driver>, SetupError> {
+    super::autopilot_driver::AutopilotDriver::new(
+        &setup.airframe,
+        setup.params.clone(),
+        &setup.trim,
+        tlog,
+    )
+    .map(|d| Box::new(d) as Box<dyn Driver>)
+    .map_err(|e| SetupError::Airframe(format!("{e:#}")))
 }
 
 /// Why a flight stopped early.
@@ -379,6 +369,8 @@ pub struct Flight {
     pub wall_s: f64,
     /// the autopilot's telemetry as `.tlog` bytes (empty when not asked for)
     pub tlog: Vec<u8>,
+    /// the names of the law's signals in each [`Record::law`]
+    pub signal_names: &'static [&'static str],
 }
 
 impl Flight {
@@ -400,36 +392,54 @@ impl Flight {
     }
 }
 
-/// Append one control step to the criteria's trace: what the sensors read
-/// and what the law computed (as the record shows them).
-fn push_trace(t: &mut TraceRecorder, s: &SensorReadings, out: &DriverStep) {
-    let c = &out.control.telemetry;
-    let sample = Sample {
-        t_s: s.time_s,
-        cmd: [
-            out.setpoint.alpha_rad,
-            out.setpoint.beta_rad,
-            out.setpoint.ps_radps,
-        ],
-        r_alpha: c.alpha.r,
-        r_beta: c.beta.r,
-        alpha: s.alpha_rad,
-        beta: s.beta_rad,
-        ps: c.ps_radps,
-        roll: s.roll_rad,
-        pitch: s.pitch_rad,
-        airspeed: s.airspeed_mps,
-        alpha_hat: c.alpha.y_hat,
-        beta_hat: c.beta.y_hat,
-        qs_hat: c.alpha.rate_hat,
-        rs_hat: -c.beta.rate_hat,
-        u: out.control.u_stab_radps2,
-        mode: out.mode.code(),
+/// Where each law-provided [`Signal`] sits in the law's signals (and its
+/// sign), resolved once per flight by name.
+fn law_sources(names: &[&str]) -> [Option<(usize, f64)>; SIGNALS] {
+    Signal::ALL.map(|s| {
+        s.law_source()
+            .and_then(|(name, sign)| names.iter().position(|n| *n == name).map(|i| (i, sign)))
+    })
+}
+
+/// Append one control step to the criteria's trace: what the sensors read,
+/// what the vehicle commanded and what the law published.
+fn push_trace(
+    t: &mut TraceRecorder,
+    law: &[Option<(usize, f64)>; SIGNALS],
+    s: &SensorReadings,
+    out: &DriverStep,
+) {
+    let stab = if t.wants(Signal::Ps) || t.wants(Signal::Qs) || t.wants(Signal::Rs) {
+        frames::body_to_stab_rates(s.alpha_rad, &Vector3::from(s.omega_body_radps))
+    } else {
+        Vector3::zeros()
     };
-    t.push(&sample, || {
-        let stab = frames::body_to_stab_rates(s.alpha_rad, &Vector3::from(s.omega_body_radps));
-        (stab.y, stab.z)
+    let c = out.control;
+    let row = Signal::ALL.map(|sig| match sig {
+        Signal::Time => s.time_s,
+        Signal::CmdAlpha => out.setpoint.alpha_rad,
+        Signal::CmdBeta => out.setpoint.beta_rad,
+        Signal::CmdPs => out.setpoint.ps_radps,
+        Signal::Alpha => s.alpha_rad,
+        Signal::Beta => s.beta_rad,
+        Signal::Ps => stab.x,
+        Signal::Qs => stab.y,
+        Signal::Rs => stab.z,
+        Signal::Roll => s.roll_rad,
+        Signal::Pitch => s.pitch_rad,
+        Signal::Airspeed => s.airspeed_mps,
+        Signal::U1 => c.u_stab_radps2[0],
+        Signal::U2 => c.u_stab_radps2[1],
+        Signal::U3 => c.u_stab_radps2[2],
+        Signal::Mode => f64::from(out.mode as u32),
+        Signal::RAlpha
+        | Signal::RBeta
+        | Signal::AlphaHat
+        | Signal::BetaHat
+        | Signal::QsHat
+        | Signal::RsHat => law[sig.index()].map_or(f64::NAN, |(i, sign)| sign * c.signals[i]),
     });
+    t.push(row);
 }
 
 /// A law pinned at a limit this long (every step saturated, or chattering
@@ -541,7 +551,9 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
     let mut plant = Plant::new(setup.airframe.clone(), setup.plant_options, &setup.trim)
         .map_err(|e| SetupError::Plant(e.to_string()))?;
     let trim = *plant.trim_point();
-    let mut driver = default_driver(setup, &trim, keep.tlog)?;
+    let mut driver = default_driver(setup, keep.tlog)?;
+    let signal_names = driver.signal_names();
+    let law = law_sources(signal_names);
     let script = &setup.script;
     let timeline = script
         .timeline
@@ -551,7 +563,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
     let fault_scripted = setup.plant_options.fault.is_some();
     let mut records = super::resident_vec(if keep.records { steps } else { 0 });
     let mut thinned = Thinned::new(if keep.records { 0 } else { PLOT_RECORDS });
-    let mut trace = TraceRecorder::new(steps, Columns::of_all(&script.criteria));
+    let mut trace = TraceRecorder::new(steps, columns_of_all(&script.criteria));
     let mut last = None;
     let mut divergence = None;
     let mut saturation = SaturationWatch::default();
@@ -583,7 +595,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         };
         let out = driver.step(&s, sp.as_ref());
         let air = TrueAir::of(&plant);
-        push_trace(&mut trace, &s, &out);
+        push_trace(&mut trace, &law, &s, &out);
         if let Some(what) = check_divergence(&plant, &air, &s, out.control, fault_scripted)
             .or_else(|| saturation.check(t, out.control, &u_limits))
         {
@@ -637,6 +649,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         sim_s,
         wall_s,
         tlog: driver.take_tlog(),
+        signal_names,
     })
 }
 
@@ -648,24 +661,16 @@ fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &Driver
     // AircraftState::omega_stab_radps, on the α already at hand
     let (sin_a, cos_a) = air.alpha_rad.sin_cos();
     let ws = [w.x * cos_a + w.z * sin_a, w.y, -w.x * sin_a + w.z * cos_a];
-    let mut alpha = c.telemetry.alpha;
-    let mut beta = c.telemetry.beta;
-    // the law's telemetry is from the step it computed; a held step keeps the
-    // old one, so show the measurement that was refused
-    alpha.y = s.alpha_rad;
-    beta.y = s.beta_rad;
     Record {
         t_s: t,
-        mode: out.mode.code(),
+        mode: f64::from(out.mode as u32),
         held: f64::from(u8::from(matches!(c.status, ControlStatus::HeldLastGood(_)))),
         cmd: [
             out.setpoint.alpha_rad,
             out.setpoint.beta_rad,
             out.setpoint.ps_radps,
         ],
-        alpha,
-        beta,
-        ps: c.telemetry.ps_radps,
+        law: c.signals,
         alpha_true: air.alpha_rad,
         beta_true: air.beta_rad,
         omega_body_true: [w.x, w.y, w.z],

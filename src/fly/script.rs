@@ -51,21 +51,6 @@ pub enum Expect {
     Fail,
 }
 
-/// Which control law flies the script.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
-    ObserverBackstepping,
-}
-
-impl ControllerKind {
-    pub fn name(self) -> &'static str {
-        match self {
-            ControllerKind::ObserverBackstepping => "observer-backstepping",
-        }
-    }
-}
-
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrimSpec {
     pub mach: f64,
@@ -246,7 +231,8 @@ pub struct Script {
     pub params: Option<String>,
     /// inline parameter overrides, applied after the file (name, value, line)
     pub param_overrides: Vec<(String, f32, usize)>,
-    pub controller: ControllerKind,
+    /// the control law's registry name (`None`: the parameters' CTRL_LAW)
+    pub controller: Option<String>,
     pub trim: TrimSpec,
     pub duration_s: f64,
     /// LOOP_HZ override
@@ -279,8 +265,7 @@ struct RawScript {
     params: Option<String>,
     #[serde(default)]
     param_overrides: BTreeMap<String, Spanned<f64>>,
-    #[serde(default = "default_controller")]
-    controller: ControllerKind,
+    controller: Option<String>,
     trim: RawTrim,
     duration_s: Spanned<f64>,
     #[serde(default)]
@@ -297,10 +282,6 @@ struct RawScript {
 
 fn default_expect() -> Expect {
     Expect::Pass
-}
-
-fn default_controller() -> ControllerKind {
-    ControllerKind::ObserverBackstepping
 }
 
 #[derive(Debug, Deserialize)]

@@ -141,6 +141,17 @@ impl ParamSet {
         }
     }
 
+    /// A parameter the code itself names, as the f64 a person means by it
+    /// ([`decimal_f64`]); every set holds every parameter of the table, so
+    /// this is the table's default unless it was set.
+    ///
+    /// # Panics
+    /// If `name` is not in the table (a programming error the table tests
+    /// catch).
+    pub fn num(&self, name: &str) -> f64 {
+        decimal_f64(self.req(name))
+    }
+
     /// Validate without applying: known name, finite, in range, integral
     /// where required. Returns the MAVLink index.
     ///
@@ -199,34 +210,42 @@ pub fn decimal_f64(v: f32) -> f64 {
     v.to_string().parse().unwrap_or(f64::from(v))
 }
 
-/// The control law's gains from a parameter set.
-pub fn gains(p: &ParamSet) -> crate::control::ControlGains {
-    use crate::control::{ControlGains, ModelScales, ObserverGains, PrefilterGains};
-    let v = |name: &str| decimal_f64(p.req(name));
-    ControlGains {
-        c_alpha: v("BS_C_ALPHA"),
-        c_beta: v("BS_C_BETA"),
-        c_ps: v("BS_C_PS"),
-        kappa: v("BS_KAPPA"),
-        observer: ObserverGains {
-            eps_s: v("OBS_EPS"),
-            gamma: v("OBS_GAMMA"),
-            a1: v("OBS_A1"),
-        },
-        u_max_radps2: [v("U_MAX_P"), v("U_MAX_Q"), v("U_MAX_R")],
-        prefilter: PrefilterGains {
-            wn_radps: v("REF_WN"),
-            zeta: v("REF_ZETA"),
-        },
-        loop_hz: v("LOOP_HZ"),
-        model_scales: ModelScales {
-            mass: v("MDL_MASS_SCL"),
-            lift: v("MDL_CL_SCL"),
-            side_force: v("MDL_CY_SCL"),
-            inertia: v("MDL_INER_SCL"),
-            control: v("MDL_CTRL_SCL"),
-        },
+impl crate::control::ParamSource for ParamSet {
+    fn param(&self, name: &str) -> Option<f64> {
+        self.get(name).map(decimal_f64)
     }
+}
+
+/// The observer-backstepping law's gains from a parameter set.
+///
+/// # Panics
+/// If the table lacks one of the law's parameters (the table tests catch it).
+pub fn gains(p: &ParamSet) -> crate::control::ControlGains {
+    match crate::control::ControlGains::from_params(p) {
+        Ok(g) => g,
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// The mismatch scales on the controller's model (MDL_*).
+pub fn model_scales(p: &ParamSet) -> crate::control::ModelScales {
+    crate::control::ModelScales {
+        mass: p.num("MDL_MASS_SCL"),
+        lift: p.num("MDL_CL_SCL"),
+        side_force: p.num("MDL_CY_SCL"),
+        inertia: p.num("MDL_INER_SCL"),
+        control: p.num("MDL_CTRL_SCL"),
+    }
+}
+
+/// The law `CTRL_LAW` names.
+///
+/// # Errors
+/// A code no law is registered under.
+pub fn control_law(
+    p: &ParamSet,
+) -> Result<&'static crate::control::LawSpec, crate::control::LawError> {
+    crate::control::laws::by_code(p.num("CTRL_LAW"))
 }
 
 /// The parameter table as Markdown (the README's copy is checked against it).
@@ -276,6 +295,18 @@ mod tests {
         }
         let opts = plant_options(&ParamSet::defaults());
         assert_eq!(opts, backstep_sitl::PlantOptions::default());
+    }
+
+    /// Every registered law builds from the table's defaults (the table
+    /// holds each law's rows), and the default CTRL_LAW is a known law.
+    #[test]
+    fn every_law_builds_from_the_table() {
+        let p = ParamSet::defaults();
+        for law in crate::control::LAWS {
+            let built = (law.build)(&p).expect("the table holds the law's parameters");
+            assert_eq!(built.name(), law.name);
+        }
+        assert!(control_law(&p).is_ok());
     }
 
     #[test]

@@ -103,4 +103,6 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     real("SR_ATT_TARGET", 10.0, 0.0, 200.0, "Hz", "ATTITUDE_TARGET rate"),
     real("SR_SERVO", 10.0, 0.0, 200.0, "Hz", "SERVO_OUTPUT_RAW rate"),
     real("SR_CTRL_STATE", 20.0, 0.0, 400.0, "Hz", "controller-state message rate"),
+    // --- which control law flies (codes: backstep_control::laws::LAWS)
+    int("CTRL_LAW", 0.0, 0.0, 255.0, "-", "control law code (0 = observer-backstepping)"),
 ];

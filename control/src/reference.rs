@@ -7,7 +7,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::zoh::Zoh2;
+use crate::zoh::Zoh2;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PrefilterGains {

@@ -13,7 +13,7 @@
 //! With the observer error gone, V2 = ½ z1² + ½ z2² has
 //! V̇2 = −c z1² − [1 + κ (∂λ1/∂η1)²] z2² ≤ 0.
 
-use super::reference::Reference;
+use crate::reference::Reference;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChannelGains {

@@ -8,7 +8,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::model::SurfaceLimits;
+use crate::model::SurfaceLimits;
 
 /// ∂M/∂δ (N·m/rad) with the structure of the controller's model: the
 /// elevator moves pitch only, aileron and rudder roll and yaw only.
@@ -98,7 +98,10 @@ impl Allocator for DirectInverse {
 /// for a singular matrix, commands nothing rather than something arbitrary),
 /// and whether any was clamped.
 #[inline]
-fn clamp_to_limits(delta: Option<Vector3<f64>>, limits: &[SurfaceLimits; 3]) -> ([f64; 3], bool) {
+pub(crate) fn clamp_to_limits(
+    delta: Option<Vector3<f64>>,
+    limits: &[SurfaceLimits; 3],
+) -> ([f64; 3], bool) {
     let delta = delta.unwrap_or_else(Vector3::zeros);
     let mut out = [0.0; 3];
     let mut clamped = false;

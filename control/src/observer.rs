@@ -12,7 +12,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::zoh::Zoh2;
+use crate::zoh::Zoh2;
 
 /// Observer tuning.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,97 @@
+//! Building the controller's model from an airframe file. The model copies
+//! what the law, the allocator and the trim need — it does not hold the
+//! plant.
+
+use backstep_airframe::{ActuatorSpec, Airframe, TableError};
+
+use crate::model::{ControllerModel, EngineModel, LateralModel, LongitudinalModel, SurfaceLimits};
+
+/// Why an airframe cannot serve as the controller's model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("airframe {airframe}: table {table}: {source}")]
+pub struct ModelError {
+    pub airframe: String,
+    pub table: &'static str,
+    #[source]
+    pub source: TableError,
+}
+
+impl ControllerModel {
+    /// The model of `af`: C_L(α) and C_m(α) as the airframe's own Hermite
+    /// curves, C_D, C_Yβ and the moment derivatives as its linear tables.
+    ///
+    /// An airframe with an `[ideal]` section (the seed's reduced model)
+    /// gives C_Y(β) = its constant C_Yβ, as the plant uses.
+    ///
+    /// # Errors
+    /// A table column that does not fit its grid.
+    pub fn from_airframe(af: &Airframe) -> Result<ControllerModel, ModelError> {
+        let lon = &af.aero.longitudinal;
+        let lat = &af.aero.lateral;
+        let column = |grid: &backstep_airframe::Grid, v: &[f64], table: &'static str| {
+            grid.check_column(v).map_err(|source| ModelError {
+                airframe: af.name.clone(),
+                table,
+                source,
+            })?;
+            Ok::<_, ModelError>(v.to_vec())
+        };
+        let lon_col = |v: &[f64], t| column(&lon.grid, v, t);
+        let lat_col = |v: &[f64], t| column(&lat.grid, v, t);
+        let cy_beta = match &af.ideal {
+            Some(ideal) => vec![ideal.cy_beta_per_rad; lat.grid.len()],
+            None => lat.cy_beta_per_rad.clone(),
+        };
+        let limits = |a: &ActuatorSpec| SurfaceLimits {
+            min_rad: a.min_rad(),
+            max_rad: a.max_rad(),
+            norm_scale_rad: a.full_scale_rad(),
+        };
+        let m = &af.mass;
+        Ok(ControllerModel {
+            name: af.name.clone(),
+            mass_kg: m.mass_kg,
+            s_ref_m2: af.geometry.s_ref_m2,
+            b_ref_m: af.geometry.b_ref_m,
+            c_ref_m: af.geometry.c_ref_m,
+            inertia_kgm2: m.inertia_tensor_kgm2(),
+            z_thrust_m: af.engine.thrust_line_z_m - af.geometry.z_cg_m,
+            g_mps2: m.g_mps2,
+            engine: EngineModel {
+                max_thrust_n: af.engine.max_thrust_n,
+                tau_s: af.engine.tau_s,
+            },
+            longitudinal: LongitudinalModel {
+                grid: lon.grid.clone(),
+                cl: lon_col(&lon.cl, "cl")?,
+                cl_alpha_per_rad: lon_col(&lon.cl_alpha_per_rad, "cl_alpha")?,
+                cd: lon_col(&lon.cd, "cd")?,
+                cm: lon_col(&lon.cm, "cm")?,
+                cm_alpha_per_rad: lon_col(&lon.cm_alpha_per_rad, "cm_alpha")?,
+                cm_q: lon_col(&lon.cm_q, "cm_q")?,
+                cm_de_per_rad: lon_col(&lon.cm_de_per_rad, "cm_de")?,
+                cl_de_per_rad: lon_col(&lon.cl_de_per_rad, "cl_de")?,
+                cd_de_per_rad: lon_col(&lon.cd_de_per_rad, "cd_de")?,
+            },
+            lateral: LateralModel {
+                grid: lat.grid.clone(),
+                cy_beta_per_rad: lat_col(&cy_beta, "cy_beta")?,
+                cl_beta_per_rad: lat_col(&lat.cl_roll_beta_per_rad, "cl_beta")?,
+                cl_p: lat_col(&lat.cl_roll_p, "cl_p")?,
+                cl_r: lat_col(&lat.cl_roll_r, "cl_r")?,
+                cn_beta_per_rad: lat_col(&lat.cn_beta_per_rad, "cn_beta")?,
+                cn_p: lat_col(&lat.cn_p, "cn_p")?,
+                cn_r: lat_col(&lat.cn_r, "cn_r")?,
+                cl_da_per_rad: lat_col(&lat.cl_roll_da_per_rad, "cl_da")?,
+                cl_dr_per_rad: lat_col(&lat.cl_roll_dr_per_rad, "cl_dr")?,
+                cn_da_per_rad: lat_col(&lat.cn_da_per_rad, "cn_da")?,
+                cn_dr_per_rad: lat_col(&lat.cn_dr_per_rad, "cn_dr")?,
+            },
+            surfaces: [
+                limits(&af.actuators.elevator),
+                limits(&af.actuators.aileron),
+                limits(&af.actuators.rudder),
+            ],
+        })
+    }
+}

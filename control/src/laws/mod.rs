@@ -1,0 +1,73 @@
+//! The control laws, one file each, and the registry that names them: the
+//! parameter `CTRL_LAW` holds a law's code, a maneuver script's
+//! `controller` field its name. Adding a law is its file here, its
+//! parameter rows in the parameter table and one line in [`LAWS`].
+
+pub mod observer_backstepping;
+
+use crate::law::{ControlLaw, LawError, ParamSource};
+
+/// One registered law: its name, its `CTRL_LAW` code and how to build it
+/// from the parameter table.
+#[derive(Debug, Clone, Copy)]
+pub struct LawSpec {
+    pub name: &'static str,
+    pub code: u32,
+    pub build: fn(&dyn ParamSource) -> Result<Box<dyn ControlLaw>, LawError>,
+}
+
+/// Every law the vehicle can fly.
+pub const LAWS: &[LawSpec] = &[LawSpec {
+    name: observer_backstepping::NAME,
+    code: 0,
+    build: observer_backstepping::build,
+}];
+
+fn known() -> String {
+    LAWS.iter()
+        .map(|l| format!("{} = {}", l.code, l.name))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The law called `name`.
+///
+/// # Errors
+/// [`LawError::UnknownName`], listing the known ones.
+pub fn by_name(name: &str) -> Result<&'static LawSpec, LawError> {
+    LAWS.iter()
+        .find(|l| l.name == name)
+        .ok_or_else(|| LawError::UnknownName(name.to_string(), known()))
+}
+
+/// The law with `CTRL_LAW` code `code`.
+///
+/// # Errors
+/// [`LawError::UnknownCode`], listing the known ones.
+pub fn by_code(code: f64) -> Result<&'static LawSpec, LawError> {
+    LAWS.iter()
+        .find(|l| f64::from(l.code) == code)
+        .ok_or_else(|| LawError::UnknownCode(code, known()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_codes_are_unique_and_unknown_ones_are_refused() {
+        for (i, a) in LAWS.iter().enumerate() {
+            for b in &LAWS[i + 1..] {
+                assert!(a.name != b.name && a.code != b.code, "{a:?} vs {b:?}");
+            }
+            assert_eq!(by_name(a.name).map(|l| l.code).ok(), Some(a.code));
+            assert_eq!(
+                by_code(f64::from(a.code)).map(|l| l.name).ok(),
+                Some(a.name)
+            );
+        }
+        let e = by_name("pid").expect_err("not registered");
+        assert!(e.to_string().contains("observer-backstepping"), "{e}");
+        assert!(by_code(99.0).is_err());
+    }
+}

@@ -1,0 +1,343 @@
+//! The observer-backstepping law (DESIGN.md §2): two high-gain observers,
+//! two reference prefilters, the α and β backstepping laws and the p_s law.
+//!
+//! ```text
+//! setpoints ─► prefilters ─► r, ṙ, r̈ ─┐
+//! α, β ──────► observers ──► α̂, q̂_s, β̂, r̂_s ─► α / β laws ─► u2, u3 ─┐
+//! gyros ─────► p_s ────────────────────────────► p_s law ───► u1 ──┴─► (saturate) u = ω̇_s
+//! ```
+
+use crate::backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput};
+use crate::law::{required, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
+use crate::observer::{Observer, ObserverGains};
+use crate::reference::{Prefilter, PrefilterGains};
+use crate::{frames, Measurements, Setpoint};
+
+/// The registry's name of this law.
+pub const NAME: &str = "observer-backstepping";
+
+/// Every tunable of the law (from the parameter table).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlGains {
+    pub c_alpha: f64,
+    pub c_beta: f64,
+    pub c_ps: f64,
+    pub kappa: f64,
+    pub observer: ObserverGains,
+    /// |u| limits [p, q, r] (rad/s²)
+    pub u_max_radps2: [f64; 3],
+    pub prefilter: PrefilterGains,
+    pub loop_hz: f64,
+}
+
+impl ControlGains {
+    /// The seed's gains (c_α 75, c_β 50, c_ps 25, γ 1, ε 0.001, κ 1) at
+    /// 10 kHz, with generous u limits.
+    pub fn seed() -> Self {
+        Self {
+            c_alpha: 75.0,
+            c_beta: 50.0,
+            c_ps: 25.0,
+            kappa: 1.0,
+            observer: ObserverGains {
+                eps_s: 0.001,
+                gamma: 1.0,
+                a1: 2.0,
+            },
+            u_max_radps2: [100.0, 100.0, 100.0],
+            prefilter: PrefilterGains {
+                wn_radps: 6.0,
+                zeta: 0.9,
+            },
+            loop_hz: 10_000.0,
+        }
+    }
+
+    /// The gains the parameter table holds (BS_*, OBS_*, U_MAX_*, REF_*,
+    /// LOOP_HZ).
+    ///
+    /// # Errors
+    /// A parameter of the law is not in the table.
+    pub fn from_params(p: &dyn ParamSource) -> Result<Self, LawError> {
+        let v = |name: &'static str| required(p, NAME, name);
+        Ok(Self {
+            c_alpha: v("BS_C_ALPHA")?,
+            c_beta: v("BS_C_BETA")?,
+            c_ps: v("BS_C_PS")?,
+            kappa: v("BS_KAPPA")?,
+            observer: ObserverGains {
+                eps_s: v("OBS_EPS")?,
+                gamma: v("OBS_GAMMA")?,
+                a1: v("OBS_A1")?,
+            },
+            u_max_radps2: [v("U_MAX_P")?, v("U_MAX_Q")?, v("U_MAX_R")?],
+            prefilter: PrefilterGains {
+                wn_radps: v("REF_WN")?,
+                zeta: v("REF_ZETA")?,
+            },
+            loop_hz: v("LOOP_HZ")?,
+        })
+    }
+
+    pub fn dt_s(&self) -> f64 {
+        1.0 / self.loop_hz
+    }
+}
+
+/// The signals the law publishes, in the order it fills them (run.csv's
+/// columns): for α and β the prefiltered r, ṙ, r̈, the measurement y the
+/// observer was fed, ŷ, η̂2 (q̂_s for α, −r̂_s for β), f and f′ as the law
+/// evaluated them, z1, z2; then p_s from the gyros.
+pub const SIGNALS: &[&str] = &[
+    "alpha_r_rad",
+    "alpha_rdot_radps",
+    "alpha_rddot_radps2",
+    "alpha_y_rad",
+    "alpha_yhat_rad",
+    "qs_hat_radps",
+    "alpha_f_radps",
+    "alpha_fprime_1ps",
+    "alpha_z1_rad",
+    "alpha_z2_radps",
+    "beta_r_rad",
+    "beta_rdot_radps",
+    "beta_rddot_radps2",
+    "beta_y_rad",
+    "beta_yhat_rad",
+    "minus_rs_hat_radps",
+    "beta_f_radps",
+    "beta_fprime_1ps",
+    "beta_z1_rad",
+    "beta_z2_radps",
+    "ps_radps",
+];
+
+/// Signals per channel in [`SIGNALS`].
+const CHANNEL_SIGNALS: usize = 10;
+
+/// One channel's observer input of the computed step: (y, f(y), applied u).
+#[derive(Debug, Clone, Copy, Default)]
+struct ObserverInput {
+    y: f64,
+    f: f64,
+    u: f64,
+}
+
+/// The observer-backstepping law.
+#[derive(Debug, Clone)]
+pub struct ObserverBackstepping {
+    gains: ControlGains,
+    obs_alpha: Observer,
+    obs_beta: Observer,
+    ref_alpha: Prefilter,
+    ref_beta: Prefilter,
+    /// the α and β observers' inputs of the last computed step
+    pending: [ObserverInput; 2],
+}
+
+/// The registry's constructor.
+///
+/// # Errors
+/// A parameter of the law is not in the table.
+pub fn build(p: &dyn ParamSource) -> Result<Box<dyn ControlLaw>, LawError> {
+    Ok(Box::new(ObserverBackstepping::new(
+        &ControlGains::from_params(p)?,
+    )))
+}
+
+/// Saturation to ±lim (lim ≥ 0, as the parameters allow).
+#[inline]
+fn sat(v: f64, lim: f64) -> f64 {
+    v.clamp(-lim, lim)
+}
+
+impl ObserverBackstepping {
+    pub fn new(gains: &ControlGains) -> Self {
+        let dt = gains.dt_s();
+        Self {
+            gains: *gains,
+            obs_alpha: Observer::new(gains.observer, dt),
+            obs_beta: Observer::new(gains.observer, dt),
+            ref_alpha: Prefilter::new(gains.prefilter, dt),
+            ref_beta: Prefilter::new(gains.prefilter, dt),
+            pending: [ObserverInput::default(); 2],
+        }
+    }
+
+    pub fn gains(&self) -> &ControlGains {
+        &self.gains
+    }
+
+    /// New gains between two steps; the discretisations are recomputed only
+    /// when the observer, prefilter or loop rate changed. States are kept.
+    pub fn set_gains(&mut self, gains: &ControlGains) {
+        let dt = gains.dt_s();
+        self.obs_alpha.retune(gains.observer, dt);
+        self.obs_beta.retune(gains.observer, dt);
+        self.ref_alpha.retune(gains.prefilter, dt);
+        self.ref_beta.retune(gains.prefilter, dt);
+        self.gains = *gains;
+    }
+
+    /// Put the prefilters at rest on the given references (for a reference
+    /// that is already where it should be, e.g. a study of the error
+    /// dynamics from an offset).
+    pub fn reset_reference(&mut self, alpha_rad: f64, beta_rad: f64) {
+        self.ref_alpha.reset(alpha_rad);
+        self.ref_beta.reset(beta_rad);
+    }
+
+    /// The α and β observers (their gains and discretisations).
+    pub fn observers(&self) -> (&Observer, &Observer) {
+        (&self.obs_alpha, &self.obs_beta)
+    }
+
+    /// Observer estimates [α̂, q̂_s, β̂, r̂_s].
+    pub fn estimates(&self) -> [f64; 4] {
+        [
+            self.obs_alpha.eta1_hat(),
+            self.obs_alpha.eta2_hat(),
+            self.obs_beta.eta1_hat(),
+            -self.obs_beta.eta2_hat(),
+        ]
+    }
+}
+
+/// One channel: observer, prefilter and backstepping law on η̇1 = f + η2,
+/// η̇2 = u; fills the channel's signals and returns (u unsaturated, u
+/// saturated).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn channel(
+    c: f64,
+    kappa: f64,
+    obs: &Observer,
+    reference: &Prefilter,
+    r_cmd: f64,
+    y: f64,
+    (f, f_prime): (f64, f64),
+    u_max: f64,
+    out: &mut [f64],
+) -> (f64, f64) {
+    let r = reference.current(r_cmd);
+    let law = channel_law(
+        &ChannelGains { c, kappa },
+        &ChannelInput {
+            y,
+            eta1_hat: obs.eta1_hat(),
+            eta2_hat: obs.eta2_hat(),
+            f,
+            f_prime,
+            k02: obs.k02(),
+            reference: r,
+        },
+    );
+    out.copy_from_slice(&[
+        r.r,
+        r.r_dot,
+        r.r_ddot,
+        y,
+        obs.eta1_hat(),
+        obs.eta2_hat(),
+        f,
+        f_prime,
+        law.z1,
+        law.z2,
+    ]);
+    (law.u, sat(law.u, u_max))
+}
+
+impl ControlLaw for ObserverBackstepping {
+    fn name(&self) -> &'static str {
+        NAME
+    }
+
+    fn signals(&self) -> &'static [&'static str] {
+        SIGNALS
+    }
+
+    fn set_params(&mut self, params: &dyn ParamSource) -> Result<(), LawError> {
+        self.set_gains(&ControlGains::from_params(params)?);
+        Ok(())
+    }
+
+    /// Observers at the measured α, β (rates from the gyros), prefilters at
+    /// rest on them.
+    fn reset(&mut self, m: &Measurements) {
+        let ws = frames::body_to_stab_rates(m.alpha_rad, &m.omega_body_radps.into());
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        self.obs_alpha.reset(finite(m.alpha_rad), finite(ws.y));
+        self.obs_beta.reset(finite(m.beta_rad), finite(-ws.z));
+        self.ref_alpha.reset(finite(m.alpha_rad));
+        self.ref_beta.reset(finite(m.beta_rad));
+    }
+
+    #[inline]
+    fn compute(&mut self, x: &LawInput, sp: &Setpoint, signals: &mut [f64]) -> LawCommand {
+        let g = &self.gains;
+        let m = x.measurements;
+        let c = x.coefficients;
+        let (alpha_sig, rest) = signals.split_at_mut(CHANNEL_SIGNALS);
+        let (beta_sig, rest) = rest.split_at_mut(CHANNEL_SIGNALS);
+
+        // α channel: η = [α, q_s], u = u2
+        let fa = x.model.f_alpha_at(x.condition, c.cl, c.cl_alpha_per_rad);
+        let (u2_raw, u2) = channel(
+            g.c_alpha,
+            g.kappa,
+            &self.obs_alpha,
+            &self.ref_alpha,
+            sp.alpha_rad,
+            m.alpha_rad,
+            fa,
+            g.u_max_radps2[1],
+            alpha_sig,
+        );
+        // β channel: η = [β, −r_s], u = −u3
+        let fb = x.model.f_beta_at(x.condition, c.cy_beta_per_rad);
+        let (v_raw, v_beta) = channel(
+            g.c_beta,
+            g.kappa,
+            &self.obs_beta,
+            &self.ref_beta,
+            sp.beta_rad,
+            m.beta_rad,
+            fb,
+            g.u_max_radps2[2],
+            beta_sig,
+        );
+        let ps = x.omega_stab_radps.x;
+        rest[0] = ps;
+        let u1_raw = roll_rate_law(g.c_ps, sp.ps_radps, ps);
+        let u1 = sat(u1_raw, g.u_max_radps2[0]);
+
+        self.pending = [
+            ObserverInput {
+                y: m.alpha_rad,
+                f: fa.0,
+                u: u2,
+            },
+            ObserverInput {
+                y: m.beta_rad,
+                f: fb.0,
+                u: v_beta,
+            },
+        ];
+        LawCommand::StabAccel {
+            u_radps2: [u1, u2, -v_beta],
+            saturated: [u1 != u1_raw, u2 != u2_raw, v_beta != v_raw],
+            // α̇ from the estimated q_s and the model's f_α
+            alpha_dot_radps: self.obs_alpha.eta2_hat() + fa.0,
+        }
+    }
+
+    /// The observers advance with the applied (saturated) inputs, the
+    /// prefilters with the held commands.
+    fn commit(&mut self, sp: &Setpoint) {
+        let [a, b] = self.pending;
+        self.obs_alpha.update(a.y, a.f, a.u);
+        self.obs_beta.update(b.y, b.f, b.u);
+        self.ref_alpha.advance(sp.alpha_rad);
+        self.ref_beta.advance(sp.beta_rad);
+    }
+}
