@@ -381,13 +381,7 @@ mod tests {
                 Signal::Time => t,
                 Signal::CmdAlpha | Signal::CmdPs | Signal::RAlpha => c,
                 Signal::Alpha | Signal::Ps | Signal::AlphaHat => y,
-                Signal::Mode => {
-                    if t >= 1.5 {
-                        FAILSAFE_MODE
-                    } else {
-                        0.0
-                    }
-                }
+                Signal::Mode if t >= 1.5 => FAILSAFE_MODE,
                 _ => 0.0,
             });
             tr.push(&row);

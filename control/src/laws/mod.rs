@@ -7,13 +7,16 @@ pub mod observer_backstepping;
 
 use crate::law::{ControlLaw, LawError, ParamSource};
 
+/// How the registry builds a law from the parameter table.
+pub type BuildLaw = fn(&dyn ParamSource) -> Result<Box<dyn ControlLaw>, LawError>;
+
 /// One registered law: its name, its `CTRL_LAW` code and how to build it
 /// from the parameter table.
 #[derive(Debug, Clone, Copy)]
 pub struct LawSpec {
     pub name: &'static str,
     pub code: u32,
-    pub build: fn(&dyn ParamSource) -> Result<Box<dyn ControlLaw>, LawError>,
+    pub build: BuildLaw,
 }
 
 /// Every law the vehicle can fly.
