@@ -1,0 +1,802 @@
+//! What a received message asks for (DESIGN.md §4): the parameter protocol,
+//! commands, setpoints, manual control and stream rates.
+//!
+//! [`Router::handle`] decides, and holds the only state the decision needs
+//! (the network side's parameter set and when the last parameter list went
+//! out); it touches no socket and no channel. The transport carries out the
+//! [`Routed`] steps it returns, in order.
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use mavlink::MessageData;
+
+use super::{SetpointIn, VehicleRequest};
+use crate::link::dialect::{apm, backstep, command_ack_raw, Msg, RawCommand, Received, SYSTEM_ID};
+use crate::link::param_server::{
+    addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome,
+};
+use crate::params::{self, ParamSet};
+
+/// A PARAM_REQUEST_LIST this soon after the last one is already answered by
+/// the list just queued (every GCS gets every message): a burst of them
+/// must not flood the answer queue and crowd out other replies.
+pub const LIST_COALESCE: Duration = Duration::from_millis(250);
+
+/// One step the link takes for a received message.
+// Most steps are replies: boxing the message would cost an allocation each.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub enum Routed {
+    /// Send to every ground station now.
+    Reply(Msg),
+    /// The newest setpoint, for the control loop.
+    Setpoint(SetpointIn),
+    /// The newest MANUAL_CONTROL, for the control loop.
+    Manual(apm::MANUAL_CONTROL_DATA),
+    /// A request only the control loop can answer. When its queue is full, a
+    /// command is answered MAV_RESULT_TEMPORARILY_REJECTED.
+    Vehicle(VehicleRequest),
+    /// The router's new parameter set: hand it to the control loop, write
+    /// the `.parm` file, then send `replies` (an "accepted" goes out only
+    /// once the file holds the value).
+    NewParams { params: ParamSet, replies: Vec<Msg> },
+    /// MAV_CMD_PREFLIGHT_STORAGE param1 (0 load, 1 save, 2 reset), done by
+    /// the `.parm` writer; its COMMAND_ACK goes to `from`.
+    Storage { action: u8, from: (u8, u8) },
+}
+
+/// The network side's parameter values, shared by the router and the
+/// `.parm` writer (which replaces them on load and reset).
+#[derive(Debug, Clone)]
+pub(super) struct SharedParams(Arc<Mutex<ParamServer>>);
+
+impl SharedParams {
+    fn new(params: ParamSet) -> Self {
+        Self(Arc::new(Mutex::new(ParamServer::new(params))))
+    }
+
+    fn with<T>(&self, f: impl FnOnce(&mut ParamServer) -> T) -> T {
+        match self.0.lock() {
+            Ok(mut s) => f(&mut s),
+            Err(poisoned) => f(&mut poisoned.into_inner()),
+        }
+    }
+
+    pub(super) fn current(&self) -> ParamSet {
+        self.with(|s| s.params().clone())
+    }
+
+    pub(super) fn replace(&self, params: ParamSet) {
+        self.with(|s| s.replace(params));
+    }
+}
+
+/// Decides what each received message asks for.
+#[derive(Debug)]
+pub struct Router {
+    params: SharedParams,
+    /// When the last PARAM_REQUEST_LIST was answered (see [`LIST_COALESCE`]).
+    last_list: Option<Instant>,
+}
+
+impl Router {
+    pub fn new(params: ParamSet) -> Self {
+        Self {
+            params: SharedParams::new(params),
+            last_list: None,
+        }
+    }
+
+    /// The parameter set the router answers from.
+    pub fn params(&self) -> ParamSet {
+        self.params.current()
+    }
+
+    pub(super) fn shared_params(&self) -> SharedParams {
+        self.params.clone()
+    }
+
+    /// The steps for message `r`, received at `now`. Replies are addressed
+    /// to its sender (system, component) where the message's definition
+    /// asks for a target.
+    #[allow(deprecated)] // SET_MODE: MAVProxy still sends it
+    pub fn handle(&mut self, r: Received, now: Instant) -> Vec<Routed> {
+        let sender = (
+            u8::try_from(r.header.system_id).unwrap_or(0),
+            r.header.component_id,
+        );
+        if let Msg::Std(apm::MavMessage::PARAM_REQUEST_LIST(l)) = &r.msg {
+            if addressed_to_us(l.target_system, l.target_component) {
+                if self
+                    .last_list
+                    .is_some_and(|t| now.saturating_duration_since(t) < LIST_COALESCE)
+                {
+                    return Vec::new();
+                }
+                self.last_list = Some(now);
+            }
+        }
+        if let Some(action) = self.params.with(|s| s.handle_from(&r.msg, sender)) {
+            return match action {
+                ParamAction::Reply(msgs) => replies(msgs),
+                ParamAction::Set(SetOutcome::Accepted { params, reply }) => {
+                    vec![self.accept(params, vec![*reply])]
+                }
+                ParamAction::Set(SetOutcome::Refused {
+                    replies: msgs,
+                    reason,
+                }) => {
+                    tracing::warn!("param set refused: {reason}");
+                    replies(msgs)
+                }
+            };
+        }
+        match r.msg {
+            Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(sp))
+                if addressed_to_us(sp.target_system, sp.target_component) =>
+            {
+                vec![Routed::Setpoint(SetpointIn {
+                    data: sp,
+                    received: now,
+                })]
+            }
+            Msg::Std(apm::MavMessage::MANUAL_CONTROL(m))
+                if m.target == 0 || m.target == SYSTEM_ID =>
+            {
+                vec![Routed::Manual(m)]
+            }
+            Msg::Std(apm::MavMessage::SET_MODE(m)) if m.target_system == SYSTEM_ID => {
+                vec![Routed::Vehicle(VehicleRequest::SetMode {
+                    base_mode: m.base_mode.bits(),
+                    custom_mode: m.custom_mode,
+                })]
+            }
+            Msg::Std(apm::MavMessage::COMMAND_LONG(c))
+                if addressed_to_us(c.target_system, c.target_component) =>
+            {
+                let p = [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ];
+                self.command(c.command, p, sender)
+            }
+            Msg::Std(apm::MavMessage::COMMAND_INT(c))
+                if addressed_to_us(c.target_system, c.target_component) =>
+            {
+                let p = [
+                    c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                ];
+                self.command(c.command, p, sender)
+            }
+            Msg::Raw(f) => {
+                // A COMMAND_LONG / COMMAND_INT the typed decode refused: a
+                // command id outside MavCmd (or, COMMAND_INT, an unknown
+                // frame). Answered with the id as sent; one for another
+                // system or component is not ours to answer.
+                let Some(c) = RawCommand::from_frame(&f) else {
+                    return Vec::new();
+                };
+                if !addressed_to_us(c.target_system, c.target_component) {
+                    return Vec::new();
+                }
+                let known = <apm::MavCmd as num_traits::FromPrimitive>::from_u16(c.command);
+                let result = if known.is_some() {
+                    apm::MavResult::MAV_RESULT_DENIED
+                } else {
+                    apm::MavResult::MAV_RESULT_UNSUPPORTED
+                };
+                tracing::debug!("command {} answered {result:?}", c.command);
+                vec![Routed::Reply(command_ack_raw(
+                    c.command, result, sender.0, sender.1,
+                ))]
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// `params` becomes the router's set at once (later reads answer from
+    /// it); the rest is [`Routed::NewParams`].
+    fn accept(&mut self, params: ParamSet, replies: Vec<Msg>) -> Routed {
+        self.params.replace(params.clone());
+        Routed::NewParams { params, replies }
+    }
+
+    #[allow(deprecated)]
+    fn command(&mut self, command: apm::MavCmd, p: [f32; 7], from: (u8, u8)) -> Vec<Routed> {
+        use apm::MavCmd as C;
+        use apm::MavResult as R;
+        let to_vehicle = || {
+            vec![Routed::Vehicle(VehicleRequest::Command {
+                command,
+                params: p,
+                from,
+            })]
+        };
+        let version = || {
+            vec![
+                Routed::Reply(autopilot_version()),
+                Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+            ]
+        };
+        match command {
+            C::MAV_CMD_DO_SET_MODE
+            | C::MAV_CMD_COMPONENT_ARM_DISARM
+            | C::MAV_CMD_DO_CHANGE_SPEED => to_vehicle(),
+            C::MAV_CMD_REQUEST_MESSAGE => {
+                if p[0] == apm::AUTOPILOT_VERSION_DATA::ID as f32 {
+                    version()
+                } else {
+                    to_vehicle()
+                }
+            }
+            C::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => version(),
+            C::MAV_CMD_PREFLIGHT_STORAGE => {
+                let action = p[0];
+                if action.fract() == 0.0 && (0.0..=2.0).contains(&action) {
+                    vec![Routed::Storage {
+                        action: action as u8,
+                        from,
+                    }]
+                } else {
+                    vec![Routed::Reply(ack(command, R::MAV_RESULT_DENIED, from))]
+                }
+            }
+            C::MAV_CMD_SET_MESSAGE_INTERVAL => self.set_interval(p, from),
+            _ => vec![Routed::Reply(ack(command, R::MAV_RESULT_UNSUPPORTED, from))],
+        }
+    }
+
+    /// MAV_CMD_SET_MESSAGE_INTERVAL sets the message's SR_* parameter, so the
+    /// parameter and the actual rate never disagree.
+    fn set_interval(&mut self, p: [f32; 7], from: (u8, u8)) -> Vec<Routed> {
+        use apm::MavResult as R;
+        let command = apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL;
+        let denied = || vec![Routed::Reply(ack(command, R::MAV_RESULT_DENIED, from))];
+        let id = p[0];
+        let interval_us = p[1];
+        let name = (id.fract() == 0.0 && id >= 0.0)
+            .then(|| rate_param(id as u32))
+            .flatten();
+        let Some(name) = name else {
+            return denied();
+        };
+        let hz = if interval_us == -1.0 {
+            Some(0.0)
+        } else if interval_us == 0.0 {
+            params::index_of(name).map(|i| params::specs()[i].default)
+        } else if interval_us.is_finite() && interval_us > 0.0 {
+            Some(1e6 / interval_us)
+        } else {
+            None
+        };
+        let mut next = self.params.current();
+        match hz.map(|hz| next.set(name, hz)) {
+            Some(Ok(i)) => {
+                let reply = ParamServer::new(next.clone()).param_value(i);
+                vec![
+                    Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+                    self.accept(next, reply.into_iter().collect()),
+                ]
+            }
+            Some(Err(e)) => {
+                let mut out = denied();
+                out.extend(replies(statustext(
+                    apm::MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("message interval refused: {e}"),
+                )));
+                out
+            }
+            None => denied(),
+        }
+    }
+}
+
+fn replies(msgs: Vec<Msg>) -> Vec<Routed> {
+    msgs.into_iter().map(Routed::Reply).collect()
+}
+
+/// COMMAND_ACK for `command`, addressed to `to` = (system, component) of
+/// the command's sender, as the message's definition asks of its
+/// target_system / target_component.
+pub fn ack(command: apm::MavCmd, result: apm::MavResult, to: (u8, u8)) -> Msg {
+    Msg::Std(apm::MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+        command,
+        result,
+        target_system: to.0,
+        target_component: to.1,
+        ..apm::COMMAND_ACK_DATA::default()
+    }))
+}
+
+/// AUTOPILOT_VERSION with the capability bits this vehicle implements.
+pub fn autopilot_version() -> Msg {
+    let v = |s: &str| s.parse::<u32>().unwrap_or(0);
+    let flight_sw_version = (v(env!("CARGO_PKG_VERSION_MAJOR")) << 24)
+        | (v(env!("CARGO_PKG_VERSION_MINOR")) << 16)
+        | (v(env!("CARGO_PKG_VERSION_PATCH")) << 8)
+        | 255; // FIRMWARE_VERSION_TYPE_OFFICIAL
+    Msg::Std(apm::MavMessage::AUTOPILOT_VERSION(
+        apm::AUTOPILOT_VERSION_DATA {
+            capabilities: apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+            flight_sw_version,
+            uid: 0xB5_0001,
+            ..apm::AUTOPILOT_VERSION_DATA::default()
+        },
+    ))
+}
+
+/// The SR_* parameter that sets a message's rate.
+pub fn rate_param(message_id: u32) -> Option<&'static str> {
+    Some(match message_id {
+        1 => "SR_SYS_STATUS",
+        30 => "SR_ATTITUDE",
+        11020 => "SR_AOA_SSA",
+        74 => "SR_VFR_HUD",
+        33 => "SR_GPI",
+        83 => "SR_ATT_TARGET",
+        36 => "SR_SERVO",
+        42901 => "SR_CTRL_STATE",
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use mavlink::{MavHeader, MavlinkVersion};
+
+    use super::*;
+    use crate::link::dialect::{char_array, char_array_str, RawFrame};
+
+    /// The ground station the tests speak as (system, component).
+    const GCS: (u8, u8) = (255, 190);
+
+    fn from_gcs(msg: Msg) -> Received {
+        Received {
+            header: MavHeader {
+                system_id: u32::from(GCS.0),
+                component_id: GCS.1,
+                sequence: 0,
+            },
+            version: MavlinkVersion::V2,
+            msg,
+        }
+    }
+
+    fn router() -> Router {
+        Router::new(ParamSet::defaults())
+    }
+
+    fn handle(r: &mut Router, msg: apm::MavMessage) -> Vec<Routed> {
+        r.handle(from_gcs(Msg::Std(msg)), Instant::now())
+    }
+
+    /// The messages of the `Reply` steps, and whether any step was another kind.
+    fn only_replies(steps: Vec<Routed>) -> Vec<apm::MavMessage> {
+        steps
+            .into_iter()
+            .map(|s| match s {
+                Routed::Reply(Msg::Std(m)) => m,
+                other => panic!("not a standard reply: {other:?}"),
+            })
+            .collect()
+    }
+
+    fn param_value(m: &apm::MavMessage) -> &apm::PARAM_VALUE_DATA {
+        match m {
+            apm::MavMessage::PARAM_VALUE(v) => v,
+            other => panic!("not a PARAM_VALUE: {other:?}"),
+        }
+    }
+
+    fn command_long(command: apm::MavCmd, params: [f32; 7]) -> apm::MavMessage {
+        let [param1, param2, param3, param4, param5, param6, param7] = params;
+        apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            param1,
+            param2,
+            param3,
+            param4,
+            param5,
+            param6,
+            param7,
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        })
+    }
+
+    fn the_ack(m: &apm::MavMessage) -> &apm::COMMAND_ACK_DATA {
+        match m {
+            apm::MavMessage::COMMAND_ACK(a) => a,
+            other => panic!("not a COMMAND_ACK: {other:?}"),
+        }
+    }
+
+    fn list_request() -> apm::MavMessage {
+        apm::MavMessage::PARAM_REQUEST_LIST(apm::PARAM_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+        })
+    }
+
+    fn read_request(index: i16, name: &str) -> apm::MavMessage {
+        apm::MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+            param_index: index,
+            target_system: 1,
+            target_component: 1,
+            param_id: char_array(name),
+        })
+    }
+
+    fn set_request(name: &str, value: f32) -> apm::MavMessage {
+        apm::MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: char_array(name),
+            param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+        })
+    }
+
+    #[test]
+    fn a_list_request_streams_every_parameter_with_one_count_and_table_indices() {
+        let mut r = router();
+        let replies = only_replies(handle(&mut r, list_request()));
+        let count = params::specs().len();
+        assert_eq!(replies.len(), count);
+        for (i, m) in replies.iter().enumerate() {
+            let v = param_value(m);
+            assert_eq!(usize::from(v.param_index), i);
+            assert_eq!(usize::from(v.param_count), count);
+            assert_eq!(
+                char_array_str(&v.param_id).as_deref(),
+                Some(params::specs()[i].name)
+            );
+            assert_eq!(v.param_type, apm::MavParamType::MAV_PARAM_TYPE_REAL32);
+        }
+    }
+
+    #[test]
+    fn a_list_request_within_the_coalescing_window_is_already_answered() {
+        let mut r = router();
+        let t0 = Instant::now();
+        let list = || from_gcs(Msg::Std(list_request()));
+        assert!(!r.handle(list(), t0).is_empty());
+        assert!(r.handle(list(), t0 + LIST_COALESCE / 2).is_empty());
+        let again = r.handle(list(), t0 + LIST_COALESCE + Duration::from_millis(1));
+        assert_eq!(again.len(), params::specs().len());
+    }
+
+    #[test]
+    fn a_read_request_answers_by_index_and_by_name() {
+        let mut r = router();
+        let count = params::specs().len();
+        for i in [0, count / 2, count - 1] {
+            let replies = only_replies(handle(&mut r, read_request(i as i16, "")));
+            let [m] = replies.as_slice() else {
+                panic!("one PARAM_VALUE expected, got {replies:?}")
+            };
+            assert_eq!(usize::from(param_value(m).param_index), i);
+        }
+        let replies = only_replies(handle(&mut r, read_request(-1, "LOOP_HZ")));
+        let [m] = replies.as_slice() else {
+            panic!("one PARAM_VALUE expected, got {replies:?}")
+        };
+        let v = param_value(m);
+        assert_eq!(
+            Some(usize::from(v.param_index)),
+            params::index_of("LOOP_HZ")
+        );
+        assert_eq!(Some(v.param_value), ParamSet::defaults().get("LOOP_HZ"));
+    }
+
+    #[test]
+    fn a_read_of_no_parameter_is_a_param_error_to_the_sender() {
+        let mut r = router();
+        let count = params::specs().len() as i16;
+        for req in [read_request(count, ""), read_request(-1, "NO_SUCH_PARAM")] {
+            let replies = only_replies(handle(&mut r, req));
+            let e = replies
+                .iter()
+                .find_map(|m| match m {
+                    apm::MavMessage::PARAM_ERROR(e) => Some(e),
+                    _ => None,
+                })
+                .expect("a PARAM_ERROR");
+            assert_eq!(e.error, apm::MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST);
+            assert_eq!((e.target_system, e.target_component), GCS);
+            assert!(replies
+                .iter()
+                .any(|m| matches!(m, apm::MavMessage::STATUSTEXT(_))));
+        }
+    }
+
+    #[test]
+    fn an_accepted_set_becomes_the_routers_value_and_is_written_before_its_answer() {
+        let mut r = router();
+        let steps = handle(&mut r, set_request("ALPHA_MAX", 12.0));
+        let [Routed::NewParams { params, replies }] = steps.as_slice() else {
+            panic!("one NewParams step expected, got {steps:?}")
+        };
+        assert_eq!(params.get("ALPHA_MAX"), Some(12.0));
+        let [Msg::Std(m)] = replies.as_slice() else {
+            panic!("the PARAM_VALUE waits for the write: {replies:?}")
+        };
+        assert_eq!(param_value(m).param_value, 12.0);
+        // later reads answer from the new set
+        assert_eq!(r.params().get("ALPHA_MAX"), Some(12.0));
+        let read = only_replies(handle(&mut r, read_request(-1, "ALPHA_MAX")));
+        assert_eq!(param_value(&read[0]).param_value, 12.0);
+    }
+
+    #[test]
+    fn a_refused_set_answers_the_current_value_and_a_param_error() {
+        let mut r = router();
+        let spec = &params::specs()[params::index_of("ALPHA_MAX").expect("in the table")];
+        let old = ParamSet::defaults().get("ALPHA_MAX");
+        let cases = [
+            ("ALPHA_MAX", f32::NAN),
+            ("ALPHA_MAX", f32::INFINITY),
+            ("ALPHA_MAX", spec.max + 1.0),
+            ("ALPHA_MAX", spec.min - 1.0),
+            ("NO_SUCH_PARAM", 1.0),
+        ];
+        for (name, value) in cases {
+            let replies = only_replies(handle(&mut r, set_request(name, value)));
+            let error = replies
+                .iter()
+                .find_map(|m| match m {
+                    apm::MavMessage::PARAM_ERROR(e) => Some(e),
+                    _ => None,
+                })
+                .unwrap_or_else(|| panic!("{name} = {value}: no PARAM_ERROR"));
+            assert_eq!(
+                (error.target_system, error.target_component),
+                GCS,
+                "{name} = {value}"
+            );
+            let current: Vec<f32> = replies
+                .iter()
+                .filter_map(|m| match m {
+                    apm::MavMessage::PARAM_VALUE(v) => Some(v.param_value),
+                    _ => None,
+                })
+                .collect();
+            if name == "NO_SUCH_PARAM" {
+                assert!(current.is_empty(), "an unknown name has no value");
+                assert_eq!(
+                    error.error,
+                    apm::MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST
+                );
+            } else {
+                assert_eq!(current, [old.expect("a default")], "{name} = {value}");
+                assert_eq!(
+                    error.error,
+                    apm::MavParamError::MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+                );
+            }
+            assert!(replies
+                .iter()
+                .any(|m| matches!(m, apm::MavMessage::STATUSTEXT(_))));
+        }
+        assert_eq!(r.params(), ParamSet::defaults(), "nothing changed");
+    }
+
+    #[test]
+    fn an_unsupported_command_is_acked_unsupported_to_its_sender() {
+        let mut r = router();
+        let takeoff = apm::MavCmd::MAV_CMD_NAV_TAKEOFF;
+        let replies = only_replies(handle(&mut r, command_long(takeoff, [0.0; 7])));
+        let [m] = replies.as_slice() else {
+            panic!("one COMMAND_ACK expected, got {replies:?}")
+        };
+        let a = the_ack(m);
+        assert_eq!(a.command, takeoff);
+        assert_eq!(a.result, apm::MavResult::MAV_RESULT_UNSUPPORTED);
+        assert_eq!((a.target_system, a.target_component), GCS);
+    }
+
+    #[test]
+    fn a_command_id_outside_mav_cmd_is_acked_unsupported_with_its_id() {
+        let mut r = router();
+        let mut payload = vec![0u8; 33];
+        payload[28..30].copy_from_slice(&39_999u16.to_le_bytes());
+        payload[30] = 1;
+        let frame = RawFrame {
+            message_id: apm::COMMAND_LONG_DATA::ID,
+            payload,
+        };
+        let steps = r.handle(from_gcs(Msg::Raw(frame.clone())), Instant::now());
+        let [Routed::Reply(reply)] = steps.as_slice() else {
+            panic!("one reply expected, got {steps:?}")
+        };
+        assert_eq!(
+            *reply,
+            command_ack_raw(39_999, apm::MavResult::MAV_RESULT_UNSUPPORTED, GCS.0, GCS.1)
+        );
+        // one for another system is not ours to answer
+        let mut other = frame;
+        other.payload[30] = 7;
+        assert!(r
+            .handle(from_gcs(Msg::Raw(other)), Instant::now())
+            .is_empty());
+    }
+
+    #[test]
+    fn mode_arm_and_speed_commands_go_to_the_control_loop_with_their_sender() {
+        let mut r = router();
+        for command in [
+            apm::MavCmd::MAV_CMD_DO_SET_MODE,
+            apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            apm::MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+        ] {
+            let p = [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            let steps = handle(&mut r, command_long(command, p));
+            let [Routed::Vehicle(req)] = steps.as_slice() else {
+                panic!("{command:?}: one vehicle request expected, got {steps:?}")
+            };
+            assert_eq!(
+                *req,
+                VehicleRequest::Command {
+                    command,
+                    params: p,
+                    from: GCS
+                }
+            );
+        }
+    }
+
+    #[test]
+    fn a_request_for_autopilot_version_is_answered_by_the_link() {
+        let mut r = router();
+        let id = apm::AUTOPILOT_VERSION_DATA::ID as f32;
+        let request = apm::MavCmd::MAV_CMD_REQUEST_MESSAGE;
+        let replies = only_replies(handle(
+            &mut r,
+            command_long(request, [id, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        ));
+        assert!(matches!(replies[0], apm::MavMessage::AUTOPILOT_VERSION(_)));
+        assert_eq!(
+            the_ack(&replies[1]).result,
+            apm::MavResult::MAV_RESULT_ACCEPTED
+        );
+        // any other message is the control loop's to send
+        let attitude = apm::ATTITUDE_DATA::ID as f32;
+        let steps = handle(
+            &mut r,
+            command_long(request, [attitude, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        );
+        assert!(
+            matches!(steps.as_slice(), [Routed::Vehicle(_)]),
+            "{steps:?}"
+        );
+    }
+
+    /// SET_MESSAGE_INTERVAL for `id` at `interval_us`.
+    fn interval(id: u32, interval_us: f32) -> apm::MavMessage {
+        command_long(
+            apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            [id as f32, interval_us, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    }
+
+    /// The rate the steps set for `name`, after an ACCEPTED.
+    fn accepted_rate(steps: &[Routed], name: &str) -> f32 {
+        let [Routed::Reply(Msg::Std(ack_msg)), Routed::NewParams { params, replies }] = steps
+        else {
+            panic!("ACK then NewParams expected, got {steps:?}")
+        };
+        assert_eq!(the_ack(ack_msg).result, apm::MavResult::MAV_RESULT_ACCEPTED);
+        let [Msg::Std(value)] = replies.as_slice() else {
+            panic!("the new value follows the write: {replies:?}")
+        };
+        let rate = params.get(name).expect("a rate parameter");
+        assert_eq!(param_value(value).param_value, rate);
+        rate
+    }
+
+    #[test]
+    fn a_message_interval_sets_the_streams_rate_parameter() {
+        let mut r = router();
+        let attitude = apm::ATTITUDE_DATA::ID;
+        let steps = handle(&mut r, interval(attitude, 40_000.0));
+        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 25.0);
+        assert_eq!(r.params().get("SR_ATTITUDE"), Some(25.0));
+        // −1 stops the stream, 0 restores the table's default
+        let steps = handle(&mut r, interval(attitude, -1.0));
+        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 0.0);
+        let steps = handle(&mut r, interval(attitude, 0.0));
+        let default = ParamSet::defaults().get("SR_ATTITUDE").expect("a default");
+        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), default);
+    }
+
+    #[test]
+    fn a_message_interval_out_of_range_or_for_no_stream_is_denied() {
+        let mut r = router();
+        let denied = |steps: Vec<Routed>| {
+            let replies = only_replies(steps);
+            let a = the_ack(&replies[0]);
+            assert_eq!(a.result, apm::MavResult::MAV_RESULT_DENIED);
+            assert_eq!((a.target_system, a.target_component), GCS);
+            replies.len()
+        };
+        // 1 µs is 10⁶ Hz, past SR_ATTITUDE's range: the ACK and why
+        assert!(denied(handle(&mut r, interval(apm::ATTITUDE_DATA::ID, 1.0))) > 1);
+        // HEARTBEAT has a fixed rate, PARAM_VALUE is no stream
+        assert_eq!(
+            denied(handle(&mut r, interval(apm::HEARTBEAT_DATA::ID, 1e5))),
+            1
+        );
+        assert_eq!(
+            denied(handle(&mut r, interval(apm::PARAM_VALUE_DATA::ID, 1e5))),
+            1
+        );
+        assert_eq!(
+            denied(handle(&mut r, interval(apm::ATTITUDE_DATA::ID, -5.0))),
+            1
+        );
+        assert_eq!(r.params(), ParamSet::defaults(), "nothing changed");
+    }
+
+    fn setpoint(target_system: u8) -> Msg {
+        Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(
+            backstep::BACKSTEP_SETPOINT_DATA {
+                time_boot_ms: 1234,
+                alpha_ref: 0.1,
+                beta_ref: -0.02,
+                p_s_ref: 0.5,
+                target_system,
+                target_component: 1,
+                type_mask: 0,
+            },
+        ))
+    }
+
+    #[test]
+    fn a_setpoint_for_us_is_handed_on_stamped_with_its_arrival() {
+        let mut r = router();
+        let now = Instant::now();
+        let steps = r.handle(from_gcs(setpoint(1)), now);
+        let [Routed::Setpoint(s)] = steps.as_slice() else {
+            panic!("one setpoint step expected, got {steps:?}")
+        };
+        assert_eq!(
+            Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(s.data.clone())),
+            setpoint(1)
+        );
+        assert_eq!(s.received, now);
+        assert!(r.handle(from_gcs(setpoint(0)), now).len() == 1, "broadcast");
+        assert!(
+            r.handle(from_gcs(setpoint(2)), now).is_empty(),
+            "another vehicle's"
+        );
+    }
+
+    #[test]
+    fn storage_commands_go_to_the_writer_and_bad_actions_are_denied() {
+        let mut r = router();
+        let storage = apm::MavCmd::MAV_CMD_PREFLIGHT_STORAGE;
+        for action in [0u8, 1, 2] {
+            let steps = handle(
+                &mut r,
+                command_long(storage, [f32::from(action), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            );
+            assert!(
+                matches!(steps.as_slice(), [Routed::Storage { action: a, from }] if *a == action && *from == GCS),
+                "{steps:?}"
+            );
+        }
+        for bad in [0.5, 3.0, -1.0] {
+            let replies = only_replies(handle(
+                &mut r,
+                command_long(storage, [bad, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            ));
+            assert_eq!(
+                the_ack(&replies[0]).result,
+                apm::MavResult::MAV_RESULT_DENIED
+            );
+        }
+    }
+}
