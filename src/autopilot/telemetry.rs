@@ -2,15 +2,13 @@
 //! simulated time) and how each is built from one control step.
 
 use crate::link::dialect::{apm, backstep, Msg};
-use crate::link::gcs::rate_param;
+use crate::link::streams::{self, rate_param, Stream};
 use crate::params::ParamSet;
 
 use super::vehicle::{Mode, StepResult, Vehicle};
 
-pub const HEARTBEAT_ID: u32 = 0;
-
-/// Every message the loop streams, with its id.
-const STREAMS: [u32; 9] = [HEARTBEAT_ID, 1, 30, 11020, 74, 33, 83, 36, 42901];
+/// Every message the loop streams, by id (the table in `link::streams`).
+const STREAMS: [u32; Stream::ALL.len()] = streams::IDS;
 
 /// Whether MAV_CMD_REQUEST_MESSAGE can be answered by the loop.
 pub fn can_send(id: u32) -> bool {
@@ -99,8 +97,8 @@ fn pwm(norm: f64) -> u16 {
 pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg> {
     let d = &r.sensors;
     let t = d.time_s;
-    let msg = match id {
-        HEARTBEAT_ID => apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+    let msg = match Stream::from_id(id)? {
+        Stream::Heartbeat => apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
             custom_mode: v.mode() as u32,
             mavtype: apm::MavType::MAV_TYPE_FIXED_WING,
             autopilot: apm::MavAutopilot::MAV_AUTOPILOT_GENERIC,
@@ -112,7 +110,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             },
             mavlink_version: 3,
         }),
-        1 => {
+        Stream::SysStatus => {
             use apm::MavSysStatusSensor as S;
             let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
                 | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -144,7 +142,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 ..apm::SYS_STATUS_DATA::default()
             })
         }
-        30 => apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+        Stream::Attitude => apm::MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
             time_boot_ms: ms(t),
             roll: d.roll_rad as f32,
             pitch: d.pitch_rad as f32,
@@ -153,12 +151,12 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             pitchspeed: d.omega_body_radps[1] as f32,
             yawspeed: d.omega_body_radps[2] as f32,
         }),
-        11020 => apm::MavMessage::AOA_SSA(apm::AOA_SSA_DATA {
+        Stream::AoaSsa => apm::MavMessage::AOA_SSA(apm::AOA_SSA_DATA {
             time_usec: (t * 1e6).round().max(0.0) as u64,
             AOA: d.alpha_rad.to_degrees() as f32,
             SSA: d.beta_rad.to_degrees() as f32,
         }),
-        74 => {
+        Stream::VfrHud => {
             let [vn, ve, vd] = d.velocity_ned_mps;
             apm::MavMessage::VFR_HUD(apm::VFR_HUD_DATA {
                 airspeed: d.airspeed_mps as f32,
@@ -169,7 +167,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 throttle: (r.commands.throttle * 100.0).round() as u16,
             })
         }
-        33 => {
+        Stream::GlobalPositionInt => {
             let [vn, ve, vd] = d.velocity_ned_mps;
             let cm = |v: f64| (v * 100.0).round() as i16;
             apm::MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
@@ -184,7 +182,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 hdg: (d.yaw_rad().to_degrees().rem_euclid(360.0) * 100.0).round() as u16,
             })
         }
-        83 => apm::MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {
+        Stream::AttitudeTarget => apm::MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {
             time_boot_ms: ms(t),
             q: [1.0, 0.0, 0.0, 0.0],
             // The inner loop commands α, β, p_s, not an attitude: only the
@@ -197,7 +195,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                 | apm::AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
         }),
-        36 => {
+        Stream::ServoOutputRaw => {
             let c = &r.commands;
             apm::MavMessage::SERVO_OUTPUT_RAW(apm::SERVO_OUTPUT_RAW_DATA {
                 time_usec: ((t * 1e6).round().max(0.0) as u64) as u32,
@@ -209,8 +207,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 ..apm::SERVO_OUTPUT_RAW_DATA::default()
             })
         }
-        42901 => return Some(Msg::Bs(controller_state(r, v))),
-        _ => return None,
+        Stream::ControllerState => return Some(Msg::Bs(controller_state(r, v))),
     };
     Some(Msg::Std(msg))
 }

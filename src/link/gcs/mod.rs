@@ -31,7 +31,7 @@ use tokio::sync::mpsc;
 use super::dialect::{self, apm, backstep, Msg};
 use crate::params::ParamSet;
 
-pub use router::{ack, autopilot_version, rate_param};
+pub use router::{ack, autopilot_version};
 pub use transport::{start, GcsLink};
 
 /// Where the link listens and sends.

@@ -16,6 +16,7 @@ use crate::link::dialect::{apm, backstep, command_ack_raw, Msg, RawCommand, Rece
 use crate::link::param_server::{
     addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome,
 };
+use crate::link::streams::rate_param;
 use crate::params::{self, ParamSet};
 
 /// A PARAM_REQUEST_LIST this soon after the last one is already answered by
@@ -325,21 +326,6 @@ pub fn autopilot_version() -> Msg {
             ..apm::AUTOPILOT_VERSION_DATA::default()
         },
     ))
-}
-
-/// The SR_* parameter that sets a message's rate.
-pub fn rate_param(message_id: u32) -> Option<&'static str> {
-    Some(match message_id {
-        1 => "SR_SYS_STATUS",
-        30 => "SR_ATTITUDE",
-        11020 => "SR_AOA_SSA",
-        74 => "SR_VFR_HUD",
-        33 => "SR_GPI",
-        83 => "SR_ATT_TARGET",
-        36 => "SR_SERVO",
-        42901 => "SR_CTRL_STATE",
-        _ => return None,
-    })
 }
 
 #[cfg(test)]
