@@ -1,9 +1,9 @@
 //! The built-in SITL plant (`backstep_sitl`) behind the [`PlantModel`] seam,
 //! and the controller's model built from the same airframe file.
 
+use backstep_airframe::ActuatorCommands;
 use backstep_sitl::{
-    ActuatorCommands, Airframe, Plant, PlantError, PlantOptions, SensorReadings, TrimCondition,
-    TrimPoint,
+    Airframe, Plant, PlantError, PlantOptions, SensorReadings, TrimCondition, TrimPoint,
 };
 use std::cell::{Cell, RefCell};
 use std::fs::File;
@@ -11,7 +11,7 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use crate::control::ControllerModel;
-use crate::link::hil::{EffectorCommands, PlantSample};
+use crate::link::hil::PlantSample;
 use crate::link::plant_link::PlantModel;
 use crate::params::ParamSet;
 
@@ -92,19 +92,12 @@ impl PlantModel for SitlPlant {
         plant_sample(&s, self.last_fresh_s.get())
     }
 
-    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
-        let c = ActuatorCommands {
-            elevator_norm: cmd.elevator_norm,
-            aileron_norm: cmd.aileron_norm,
-            rudder_norm: cmd.rudder_norm,
-            throttle: cmd.throttle,
-            omega_dot_stab_radps2: cmd.omega_dot_stab_radps2,
-        };
+    fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64) {
         // Whole physics steps up to the frame time, self-correcting when the
         // frame period is not a multiple of the physics step.
         let steps = ((until_s - self.plant.time_s()) / self.plant.dt_s()).round();
         for _ in 0..(steps.max(0.0) as u64) {
-            self.plant.step(&c);
+            self.plant.step(cmd);
         }
     }
 
@@ -153,7 +146,7 @@ impl<P: PlantModel> PlantModel for TracedPlant<P> {
         s
     }
 
-    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
+    fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64) {
         self.inner.advance(cmd, until_s);
     }
 
@@ -183,17 +176,6 @@ pub fn trace_line(s: &PlantSample) -> String {
         "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
         s.time_s, s.alpha_rad, s.beta_rad, p, q, r, qw, qx, qy, qz, s.airspeed_mps, n, e, d
     )
-}
-
-/// The trim commands as seam values.
-pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
-    EffectorCommands {
-        elevator_norm: t.commands.elevator_norm,
-        aileron_norm: t.commands.aileron_norm,
-        rudder_norm: t.commands.rudder_norm,
-        throttle: t.commands.throttle,
-        omega_dot_stab_radps2: t.commands.omega_dot_stab_radps2,
-    }
 }
 
 /// The controller's own model of the airframe.

@@ -20,8 +20,7 @@ use crate::link::plant_link::{
 use crate::params::ParamSet;
 
 use super::plant_adapter::{
-    controller_model, load_airframe, trace_line, trim_commands, SitlPlant, TracedPlant,
-    DEFAULT_TRIM, TRACE_HEADER,
+    controller_model, load_airframe, trace_line, SitlPlant, TracedPlant, DEFAULT_TRIM, TRACE_HEADER,
 };
 use super::runner::{self, RunConfig, RunStats, RunSummary};
 use super::vehicle::{TrimInfo, Vehicle};
@@ -49,7 +48,7 @@ pub(crate) fn vehicle_for(
     let info = TrimInfo {
         alpha_rad: trim.alpha_rad,
         airspeed_mps: trim.airspeed_mps,
-        commands: trim_commands(&trim),
+        commands: trim.commands,
         max_thrust_n: af.engine.max_thrust_n,
         engine_tau_s: af.engine.tau_s,
     };

@@ -2,12 +2,14 @@
 //! validation, failsafes and the autothrottle. Time is the plant's simulated
 //! time carried by each sensor frame; nothing here reads a clock or a socket.
 
+use backstep_airframe::ActuatorCommands;
+
 use crate::control::{
     ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
 };
 use crate::link::dialect::{apm, backstep, Msg};
 use crate::link::gcs::{ack, VehicleRequest};
-use crate::link::hil::{self, DecodedSensors, EffectorCommands, SensorFrame};
+use crate::link::hil::{self, DecodedSensors, SensorFrame};
 use crate::link::param_server::statustext;
 use crate::params::{self, ParamSet};
 
@@ -53,7 +55,7 @@ const SPEED_RANGE_MPS: (f64, f64) = (50.0, 400.0);
 pub struct TrimInfo {
     pub alpha_rad: f64,
     pub airspeed_mps: f64,
-    pub commands: EffectorCommands,
+    pub commands: ActuatorCommands,
     pub max_thrust_n: f64,
     pub engine_tau_s: f64,
 }
@@ -96,7 +98,7 @@ impl Limits {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StepResult {
     pub sensors: DecodedSensors,
-    pub commands: EffectorCommands,
+    pub commands: ActuatorCommands,
     /// The setpoint the controller tracked this step.
     pub setpoint: Setpoint,
     /// the sensor frame's stamp, which the HIL answer repeats
@@ -537,7 +539,7 @@ impl Vehicle {
         } else if self.mode == Mode::Manual {
             self.manual_commands()
         } else {
-            EffectorCommands {
+            ActuatorCommands {
                 elevator_norm: surfaces_norm[0],
                 aileron_norm: surfaces_norm[1],
                 rudder_norm: surfaces_norm[2],
@@ -557,13 +559,13 @@ impl Vehicle {
         hil::encode_actuators(&r.commands, r.time_usec, self.mode_flags())
     }
 
-    fn manual_commands(&self) -> EffectorCommands {
+    fn manual_commands(&self) -> ActuatorCommands {
         let t = self.trim.commands;
         match &self.manual {
             None => t,
             Some(m) => {
                 let s = |v: i16| (f64::from(v) / 1000.0).clamp(-1.0, 1.0);
-                EffectorCommands {
+                ActuatorCommands {
                     elevator_norm: (t.elevator_norm + s(m.x)).clamp(-1.0, 1.0),
                     aileron_norm: (t.aileron_norm + s(m.y)).clamp(-1.0, 1.0),
                     rudder_norm: (t.rudder_norm + s(m.r)).clamp(-1.0, 1.0),

@@ -5,11 +5,11 @@
 //! `.tlog` (8-byte big-endian timestamp in µs of simulated time, then the
 //! MAVLink 2 frame — the format pymavlink's `mavlogdump.py` reads).
 
-use backstep_sitl::{ActuatorCommands, Airframe, SensorReadings, TrimPoint};
+use backstep_sitl::{Airframe, SensorReadings, TrimPoint};
 
 use super::runner::{Driver, DriverStep, FlightMode};
+use crate::autopilot::plant_adapter::controller_model;
 use crate::autopilot::plant_adapter::plant_sample;
-use crate::autopilot::plant_adapter::{controller_model, trim_commands};
 use crate::autopilot::telemetry::{self, LoopHealth, Scheduler};
 use crate::autopilot::vehicle::{Mode, TrimInfo, Vehicle};
 use crate::control::Setpoint;
@@ -48,7 +48,7 @@ impl AutopilotDriver {
         let info = TrimInfo {
             alpha_rad: trim.alpha_rad,
             airspeed_mps: trim.airspeed_mps,
-            commands: trim_commands(trim),
+            commands: trim.commands,
             max_thrust_n: af.engine.max_thrust_n,
             engine_tau_s: af.engine.tau_s,
         };
@@ -134,15 +134,8 @@ fn step_of<'a>(
     control: &'a crate::control::ControlOutput,
     mode: Mode,
 ) -> DriverStep<'a> {
-    let c = r.commands;
     DriverStep {
-        commands: ActuatorCommands {
-            elevator_norm: c.elevator_norm,
-            aileron_norm: c.aileron_norm,
-            rudder_norm: c.rudder_norm,
-            throttle: c.throttle,
-            omega_dot_stab_radps2: c.omega_dot_stab_radps2,
-        },
+        commands: r.commands,
         mode: match mode {
             Mode::Aero => FlightMode::Aero,
             Mode::Failsafe => FlightMode::Failsafe,

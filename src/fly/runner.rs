@@ -9,9 +9,10 @@
 
 use std::path::{Path, PathBuf};
 
+use backstep_airframe::ActuatorCommands;
 use backstep_sitl::{
-    ActuatorCommands, Airframe, FaultKind, FaultSpec, NoiseOptions, Plant, PlantOptions,
-    SensorChannel, SensorReadings, TrimCondition, TrimPoint,
+    Airframe, FaultKind, FaultSpec, NoiseOptions, Plant, PlantOptions, SensorChannel,
+    SensorReadings, TrimCondition, TrimPoint,
 };
 use nalgebra::Vector3;
 

@@ -6,6 +6,8 @@
 //! values, so both quantise the plant's state identically (f32 fields,
 //! integer cm/s, mm, degE7) and a run gives the same trajectory either way.
 
+use backstep_airframe::ActuatorCommands;
+
 use super::dialect::apm;
 
 /// Home of the flat-earth NED frame: Linköping/Malmen (58.4023 N, 15.5257 E),
@@ -61,17 +63,6 @@ pub struct PlantSample {
 pub struct SensorFrame {
     pub state: apm::HIL_STATE_QUATERNION_DATA,
     pub vanes: apm::AOA_SSA_DATA,
-}
-
-/// The effector commands as they cross the seam.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct EffectorCommands {
-    pub elevator_norm: f64,
-    pub aileron_norm: f64,
-    pub rudder_norm: f64,
-    pub throttle: f64,
-    /// u = ω̇_s [u1, u2, u3] (rad/s²)
-    pub omega_dot_stab_radps2: [f64; 3],
 }
 
 /// `v.round()` (half away from zero) for the integer casts below, without
@@ -285,7 +276,7 @@ pub fn quaternion_to_roll_pitch(q: [f64; 4]) -> (f64, f64) {
 
 /// Autopilot side: encode the answer to the frame stamped `time_usec`.
 pub fn encode_actuators(
-    c: &EffectorCommands,
+    c: &ActuatorCommands,
     time_usec: u64,
     mode: apm::MavModeFlag,
 ) -> apm::HIL_ACTUATOR_CONTROLS_DATA {
@@ -307,7 +298,7 @@ pub fn encode_actuators(
 
 /// Plant side: decode the answer. Non-finite values (from a foreign
 /// autopilot) become neutral and are flagged: the plant never integrates NaN.
-pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (EffectorCommands, bool) {
+pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (ActuatorCommands, bool) {
     let mut bad = false;
     let mut get = |i: usize, lo: f64, hi: f64| {
         let v = f64::from(m.controls[i]);
@@ -318,7 +309,7 @@ pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (EffectorCommand
             0.0
         }
     };
-    let c = EffectorCommands {
+    let c = ActuatorCommands {
         aileron_norm: get(channel::AILERON, -1.0, 1.0),
         elevator_norm: get(channel::ELEVATOR, -1.0, 1.0),
         rudder_norm: get(channel::RUDDER, -1.0, 1.0),
@@ -527,7 +518,7 @@ mod tests {
 
     #[test]
     fn actuator_answer_round_trip_and_nan_is_neutralised() {
-        let c = EffectorCommands {
+        let c = ActuatorCommands {
             elevator_norm: -0.25,
             aileron_norm: 0.5,
             rudder_norm: 0.0,

@@ -12,10 +12,11 @@ use std::io::Write;
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::time::{Duration, Instant};
 
+use backstep_airframe::ActuatorCommands;
 use mavlink::MavlinkReader;
 
 use super::dialect::{self, apm, Msg};
-use super::hil::{self, EffectorCommands, PlantSample, SensorFrame};
+use super::hil::{self, PlantSample, SensorFrame};
 use crate::params::ParamSet;
 
 /// The default plant port (PX4's simulator convention).
@@ -66,7 +67,7 @@ pub trait PlantModel: Send {
     /// What the sensors read now.
     fn sample(&self) -> PlantSample;
     /// Apply `cmd` and integrate until simulated time `until_s`.
-    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64);
+    fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64);
     /// SIM_* options from the parameter set.
     fn apply_params(&mut self, _params: &ParamSet) {}
 }
@@ -449,16 +450,16 @@ mod tests {
                 ..PlantSample::default()
             }
         }
-        fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
+        fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64) {
             self.alpha += cmd.elevator_norm * (until_s - self.t);
             self.t = until_s;
         }
     }
 
     fn answer_for(f: &SensorFrame) -> apm::HIL_ACTUATOR_CONTROLS_DATA {
-        let c = EffectorCommands {
+        let c = ActuatorCommands {
             elevator_norm: 0.5,
-            ..EffectorCommands::default()
+            ..ActuatorCommands::default()
         };
         hil::encode_actuators(&c, f.state.time_usec, apm::MavModeFlag::empty())
     }
