@@ -10,7 +10,7 @@ use std::convert::Infallible;
 
 use mavlink::{
     error::{MessageReadError, ParserError},
-    Dialect, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message,
+    Dialect, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message, MessageData,
 };
 
 pub use mavlink::dialects::ardupilotmega as apm;
@@ -57,31 +57,46 @@ pub struct RawFrame {
     pub payload: Vec<u8>,
 }
 
-/// COMMAND_INT (id 75): full payload length.
-const COMMAND_INT_LEN: usize = 35;
-/// COMMAND_LONG (id 76): full payload length.
-const COMMAND_LONG_LEN: usize = 33;
-/// PARAM_SET (id 23): full payload length.
-const PARAM_SET_LEN: usize = 23;
-/// COMMAND_ACK (id 77): full payload length (with the MAVLink 2 extensions).
-const COMMAND_ACK_LEN: usize = 10;
+/// A standard message a [`RawFrame`] can hold: its id, name and full
+/// payload length (with the MAVLink 2 extensions), from the generated type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RawKind {
+    id: u32,
+    name: &'static str,
+    len: usize,
+}
 
-/// Ids whose payload is kept raw when the typed decode fails.
-const RAW_FALLBACK_IDS: [(u32, usize); 3] = [
-    (75, COMMAND_INT_LEN),
-    (76, COMMAND_LONG_LEN),
-    (23, PARAM_SET_LEN),
-];
+const fn raw_kind<D: MessageData>() -> RawKind {
+    RawKind {
+        id: D::ID,
+        name: D::NAME,
+        len: D::ENCODED_LEN,
+    }
+}
+
+const COMMAND_INT: RawKind = raw_kind::<apm::COMMAND_INT_DATA>();
+const COMMAND_LONG: RawKind = raw_kind::<apm::COMMAND_LONG_DATA>();
+const PARAM_SET: RawKind = raw_kind::<apm::PARAM_SET_DATA>();
+/// Sent raw, for a command id `MavCmd` does not hold.
+const COMMAND_ACK: RawKind = raw_kind::<apm::COMMAND_ACK_DATA>();
+
+/// Messages whose payload is kept raw when the typed decode fails.
+const RAW_FALLBACK: [RawKind; 3] = [COMMAND_INT, COMMAND_LONG, PARAM_SET];
+
+/// The [`RawKind`] of message `id`.
+fn raw_kind_of(id: u32) -> Option<RawKind> {
+    RAW_FALLBACK
+        .into_iter()
+        .chain([COMMAND_ACK])
+        .find(|k| k.id == id)
+}
 
 impl RawFrame {
     /// The frame for `message_id` from a received payload (zero-padded).
     pub fn padded(message_id: u32, payload: &[u8]) -> Option<RawFrame> {
-        let (_, len) = RAW_FALLBACK_IDS
-            .iter()
-            .chain([(77, COMMAND_ACK_LEN)].iter())
-            .find(|(id, _)| *id == message_id)?;
-        let mut p = vec![0u8; *len];
-        let n = payload.len().min(*len);
+        let len = raw_kind_of(message_id)?.len;
+        let mut p = vec![0u8; len];
+        let n = payload.len().min(len);
         p[..n].copy_from_slice(&payload[..n]);
         Some(RawFrame {
             message_id,
@@ -130,12 +145,12 @@ impl RawCommand {
     pub fn from_frame(f: &RawFrame) -> Option<RawCommand> {
         let mut params = [0f32; 7];
         match f.message_id {
-            76 => {
+            apm::COMMAND_LONG_DATA::ID => {
                 for (i, p) in params.iter_mut().enumerate() {
                     *p = f.f32_at(4 * i);
                 }
             }
-            75 => {
+            apm::COMMAND_INT_DATA::ID => {
                 for (i, p) in params.iter_mut().take(4).enumerate() {
                     *p = f.f32_at(4 * i);
                 }
@@ -167,7 +182,7 @@ pub struct RawParamSet {
 
 impl RawParamSet {
     pub fn from_frame(f: &RawFrame) -> Option<RawParamSet> {
-        if f.message_id != 23 {
+        if f.message_id != PARAM_SET.id {
             return None;
         }
         let mut id = [0u8; 16];
@@ -193,13 +208,13 @@ pub fn command_ack_raw(
     target_system: u8,
     target_component: u8,
 ) -> Msg {
-    let mut payload = vec![0u8; COMMAND_ACK_LEN];
+    let mut payload = vec![0u8; COMMAND_ACK.len];
     payload[0..2].copy_from_slice(&command.to_le_bytes());
     payload[2] = result as u8;
     payload[8] = target_system;
     payload[9] = target_component;
     Msg::Raw(RawFrame {
-        message_id: 77,
+        message_id: COMMAND_ACK.id,
         payload,
     })
 }
@@ -231,13 +246,7 @@ impl Msg {
         match self {
             Msg::Std(m) => m.message_name(),
             Msg::Bs(m) => m.message_name(),
-            Msg::Raw(f) => match f.message_id {
-                23 => "PARAM_SET",
-                75 => "COMMAND_INT",
-                76 => "COMMAND_LONG",
-                77 => "COMMAND_ACK",
-                _ => "RAW",
-            },
+            Msg::Raw(f) => raw_kind_of(f.message_id).map_or("RAW", |k| k.name),
         }
     }
 }
@@ -405,7 +414,7 @@ fn parse_raw(raw: &mavlink::MAVLinkMessageRaw) -> Option<Received> {
         Ok(m) => m,
         // An enum value the crate does not know (e.g. a command id outside
         // MavCmd): keep the bytes so that it can still be answered.
-        Err(_) if RAW_FALLBACK_IDS.iter().any(|(i, _)| *i == id) => {
+        Err(_) if RAW_FALLBACK.iter().any(|k| k.id == id) => {
             Msg::Raw(RawFrame::padded(id, raw.payload())?)
         }
         Err(_) => return None,
@@ -492,6 +501,25 @@ mod tests {
     }
 
     #[test]
+    fn raw_payloads_have_the_lengths_their_hand_read_offsets_assume() {
+        // RawCommand, RawParamSet and command_ack_raw address these bytes
+        // by offset (the extensions included)
+        assert_eq!(
+            (
+                COMMAND_LONG.len,
+                COMMAND_INT.len,
+                PARAM_SET.len,
+                COMMAND_ACK.len
+            ),
+            (33, 35, 23, 10)
+        );
+        assert_eq!(
+            Msg::Raw(RawFrame::padded(COMMAND_ACK.id, &[]).expect("a raw kind")).message_name(),
+            "COMMAND_ACK"
+        );
+    }
+
+    #[test]
     fn sixteen_char_names_have_no_nul() {
         let a: mavlink::types::CharArray<16> = char_array("ABCDEFGHIJKLMNOP");
         let bytes: &[u8] = &a[..];
@@ -541,7 +569,7 @@ mod tests {
         let frame = reader
             .read_any_raw_message_with_dialect(&LinkDialect)
             .expect("CRC-valid frame");
-        assert_eq!(frame.message_id(), 77);
+        assert_eq!(frame.message_id(), COMMAND_ACK.id);
         assert_eq!(frame.sequence(), 3);
         let p = frame.payload();
         assert_eq!(u16::from_le_bytes([p[0], p[1]]), unknown);
@@ -552,14 +580,14 @@ mod tests {
     #[test]
     fn unknown_commands_and_param_types_decode_as_raw_frames() {
         // A COMMAND_LONG with command 39999 (zero tail truncated on the wire).
-        let mut p = vec![0u8; COMMAND_LONG_LEN];
+        let mut p = vec![0u8; COMMAND_LONG.len];
         p[0..4].copy_from_slice(&2.5f32.to_le_bytes());
         p[24..28].copy_from_slice(&7.0f32.to_le_bytes());
         p[28..30].copy_from_slice(&39_999u16.to_le_bytes());
         p[30] = 1;
         let bytes = encode_v2_from(
             &Msg::Raw(RawFrame {
-                message_id: 76,
+                message_id: COMMAND_LONG.id,
                 payload: p,
             }),
             0,
@@ -571,7 +599,7 @@ mod tests {
         let Msg::Raw(f) = &frames[0].msg else {
             panic!("not raw: {:?}", frames[0].msg)
         };
-        assert_eq!(f.payload.len(), COMMAND_LONG_LEN, "zero-padded");
+        assert_eq!(f.payload.len(), COMMAND_LONG.len, "zero-padded");
         let c = RawCommand::from_frame(f).expect("a command");
         assert_eq!(
             (c.command, c.target_system, c.target_component),
@@ -580,14 +608,14 @@ mod tests {
         assert_eq!(c.params, [2.5, 0.0, 0.0, 0.0, 0.0, 0.0, 7.0]);
 
         // COMMAND_INT: x, y as integers, command at 28.
-        let mut p = vec![0u8; COMMAND_INT_LEN];
+        let mut p = vec![0u8; COMMAND_INT.len];
         p[16..20].copy_from_slice(&(-5i32).to_le_bytes());
         p[24..28].copy_from_slice(&3.0f32.to_le_bytes());
         p[28..30].copy_from_slice(&40_001u16.to_le_bytes());
         p[31] = 1;
         let (frames, _) = decode_datagram(&encode_v2(
             &Msg::Raw(RawFrame {
-                message_id: 75,
+                message_id: COMMAND_INT.id,
                 payload: p,
             }),
             0,

@@ -92,7 +92,7 @@ fn round_for_cast(v: f64) -> f64 {
 /// A frame's `time_usec` for `time_s` (rounded; 0 before the start or for
 /// a non-finite time).
 pub fn usec(time_s: f64) -> u64 {
-    let us = time_s * 1e6;
+    let us = time_s * US_PER_S;
     if us > 0.0 && us < WHOLE_FROM {
         // [`round_for_cast`] for the times a flight has: the truncated value
         // and the (exact) part it dropped, through i64, which holds every
@@ -120,6 +120,68 @@ fn sat_i32(v: f64) -> i32 {
     round_for_cast(v) as i32
 }
 
+// The units of the frames' integer and f32 fields, one conversion each way.
+// The frames ([`encode_sensors`], [`decode_sensors`]) and
+// [`quantise_sensors`] go through the same ones: one quantisation.
+const US_PER_S: f64 = 1e6;
+const S_PER_US: f64 = 1e-6;
+const CM_PER_M: f64 = 100.0;
+const MM_PER_M: f64 = 1000.0;
+const DEG_E7_PER_DEG: f64 = 1e7;
+const DEG_PER_DEG_E7: f64 = 1e-7;
+const MILLI_G_PER_G: f64 = 1000.0;
+
+/// A `time_usec` field as seconds.
+fn seconds(time_usec: u64) -> f64 {
+    time_usec as f64 * S_PER_US
+}
+
+/// A velocity as cm/s (HIL_STATE_QUATERNION vx, vy, vz).
+fn cm_s_i16(v_mps: f64) -> i16 {
+    sat_i16(v_mps * CM_PER_M)
+}
+
+/// An airspeed as cm/s (ind_airspeed, true_airspeed).
+fn cm_s_u16(v_mps: f64) -> u16 {
+    sat_u16(v_mps * CM_PER_M)
+}
+
+fn from_cm_s(v_cms: impl Into<f64>) -> f64 {
+    v_cms.into() / CM_PER_M
+}
+
+/// An altitude as mm.
+fn mm(h_m: f64) -> i32 {
+    sat_i32(h_m * MM_PER_M)
+}
+
+fn from_mm(h_mm: i32) -> f64 {
+    f64::from(h_mm) / MM_PER_M
+}
+
+/// A latitude or longitude as degE7.
+fn deg_e7(deg: f64) -> i32 {
+    sat_i32(deg * DEG_E7_PER_DEG)
+}
+
+fn from_deg_e7(v: i32) -> f64 {
+    f64::from(v) * DEG_PER_DEG_E7
+}
+
+/// A specific force as milli-g.
+fn milli_g(a_mps2: f64) -> i16 {
+    sat_i16(a_mps2 / G0_MPS2 * MILLI_G_PER_G)
+}
+
+/// A vane angle as AOA_SSA carries it: f32 degrees.
+fn vane_deg(angle_rad: f64) -> f32 {
+    angle_rad.to_degrees() as f32
+}
+
+fn from_vane_deg(angle_deg: f32) -> f64 {
+    f64::from(angle_deg).to_radians()
+}
+
 /// Flat-earth NED position to (lat, lon) in degrees.
 pub fn ned_to_lat_lon_deg(north_m: f64, east_m: f64) -> (f64, f64) {
     let lat = HOME_LAT_DEG + (north_m / EARTH_RADIUS_M).to_degrees();
@@ -135,30 +197,29 @@ const HOME_PARALLEL_RADIUS_M: f64 = 3_338_096.376_503_594;
 pub fn encode_sensors(s: &PlantSample) -> SensorFrame {
     let (lat, lon) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
     let altitude_m = -s.position_ned_m[2];
-    let tas_cms = sat_u16(s.airspeed_mps * 100.0);
-    let mg = |a: f64| sat_i16(a / G0_MPS2 * 1000.0);
+    let tas_cms = cm_s_u16(s.airspeed_mps);
     let state = apm::HIL_STATE_QUATERNION_DATA {
         time_usec: usec(s.time_s),
         attitude_quaternion: s.quaternion.map(|v| v as f32),
         rollspeed: s.omega_body_radps[0] as f32,
         pitchspeed: s.omega_body_radps[1] as f32,
         yawspeed: s.omega_body_radps[2] as f32,
-        lat: sat_i32(lat * 1e7),
-        lon: sat_i32(lon * 1e7),
-        alt: sat_i32(altitude_m * 1000.0),
-        vx: sat_i16(s.velocity_ned_mps[0] * 100.0),
-        vy: sat_i16(s.velocity_ned_mps[1] * 100.0),
-        vz: sat_i16(s.velocity_ned_mps[2] * 100.0),
+        lat: deg_e7(lat),
+        lon: deg_e7(lon),
+        alt: mm(altitude_m),
+        vx: cm_s_i16(s.velocity_ned_mps[0]),
+        vy: cm_s_i16(s.velocity_ned_mps[1]),
+        vz: cm_s_i16(s.velocity_ned_mps[2]),
         ind_airspeed: tas_cms,
         true_airspeed: tas_cms,
-        xacc: mg(s.accel_body_mps2[0]),
-        yacc: mg(s.accel_body_mps2[1]),
-        zacc: mg(s.accel_body_mps2[2]),
+        xacc: milli_g(s.accel_body_mps2[0]),
+        yacc: milli_g(s.accel_body_mps2[1]),
+        zacc: milli_g(s.accel_body_mps2[2]),
     };
     let vanes = apm::AOA_SSA_DATA {
         time_usec: usec(s.vane_time_s),
-        AOA: s.alpha_rad.to_degrees() as f32,
-        SSA: s.beta_rad.to_degrees() as f32,
+        AOA: vane_deg(s.alpha_rad),
+        SSA: vane_deg(s.beta_rad),
     };
     SensorFrame { state, vanes }
 }
@@ -195,10 +256,10 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
     let q = f.state.attitude_quaternion.map(f64::from);
     let (roll_rad, pitch_rad) = quaternion_to_roll_pitch(q);
     DecodedSensors {
-        time_s: f.state.time_usec as f64 * 1e-6,
-        vane_time_s: f.vanes.time_usec as f64 * 1e-6,
-        alpha_rad: f64::from(f.vanes.AOA).to_radians(),
-        beta_rad: f64::from(f.vanes.SSA).to_radians(),
+        time_s: seconds(f.state.time_usec),
+        vane_time_s: seconds(f.vanes.time_usec),
+        alpha_rad: from_vane_deg(f.vanes.AOA),
+        beta_rad: from_vane_deg(f.vanes.SSA),
         omega_body_radps: [
             f64::from(f.state.rollspeed),
             f64::from(f.state.pitchspeed),
@@ -207,14 +268,14 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
         roll_rad,
         pitch_rad,
         quaternion: q,
-        airspeed_mps: f64::from(f.state.true_airspeed) / 100.0,
-        altitude_m: f64::from(f.state.alt) / 1000.0,
-        lat_deg: f64::from(f.state.lat) * 1e-7,
-        lon_deg: f64::from(f.state.lon) * 1e-7,
+        airspeed_mps: from_cm_s(f.state.true_airspeed),
+        altitude_m: from_mm(f.state.alt),
+        lat_deg: from_deg_e7(f.state.lat),
+        lon_deg: from_deg_e7(f.state.lon),
         velocity_ned_mps: [
-            f64::from(f.state.vx) / 100.0,
-            f64::from(f.state.vy) / 100.0,
-            f64::from(f.state.vz) / 100.0,
+            from_cm_s(f.state.vx),
+            from_cm_s(f.state.vy),
+            from_cm_s(f.state.vz),
         ],
     }
 }
@@ -242,16 +303,16 @@ pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> Decod
         usec(s.vane_time_s)
     };
     DecodedSensors {
-        time_s: time_us as f64 * 1e-6,
-        vane_time_s: vane_us as f64 * 1e-6,
-        alpha_rad: f64::from(s.alpha_rad.to_degrees() as f32).to_radians(),
-        beta_rad: f64::from(s.beta_rad.to_degrees() as f32).to_radians(),
+        time_s: seconds(time_us),
+        vane_time_s: seconds(vane_us),
+        alpha_rad: from_vane_deg(vane_deg(s.alpha_rad)),
+        beta_rad: from_vane_deg(vane_deg(s.beta_rad)),
         omega_body_radps: [f32_of(p), f32_of(q), f32_of(r)],
         roll_rad: f32_of(roll_rad),
         pitch_rad: f32_of(pitch_rad),
         quaternion: [f32_of(qw), f32_of(qx), f32_of(qy), f32_of(qz)],
-        airspeed_mps: f64::from(sat_u16(s.airspeed_mps * 100.0)) / 100.0,
-        altitude_m: f64::from(sat_i32(-s.position_ned_m[2] * 1000.0)) / 1000.0,
+        airspeed_mps: from_cm_s(cm_s_u16(s.airspeed_mps)),
+        altitude_m: from_mm(mm(-s.position_ned_m[2])),
         lat_deg,
         lon_deg,
         velocity_ned_mps: s.velocity_ned_mps,
@@ -296,6 +357,10 @@ pub fn encode_actuators(
     }
 }
 
+/// The largest |u| the plant takes from a foreign autopilot (rad/s²): far
+/// past any aircraft's authority, a bound only against absurd values.
+const U_MAX_RADPS2: f64 = 1e6;
+
 /// Plant side: decode the answer. Non-finite values (from a foreign
 /// autopilot) become neutral and are flagged: the plant never integrates NaN.
 pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (ActuatorCommands, bool) {
@@ -315,9 +380,9 @@ pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (ActuatorCommand
         rudder_norm: get(channel::RUDDER, -1.0, 1.0),
         throttle: get(channel::THROTTLE, 0.0, 1.0),
         omega_dot_stab_radps2: [
-            get(channel::U1, -1e6, 1e6),
-            get(channel::U2, -1e6, 1e6),
-            get(channel::U3, -1e6, 1e6),
+            get(channel::U1, -U_MAX_RADPS2, U_MAX_RADPS2),
+            get(channel::U2, -U_MAX_RADPS2, U_MAX_RADPS2),
+            get(channel::U3, -U_MAX_RADPS2, U_MAX_RADPS2),
         ],
     };
     (c, bad)
