@@ -89,19 +89,11 @@ fn round_for_cast(v: f64) -> f64 {
     }
 }
 
-/// A frame's `time_usec` for `time_s` (rounded; 0 before the start or for
-/// a non-finite time).
+/// A frame's `time_usec` for `time_s`: the µs rounded half away from zero;
+/// 0 before the start and for a non-finite time.
 pub fn usec(time_s: f64) -> u64 {
-    let us = time_s * US_PER_S;
-    if us > 0.0 && us < WHOLE_FROM {
-        // [`round_for_cast`] for the times a flight has: the truncated value
-        // and the (exact) part it dropped, through i64, which holds every
-        // whole number below 2⁵² and converts in one instruction each way
-        // (u64 conversions take a dozen on x86-64 before AVX-512)
-        let whole = us as i64;
-        (whole + i64::from(us - whole as f64 >= 0.5)) as u64
-    } else if time_s.is_finite() && us > 0.0 {
-        us as u64 // whole already (or saturating)
+    if time_s.is_finite() && time_s > 0.0 {
+        round_for_cast(time_s * US_PER_S) as u64
     } else {
         0
     }
@@ -526,42 +518,30 @@ mod tests {
         assert_eq!(round_for_cast(f64::NAN) as i32, 0);
     }
 
-    /// `usec` is the rounded µs of its definition: 0 before the start and
-    /// for a non-finite time, else [`round_for_cast`] of the µs.
+    /// Half a microsecond, and a hair for the subtraction's round-off.
+    const HALF_US: f64 = 0.5 + 1e-6;
+
     #[test]
-    fn usec_rounds_the_microseconds_half_away_from_zero() {
-        let reference = |t: f64| {
-            if t.is_finite() && t > 0.0 {
-                round_for_cast(t * 1e6) as u64
-            } else {
-                0
-            }
-        };
-        let mut times = vec![
-            0.0,
-            -0.0,
-            -1e-3,
-            0.5e-6,
-            1.5e-6,
-            0.5e-6_f64.next_down(),
-            2.5e-3,
-            1.0 / 3.0,
-            4_503_599_627.370_495,
-            4_503_599_627.370_497,
-            1e15,
-            1e300,
-            f64::MAX,
-            f64::MIN_POSITIVE,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-        ];
-        // steps of the rates flights use, over a long flight
-        for hz in [400.0, 1000.0, 3000.0, 10_000.0, 7.0] {
-            times.extend((0..20_000).map(|k| k as f64 * 997.0 / hz));
+    fn usec_rounds_to_the_nearest_microsecond_half_away_from_zero() {
+        assert_eq!(usec(1.25), 1_250_000);
+        assert_eq!(usec(2.5e-3), 2_500);
+        assert_eq!((usec(0.5e-6), usec(1.5e-6)), (1, 2));
+        assert_eq!(usec(0.5e-6_f64.next_down()), 0);
+        for before_or_undefined in [0.0, -0.0, -1e-3, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(usec(before_or_undefined), 0, "{before_or_undefined}");
         }
-        for t in times {
-            assert_eq!(usec(t), reference(t), "{t:e}");
+        assert_eq!(usec(f64::MAX), u64::MAX, "saturates");
+        // steps of the rates flights use, over a long flight: within half a
+        // µs of the time, and never running backwards
+        for hz in [400.0, 1000.0, 3000.0, 10_000.0, 7.0] {
+            let mut last = 0;
+            for k in 0..20_000 {
+                let t = k as f64 * 997.0 / hz;
+                let us = usec(t);
+                assert!((us as f64 - t * 1e6).abs() <= HALF_US, "{t:e}");
+                assert!(us >= last, "{t:e}");
+                last = us;
+            }
         }
     }
 
