@@ -1,9 +1,9 @@
 //! The built-in SITL plant (`backstep_sitl`) behind the [`PlantModel`] seam,
 //! and the controller's model built from the same airframe file.
 
+use backstep_airframe::ActuatorCommands;
 use backstep_sitl::{
-    ActuatorCommands, Airframe, Plant, PlantError, PlantOptions, SensorReadings, TrimCondition,
-    TrimPoint,
+    Airframe, Plant, PlantError, PlantOptions, SensorReadings, TrimCondition, TrimPoint,
 };
 use std::cell::{Cell, RefCell};
 use std::fs::File;
@@ -11,7 +11,7 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use crate::control::ControllerModel;
-use crate::link::hil::{EffectorCommands, PlantSample};
+use crate::link::hil::PlantSample;
 use crate::link::plant_link::PlantModel;
 use crate::params::ParamSet;
 
@@ -92,19 +92,12 @@ impl PlantModel for SitlPlant {
         plant_sample(&s, self.last_fresh_s.get())
     }
 
-    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
-        let c = ActuatorCommands {
-            elevator_norm: cmd.elevator_norm,
-            aileron_norm: cmd.aileron_norm,
-            rudder_norm: cmd.rudder_norm,
-            throttle: cmd.throttle,
-            omega_dot_stab_radps2: cmd.omega_dot_stab_radps2,
-        };
+    fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64) {
         // Whole physics steps up to the frame time, self-correcting when the
         // frame period is not a multiple of the physics step.
         let steps = ((until_s - self.plant.time_s()) / self.plant.dt_s()).round();
         for _ in 0..(steps.max(0.0) as u64) {
-            self.plant.step(&c);
+            self.plant.step(cmd);
         }
     }
 
@@ -153,7 +146,7 @@ impl<P: PlantModel> PlantModel for TracedPlant<P> {
         s
     }
 
-    fn advance(&mut self, cmd: &EffectorCommands, until_s: f64) {
+    fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64) {
         self.inner.advance(cmd, until_s);
     }
 
@@ -185,36 +178,12 @@ pub fn trace_line(s: &PlantSample) -> String {
     )
 }
 
-/// The trim commands as seam values.
-pub fn trim_commands(t: &TrimPoint) -> EffectorCommands {
-    EffectorCommands {
-        elevator_norm: t.commands.elevator_norm,
-        aileron_norm: t.commands.aileron_norm,
-        rudder_norm: t.commands.rudder_norm,
-        throttle: t.commands.throttle,
-        omega_dot_stab_radps2: t.commands.omega_dot_stab_radps2,
-    }
-}
-
-/// The airframe file `af` was read from, in the shared types the
-/// controller reads (the plant keeps its own copy of the file's data).
+/// The controller's own model of the airframe file `af`.
 ///
 /// # Errors
-/// The file cannot be read again.
-pub fn controller_airframe(af: &Airframe) -> anyhow::Result<backstep_airframe::Airframe> {
-    match af.origin.strip_prefix("builtin:") {
-        Some(name) => backstep_airframe::Airframe::builtin(name)
-            .ok_or_else(|| anyhow::anyhow!("no built-in airframe {name:?}")),
-        None => Ok(backstep_airframe::Airframe::load(Path::new(&af.origin))?),
-    }
-}
-
-/// The controller's own model of the airframe file `af` was read from.
-///
-/// # Errors
-/// The file cannot be read, or its tables cannot serve as the model's.
+/// The file's tables cannot serve as the model's.
 pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
-    Ok(ControllerModel::from_airframe(&controller_airframe(af)?)?)
+    Ok(ControllerModel::from_airframe(af)?)
 }
 
 /// The controller's name for a trim condition.

@@ -3,6 +3,7 @@
 //! time carried by each sensor frame; nothing here reads a clock or a socket.
 
 use anyhow::Context;
+use backstep_airframe::ActuatorCommands;
 
 use crate::control::{
     ControlLaw, ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
@@ -10,7 +11,7 @@ use crate::control::{
 };
 use crate::link::dialect::{apm, backstep, Msg};
 use crate::link::gcs::{ack, VehicleRequest};
-use crate::link::hil::{self, DecodedSensors, EffectorCommands, SensorFrame};
+use crate::link::hil::{self, DecodedSensors, SensorFrame};
 use crate::link::param_server::statustext;
 use crate::params::{self, ParamSet};
 
@@ -57,7 +58,7 @@ const SPEED_RANGE_MPS: (f64, f64) = (50.0, 400.0);
 pub struct TrimInfo {
     pub alpha_rad: f64,
     pub airspeed_mps: f64,
-    pub commands: EffectorCommands,
+    pub commands: ActuatorCommands,
     pub max_thrust_n: f64,
     pub engine_tau_s: f64,
 }
@@ -100,7 +101,7 @@ impl Limits {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StepResult {
     pub sensors: DecodedSensors,
-    pub commands: EffectorCommands,
+    pub commands: ActuatorCommands,
     /// The setpoint the controller tracked this step.
     pub setpoint: Setpoint,
     /// the sensor frame's stamp, which the HIL answer repeats
@@ -158,13 +159,7 @@ impl Vehicle {
         let trim = TrimInfo {
             alpha_rad: t.alpha_rad,
             airspeed_mps: t.airspeed_mps,
-            commands: EffectorCommands {
-                elevator_norm: t.commands.elevator_norm,
-                aileron_norm: t.commands.aileron_norm,
-                rudder_norm: t.commands.rudder_norm,
-                throttle: t.commands.throttle,
-                omega_dot_stab_radps2: t.commands.omega_dot_stab_radps2,
-            },
+            commands: t.commands,
             max_thrust_n: model.engine.max_thrust_n,
             engine_tau_s: model.engine.tau_s,
         };
@@ -609,7 +604,7 @@ impl Vehicle {
         } else if self.mode == Mode::Manual {
             self.manual_commands()
         } else {
-            EffectorCommands {
+            ActuatorCommands {
                 elevator_norm: surfaces_norm[0],
                 aileron_norm: surfaces_norm[1],
                 rudder_norm: surfaces_norm[2],
@@ -629,13 +624,13 @@ impl Vehicle {
         hil::encode_actuators(&r.commands, r.time_usec, self.mode_flags())
     }
 
-    fn manual_commands(&self) -> EffectorCommands {
+    fn manual_commands(&self) -> ActuatorCommands {
         let t = self.trim.commands;
         match &self.manual {
             None => t,
             Some(m) => {
                 let s = |v: i16| (f64::from(v) / 1000.0).clamp(-1.0, 1.0);
-                EffectorCommands {
+                ActuatorCommands {
                     elevator_norm: (t.elevator_norm + s(m.x)).clamp(-1.0, 1.0),
                     aileron_norm: (t.aileron_norm + s(m.y)).clamp(-1.0, 1.0),
                     rudder_norm: (t.rudder_norm + s(m.r)).clamp(-1.0, 1.0),

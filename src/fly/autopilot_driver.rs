@@ -5,7 +5,7 @@
 //! `.tlog` (8-byte big-endian timestamp in µs of simulated time, then the
 //! MAVLink 2 frame — the format pymavlink's `mavlogdump.py` reads).
 
-use backstep_sitl::{ActuatorCommands, Airframe, SensorReadings, TrimCondition};
+use backstep_sitl::{Airframe, SensorReadings, TrimCondition};
 
 use super::runner::{Driver, DriverStep};
 use crate::autopilot::plant_adapter::plant_sample;
@@ -132,15 +132,8 @@ fn step_of<'a>(
     control: &'a crate::control::ControlOutput,
     mode: Mode,
 ) -> DriverStep<'a> {
-    let c = r.commands;
     DriverStep {
-        commands: ActuatorCommands {
-            elevator_norm: c.elevator_norm,
-            aileron_norm: c.aileron_norm,
-            rudder_norm: c.rudder_norm,
-            throttle: c.throttle,
-            omega_dot_stab_radps2: c.omega_dot_stab_radps2,
-        },
+        commands: r.commands,
         mode,
         setpoint: r.setpoint,
         control,

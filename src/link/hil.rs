@@ -6,6 +6,8 @@
 //! values, so both quantise the plant's state identically (f32 fields,
 //! integer cm/s, mm, degE7) and a run gives the same trajectory either way.
 
+use backstep_airframe::ActuatorCommands;
+
 use super::dialect::apm;
 
 /// Home of the flat-earth NED frame: Linköping/Malmen (58.4023 N, 15.5257 E),
@@ -63,17 +65,6 @@ pub struct SensorFrame {
     pub vanes: apm::AOA_SSA_DATA,
 }
 
-/// The effector commands as they cross the seam.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct EffectorCommands {
-    pub elevator_norm: f64,
-    pub aileron_norm: f64,
-    pub rudder_norm: f64,
-    pub throttle: f64,
-    /// u = ω̇_s [u1, u2, u3] (rad/s²)
-    pub omega_dot_stab_radps2: [f64; 3],
-}
-
 /// `v.round()` (half away from zero) for the integer casts below, without
 /// the libm call the baseline x86-64 target makes for it (no SSE4.1 `roundsd`;
 /// a dozen per frame). Truncate, then step away from zero when the dropped
@@ -98,19 +89,11 @@ fn round_for_cast(v: f64) -> f64 {
     }
 }
 
-/// A frame's `time_usec` for `time_s` (rounded; 0 before the start or for
-/// a non-finite time).
+/// A frame's `time_usec` for `time_s`: the µs rounded half away from zero;
+/// 0 before the start and for a non-finite time.
 pub fn usec(time_s: f64) -> u64 {
-    let us = time_s * 1e6;
-    if us > 0.0 && us < WHOLE_FROM {
-        // [`round_for_cast`] for the times a flight has: the truncated value
-        // and the (exact) part it dropped, through i64, which holds every
-        // whole number below 2⁵² and converts in one instruction each way
-        // (u64 conversions take a dozen on x86-64 before AVX-512)
-        let whole = us as i64;
-        (whole + i64::from(us - whole as f64 >= 0.5)) as u64
-    } else if time_s.is_finite() && us > 0.0 {
-        us as u64 // whole already (or saturating)
+    if time_s.is_finite() && time_s > 0.0 {
+        round_for_cast(time_s * US_PER_S) as u64
     } else {
         0
     }
@@ -129,6 +112,68 @@ fn sat_i32(v: f64) -> i32 {
     round_for_cast(v) as i32
 }
 
+// The units of the frames' integer and f32 fields, one conversion each way.
+// The frames ([`encode_sensors`], [`decode_sensors`]) and
+// [`quantise_sensors`] go through the same ones: one quantisation.
+const US_PER_S: f64 = 1e6;
+const S_PER_US: f64 = 1e-6;
+const CM_PER_M: f64 = 100.0;
+const MM_PER_M: f64 = 1000.0;
+const DEG_E7_PER_DEG: f64 = 1e7;
+const DEG_PER_DEG_E7: f64 = 1e-7;
+const MILLI_G_PER_G: f64 = 1000.0;
+
+/// A `time_usec` field as seconds.
+fn seconds(time_usec: u64) -> f64 {
+    time_usec as f64 * S_PER_US
+}
+
+/// A velocity as cm/s (HIL_STATE_QUATERNION vx, vy, vz).
+fn cm_s_i16(v_mps: f64) -> i16 {
+    sat_i16(v_mps * CM_PER_M)
+}
+
+/// An airspeed as cm/s (ind_airspeed, true_airspeed).
+fn cm_s_u16(v_mps: f64) -> u16 {
+    sat_u16(v_mps * CM_PER_M)
+}
+
+fn from_cm_s(v_cms: impl Into<f64>) -> f64 {
+    v_cms.into() / CM_PER_M
+}
+
+/// An altitude as mm.
+fn mm(h_m: f64) -> i32 {
+    sat_i32(h_m * MM_PER_M)
+}
+
+fn from_mm(h_mm: i32) -> f64 {
+    f64::from(h_mm) / MM_PER_M
+}
+
+/// A latitude or longitude as degE7.
+fn deg_e7(deg: f64) -> i32 {
+    sat_i32(deg * DEG_E7_PER_DEG)
+}
+
+fn from_deg_e7(v: i32) -> f64 {
+    f64::from(v) * DEG_PER_DEG_E7
+}
+
+/// A specific force as milli-g.
+fn milli_g(a_mps2: f64) -> i16 {
+    sat_i16(a_mps2 / G0_MPS2 * MILLI_G_PER_G)
+}
+
+/// A vane angle as AOA_SSA carries it: f32 degrees.
+fn vane_deg(angle_rad: f64) -> f32 {
+    angle_rad.to_degrees() as f32
+}
+
+fn from_vane_deg(angle_deg: f32) -> f64 {
+    f64::from(angle_deg).to_radians()
+}
+
 /// Flat-earth NED position to (lat, lon) in degrees.
 pub fn ned_to_lat_lon_deg(north_m: f64, east_m: f64) -> (f64, f64) {
     let lat = HOME_LAT_DEG + (north_m / EARTH_RADIUS_M).to_degrees();
@@ -144,30 +189,29 @@ const HOME_PARALLEL_RADIUS_M: f64 = 3_338_096.376_503_594;
 pub fn encode_sensors(s: &PlantSample) -> SensorFrame {
     let (lat, lon) = ned_to_lat_lon_deg(s.position_ned_m[0], s.position_ned_m[1]);
     let altitude_m = -s.position_ned_m[2];
-    let tas_cms = sat_u16(s.airspeed_mps * 100.0);
-    let mg = |a: f64| sat_i16(a / G0_MPS2 * 1000.0);
+    let tas_cms = cm_s_u16(s.airspeed_mps);
     let state = apm::HIL_STATE_QUATERNION_DATA {
         time_usec: usec(s.time_s),
         attitude_quaternion: s.quaternion.map(|v| v as f32),
         rollspeed: s.omega_body_radps[0] as f32,
         pitchspeed: s.omega_body_radps[1] as f32,
         yawspeed: s.omega_body_radps[2] as f32,
-        lat: sat_i32(lat * 1e7),
-        lon: sat_i32(lon * 1e7),
-        alt: sat_i32(altitude_m * 1000.0),
-        vx: sat_i16(s.velocity_ned_mps[0] * 100.0),
-        vy: sat_i16(s.velocity_ned_mps[1] * 100.0),
-        vz: sat_i16(s.velocity_ned_mps[2] * 100.0),
+        lat: deg_e7(lat),
+        lon: deg_e7(lon),
+        alt: mm(altitude_m),
+        vx: cm_s_i16(s.velocity_ned_mps[0]),
+        vy: cm_s_i16(s.velocity_ned_mps[1]),
+        vz: cm_s_i16(s.velocity_ned_mps[2]),
         ind_airspeed: tas_cms,
         true_airspeed: tas_cms,
-        xacc: mg(s.accel_body_mps2[0]),
-        yacc: mg(s.accel_body_mps2[1]),
-        zacc: mg(s.accel_body_mps2[2]),
+        xacc: milli_g(s.accel_body_mps2[0]),
+        yacc: milli_g(s.accel_body_mps2[1]),
+        zacc: milli_g(s.accel_body_mps2[2]),
     };
     let vanes = apm::AOA_SSA_DATA {
         time_usec: usec(s.vane_time_s),
-        AOA: s.alpha_rad.to_degrees() as f32,
-        SSA: s.beta_rad.to_degrees() as f32,
+        AOA: vane_deg(s.alpha_rad),
+        SSA: vane_deg(s.beta_rad),
     };
     SensorFrame { state, vanes }
 }
@@ -204,10 +248,10 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
     let q = f.state.attitude_quaternion.map(f64::from);
     let (roll_rad, pitch_rad) = quaternion_to_roll_pitch(q);
     DecodedSensors {
-        time_s: f.state.time_usec as f64 * 1e-6,
-        vane_time_s: f.vanes.time_usec as f64 * 1e-6,
-        alpha_rad: f64::from(f.vanes.AOA).to_radians(),
-        beta_rad: f64::from(f.vanes.SSA).to_radians(),
+        time_s: seconds(f.state.time_usec),
+        vane_time_s: seconds(f.vanes.time_usec),
+        alpha_rad: from_vane_deg(f.vanes.AOA),
+        beta_rad: from_vane_deg(f.vanes.SSA),
         omega_body_radps: [
             f64::from(f.state.rollspeed),
             f64::from(f.state.pitchspeed),
@@ -216,14 +260,14 @@ pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
         roll_rad,
         pitch_rad,
         quaternion: q,
-        airspeed_mps: f64::from(f.state.true_airspeed) / 100.0,
-        altitude_m: f64::from(f.state.alt) / 1000.0,
-        lat_deg: f64::from(f.state.lat) * 1e-7,
-        lon_deg: f64::from(f.state.lon) * 1e-7,
+        airspeed_mps: from_cm_s(f.state.true_airspeed),
+        altitude_m: from_mm(f.state.alt),
+        lat_deg: from_deg_e7(f.state.lat),
+        lon_deg: from_deg_e7(f.state.lon),
         velocity_ned_mps: [
-            f64::from(f.state.vx) / 100.0,
-            f64::from(f.state.vy) / 100.0,
-            f64::from(f.state.vz) / 100.0,
+            from_cm_s(f.state.vx),
+            from_cm_s(f.state.vy),
+            from_cm_s(f.state.vz),
         ],
     }
 }
@@ -251,16 +295,16 @@ pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> Decod
         usec(s.vane_time_s)
     };
     DecodedSensors {
-        time_s: time_us as f64 * 1e-6,
-        vane_time_s: vane_us as f64 * 1e-6,
-        alpha_rad: f64::from(s.alpha_rad.to_degrees() as f32).to_radians(),
-        beta_rad: f64::from(s.beta_rad.to_degrees() as f32).to_radians(),
+        time_s: seconds(time_us),
+        vane_time_s: seconds(vane_us),
+        alpha_rad: from_vane_deg(vane_deg(s.alpha_rad)),
+        beta_rad: from_vane_deg(vane_deg(s.beta_rad)),
         omega_body_radps: [f32_of(p), f32_of(q), f32_of(r)],
         roll_rad: f32_of(roll_rad),
         pitch_rad: f32_of(pitch_rad),
         quaternion: [f32_of(qw), f32_of(qx), f32_of(qy), f32_of(qz)],
-        airspeed_mps: f64::from(sat_u16(s.airspeed_mps * 100.0)) / 100.0,
-        altitude_m: f64::from(sat_i32(-s.position_ned_m[2] * 1000.0)) / 1000.0,
+        airspeed_mps: from_cm_s(cm_s_u16(s.airspeed_mps)),
+        altitude_m: from_mm(mm(-s.position_ned_m[2])),
         lat_deg,
         lon_deg,
         velocity_ned_mps: s.velocity_ned_mps,
@@ -285,7 +329,7 @@ pub fn quaternion_to_roll_pitch(q: [f64; 4]) -> (f64, f64) {
 
 /// Autopilot side: encode the answer to the frame stamped `time_usec`.
 pub fn encode_actuators(
-    c: &EffectorCommands,
+    c: &ActuatorCommands,
     time_usec: u64,
     mode: apm::MavModeFlag,
 ) -> apm::HIL_ACTUATOR_CONTROLS_DATA {
@@ -305,9 +349,13 @@ pub fn encode_actuators(
     }
 }
 
+/// The largest |u| the plant takes from a foreign autopilot (rad/s²): far
+/// past any aircraft's authority, a bound only against absurd values.
+const U_MAX_RADPS2: f64 = 1e6;
+
 /// Plant side: decode the answer. Non-finite values (from a foreign
 /// autopilot) become neutral and are flagged: the plant never integrates NaN.
-pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (EffectorCommands, bool) {
+pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (ActuatorCommands, bool) {
     let mut bad = false;
     let mut get = |i: usize, lo: f64, hi: f64| {
         let v = f64::from(m.controls[i]);
@@ -318,15 +366,15 @@ pub fn decode_actuators(m: &apm::HIL_ACTUATOR_CONTROLS_DATA) -> (EffectorCommand
             0.0
         }
     };
-    let c = EffectorCommands {
+    let c = ActuatorCommands {
         aileron_norm: get(channel::AILERON, -1.0, 1.0),
         elevator_norm: get(channel::ELEVATOR, -1.0, 1.0),
         rudder_norm: get(channel::RUDDER, -1.0, 1.0),
         throttle: get(channel::THROTTLE, 0.0, 1.0),
         omega_dot_stab_radps2: [
-            get(channel::U1, -1e6, 1e6),
-            get(channel::U2, -1e6, 1e6),
-            get(channel::U3, -1e6, 1e6),
+            get(channel::U1, -U_MAX_RADPS2, U_MAX_RADPS2),
+            get(channel::U2, -U_MAX_RADPS2, U_MAX_RADPS2),
+            get(channel::U3, -U_MAX_RADPS2, U_MAX_RADPS2),
         ],
     };
     (c, bad)
@@ -470,42 +518,30 @@ mod tests {
         assert_eq!(round_for_cast(f64::NAN) as i32, 0);
     }
 
-    /// `usec` is the rounded µs of its definition: 0 before the start and
-    /// for a non-finite time, else [`round_for_cast`] of the µs.
+    /// Half a microsecond, and a hair for the subtraction's round-off.
+    const HALF_US: f64 = 0.5 + 1e-6;
+
     #[test]
-    fn usec_rounds_the_microseconds_half_away_from_zero() {
-        let reference = |t: f64| {
-            if t.is_finite() && t > 0.0 {
-                round_for_cast(t * 1e6) as u64
-            } else {
-                0
-            }
-        };
-        let mut times = vec![
-            0.0,
-            -0.0,
-            -1e-3,
-            0.5e-6,
-            1.5e-6,
-            0.5e-6_f64.next_down(),
-            2.5e-3,
-            1.0 / 3.0,
-            4_503_599_627.370_495,
-            4_503_599_627.370_497,
-            1e15,
-            1e300,
-            f64::MAX,
-            f64::MIN_POSITIVE,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NAN,
-        ];
-        // steps of the rates flights use, over a long flight
-        for hz in [400.0, 1000.0, 3000.0, 10_000.0, 7.0] {
-            times.extend((0..20_000).map(|k| k as f64 * 997.0 / hz));
+    fn usec_rounds_to_the_nearest_microsecond_half_away_from_zero() {
+        assert_eq!(usec(1.25), 1_250_000);
+        assert_eq!(usec(2.5e-3), 2_500);
+        assert_eq!((usec(0.5e-6), usec(1.5e-6)), (1, 2));
+        assert_eq!(usec(0.5e-6_f64.next_down()), 0);
+        for before_or_undefined in [0.0, -0.0, -1e-3, f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(usec(before_or_undefined), 0, "{before_or_undefined}");
         }
-        for t in times {
-            assert_eq!(usec(t), reference(t), "{t:e}");
+        assert_eq!(usec(f64::MAX), u64::MAX, "saturates");
+        // steps of the rates flights use, over a long flight: within half a
+        // µs of the time, and never running backwards
+        for hz in [400.0, 1000.0, 3000.0, 10_000.0, 7.0] {
+            let mut last = 0;
+            for k in 0..20_000 {
+                let t = k as f64 * 997.0 / hz;
+                let us = usec(t);
+                assert!((us as f64 - t * 1e6).abs() <= HALF_US, "{t:e}");
+                assert!(us >= last, "{t:e}");
+                last = us;
+            }
         }
     }
 
@@ -527,7 +563,7 @@ mod tests {
 
     #[test]
     fn actuator_answer_round_trip_and_nan_is_neutralised() {
-        let c = EffectorCommands {
+        let c = ActuatorCommands {
             elevator_norm: -0.25,
             aileron_norm: 0.5,
             rudder_norm: 0.0,
