@@ -110,8 +110,8 @@ impl Grid {
     }
 
     /// The interval holding `x` and the fraction across it, clamped to the ends
-    /// (NaN lands on the first node).
-    #[inline]
+    /// (NaN lands on the first node). Inlined: every table evaluation starts here.
+    #[inline(always)]
     pub fn locate(&self, x: f64) -> GridPoint {
         let last_interval = self.points.len() - 2;
         let index = match self.inv_step {
@@ -163,7 +163,9 @@ impl Grid {
 /// Linear interpolation of `values` (one per grid node) at a located point.
 #[inline]
 pub fn interp(values: &[f64], at: GridPoint) -> f64 {
-    let (v0, v1) = (values[at.index], values[at.index + 1]);
+    let [v0, v1] = values[at.index..at.index + 2] else {
+        unreachable!("a slice of two")
+    };
     v0 + at.fraction * (v1 - v0)
 }
 
