@@ -141,6 +141,9 @@ pub fn run(
         if let Some(m) = ports.inbox.take_manual() {
             vehicle.on_manual(m);
         }
+        if let Some(plan) = ports.inbox.take_mission() {
+            vehicle.on_mission(plan);
+        }
         while let Ok(req) = ports.requests.try_recv() {
             vehicle.on_request(req);
         }

@@ -13,7 +13,9 @@ use crate::link::hil::{self, DecodedSensors, SensorFrame};
 use crate::link::param_server::statustext;
 use crate::params::{self, ParamSet};
 
+use super::auto::{mission_current, AutoFlight};
 use super::autothrottle::Autothrottle;
+use crate::link::mission::MissionPlan;
 
 /// Flight modes (HEARTBEAT.custom_mode).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -24,6 +26,9 @@ pub enum Mode {
     Aero = 1,
     /// Hold trim α, β = 0, wings level, trim throttle.
     Failsafe = 2,
+    /// Fly the uploaded mission's timeline (`autopilot::auto`), then AERO
+    /// holding its last references.
+    Auto = 3,
 }
 
 impl Mode {
@@ -32,6 +37,7 @@ impl Mode {
             0 => Some(Mode::Manual),
             1 => Some(Mode::Aero),
             2 => Some(Mode::Failsafe),
+            3 => Some(Mode::Auto),
             _ => None,
         }
     }
@@ -41,6 +47,7 @@ impl Mode {
             Mode::Manual => "MANUAL",
             Mode::Aero => "AERO",
             Mode::Failsafe => "FAILSAFE",
+            Mode::Auto => "AUTO",
         }
     }
 }
@@ -135,6 +142,12 @@ pub struct Vehicle {
     requested: Vec<u32>,
     /// the last step's result, which [`Self::step`] lends out
     last: StepResult,
+    /// the uploaded mission, flown in AUTO
+    mission: MissionPlan,
+    /// the mission being flown (AUTO)
+    auto: Option<AutoFlight>,
+    /// the item AUTO starts at (MISSION_SET_CURRENT)
+    mission_item: u16,
 }
 
 impl Vehicle {
@@ -170,6 +183,9 @@ impl Vehicle {
                 commands: trim.commands,
                 ..StepResult::default()
             },
+            mission: MissionPlan::default(),
+            auto: None,
+            mission_item: 0,
         }
     }
 
@@ -294,6 +310,13 @@ impl Vehicle {
         }
     }
 
+    /// A new mission (uploaded or cleared): AUTO flies it from its next
+    /// entry; a flight in progress goes on with the mission it started.
+    pub fn on_mission(&mut self, plan: MissionPlan) {
+        self.mission = plan;
+        self.mission_item = 0;
+    }
+
     pub fn on_manual(&mut self, m: apm::MANUAL_CONTROL_DATA) {
         self.manual = Some(m);
     }
@@ -308,6 +331,7 @@ impl Vehicle {
                     let _ = self.set_mode(m);
                 }
             }
+            VehicleRequest::SetMissionCurrent(seq) => self.set_mission_item(seq),
             VehicleRequest::Command {
                 command,
                 params: p,
@@ -369,8 +393,44 @@ impl Vehicle {
         apm::MavResult::MAV_RESULT_ACCEPTED
     }
 
+    /// MISSION_SET_CURRENT: in AUTO the mission clock jumps to the item's
+    /// start; otherwise the next AUTO starts there.
+    fn set_mission_item(&mut self, seq: u16) {
+        let total = self.mission.item_start_s.len();
+        if usize::from(seq) >= total {
+            return;
+        }
+        self.mission_item = seq;
+        if self.mode == Mode::Auto {
+            let initial = self.setpoint_script_units();
+            self.auto = Some(AutoFlight::start(&self.mission, initial, self.now_s, seq));
+        }
+        let state = if self.mode == Mode::Auto {
+            apm::MissionState::MISSION_STATE_ACTIVE
+        } else {
+            apm::MissionState::MISSION_STATE_NOT_STARTED
+        };
+        self.outbox.push(mission_current(seq, total as u16, state));
+    }
+
+    /// The setpoint in the timeline's units (deg, deg, deg/s).
+    fn setpoint_script_units(&self) -> [f64; 3] {
+        [
+            self.setpoint.alpha_rad.to_degrees(),
+            self.setpoint.beta_rad.to_degrees(),
+            self.setpoint.ps_radps.to_degrees(),
+        ]
+    }
+
     fn set_mode(&mut self, m: Mode) -> apm::MavResult {
-        if m == Mode::Aero && !self.sensors_ok {
+        if m == Mode::Auto && self.mission.is_empty() {
+            self.say(
+                apm::MavSeverity::MAV_SEVERITY_WARNING,
+                "AUTO refused: no mission",
+            );
+            return apm::MavResult::MAV_RESULT_DENIED;
+        }
+        if matches!(m, Mode::Aero | Mode::Auto) && !self.sensors_ok {
             self.say(
                 apm::MavSeverity::MAV_SEVERITY_WARNING,
                 "AERO refused: sensor data bad",
@@ -396,6 +456,23 @@ impl Vehicle {
                 self.sp_deadline_s = None;
             }
             Mode::Manual => self.sp_deadline_s = None,
+            Mode::Auto => {
+                // references from the timeline, none from a stream; the
+                // mission starts from what AERO held (trim after MANUAL or
+                // FAILSAFE)
+                if from != Mode::Aero {
+                    self.setpoint = self.hold_setpoint(0.0);
+                }
+                self.sp_deadline_s = None;
+                self.failsafe_reason = None;
+                let initial = self.setpoint_script_units();
+                let flight = AutoFlight::start(&self.mission, initial, self.now_s, self.mission_item);
+                self.outbox.push(flight.current());
+                self.auto = Some(flight);
+            }
+        }
+        if m != Mode::Auto {
+            self.auto = None;
         }
         self.pending_reset = from == Mode::Manual;
         self.say(
@@ -403,6 +480,35 @@ impl Vehicle {
             &format!("mode {} -> {}", from.name(), m.name()),
         );
         apm::MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// AUTO's references at `now_s`, limited as GCS setpoints are; when the
+    /// mission is over, AERO holds the last of them (no setpoint stream is
+    /// expected until a ground station starts one).
+    fn auto_setpoint(&mut self, now_s: f64) -> Setpoint {
+        let Some(flight) = &mut self.auto else {
+            return self.setpoint;
+        };
+        let step = flight.step(now_s);
+        self.outbox.extend(step.messages);
+        let [alpha_rad, beta_rad, ps_radps] = step.references;
+        let l = self.limits;
+        self.setpoint = Setpoint {
+            alpha_rad: alpha_rad.clamp(l.alpha_min_rad, l.alpha_max_rad.max(l.alpha_min_rad)),
+            beta_rad: beta_rad.clamp(-l.beta_max_rad, l.beta_max_rad),
+            ps_radps: ps_radps.clamp(-l.ps_max_rad, l.ps_max_rad),
+        };
+        if step.done {
+            self.auto = None;
+            self.mission_item = 0;
+            self.mode = Mode::Aero;
+            self.sp_deadline_s = None;
+            self.say(
+                apm::MavSeverity::MAV_SEVERITY_INFO,
+                "mission complete: mode AUTO -> AERO, holding the last references",
+            );
+        }
+        self.setpoint
     }
 
     fn hold_setpoint(&self, roll_rad: f64) -> Setpoint {
@@ -506,6 +612,7 @@ impl Vehicle {
         }
         let sp = match self.mode {
             Mode::Aero => self.setpoint,
+            Mode::Auto => self.auto_setpoint(d.time_s),
             Mode::Failsafe => self.hold_setpoint(d.roll_rad),
             Mode::Manual => Setpoint {
                 alpha_rad: d.alpha_rad,
@@ -528,7 +635,7 @@ impl Vehicle {
         }
 
         let throttle = match self.mode {
-            Mode::Aero if self.armed => self.autothrottle.step(d.airspeed_mps, dt),
+            Mode::Aero | Mode::Auto if self.armed => self.autothrottle.step(d.airspeed_mps, dt),
             _ => {
                 self.autothrottle.reset();
                 self.trim.commands.throttle
@@ -589,6 +696,10 @@ impl Vehicle {
                     | apm::MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
             }
             Mode::Failsafe => apm::MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED,
+            Mode::Auto => {
+                apm::MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                    | apm::MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+            }
         };
         f
     }

@@ -137,7 +137,9 @@ fn step_of<'a>(
     DriverStep {
         commands: r.commands,
         mode: match mode {
-            Mode::Aero => FlightMode::Aero,
+            // a script's timeline drives AERO; AUTO (the same timeline,
+            // uploaded as a mission) is never entered by `backstep fly`
+            Mode::Aero | Mode::Auto => FlightMode::Aero,
             Mode::Failsafe => FlightMode::Failsafe,
             Mode::Manual => FlightMode::Manual,
         },

@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  The backstep project dialect: the two messages that standard MAVLink lacks.
+  The backstep project dialect: the two messages and the mission command that standard MAVLink lacks.
 
   It includes nothing on purpose: the standard messages come from the `mavlink`
   crate's built-in ardupilotmega dialect (Rust) or pymavlink's ardupilotmega.xml
@@ -14,6 +14,21 @@
 <mavlink>
   <version>3</version>
   <dialect>42</dialect>
+  <enums>
+    <enum name="MAV_CMD">
+      <description>Commands of the backstep dialect (ids in 42900..42999, which ardupilotmega.xml and its includes leave free).</description>
+      <entry value="42900" name="BACKSTEP_CMD_SEGMENT" hasLocation="false" isDestination="false">
+        <description>One segment of a maneuver timeline, as a mission item (MAV_FRAME_MISSION). Mode AUTO (custom_mode 3) flies the mission's segments on the mission clock, which starts at 0 when AUTO is entered; when the last segment has ended the vehicle returns to AERO holding the last references. Segments on one signal may not overlap, and items are ordered by start time. Angles are in degrees and rates in degrees per second, as in the maneuver scripts.</description>
+        <param index="1" label="Signal" minValue="0" maxValue="2" increment="1">Signal: 0 alpha_ref, 1 beta_ref, 2 p_s_ref.</param>
+        <param index="2" label="Shape" minValue="0" maxValue="4" increment="1">Shape: 0 step, 1 ramp, 2 smooth step (quintic), 3 doublet, 4 hold.</param>
+        <param index="3" label="Start" units="s" minValue="0">Start time, seconds from the mission start.</param>
+        <param index="4" label="Value">Step, ramp, smooth step: the target (deg or deg/s; see param5). Doublet: the amplitude. Hold: unused (0 or NaN).</param>
+        <param index="5" label="Relative" minValue="0" maxValue="1" increment="1">0: param4 is an absolute target; 1: param4 is a change from the value at the segment start (the maneuver scripts' `by`). Doublet and hold: 0.</param>
+        <param index="6" reserved="true" default="0"/>
+        <param index="7" label="Duration" units="s" minValue="0">Duration (s): 0 for a step, greater than 0 for every other shape.</param>
+      </entry>
+    </enum>
+  </enums>
   <messages>
     <message id="42900" name="BACKSTEP_SETPOINT">
       <description>Inner-loop setpoint for the AERO mode: angle of attack, sideslip and stability-axis roll rate. Fields whose bit is set in type_mask are ignored (the previous value is kept). A stream of these must keep arriving faster than FS_SP_TIMEOUT or the vehicle enters FAILSAFE.</description>
@@ -49,7 +64,7 @@
       <field type="float" name="aileron">Aileron command, normalised -1..1.</field>
       <field type="float" name="rudder">Rudder command, normalised -1..1.</field>
       <field type="float" name="throttle">Throttle command 0..1.</field>
-      <field type="uint8_t" name="mode">Custom mode: 0 MANUAL, 1 AERO, 2 FAILSAFE.</field>
+      <field type="uint8_t" name="mode">Custom mode: 0 MANUAL, 1 AERO, 2 FAILSAFE, 3 AUTO.</field>
       <field type="uint8_t" name="status">0 ok, 1 controller held its last good output.</field>
     </message>
   </messages>

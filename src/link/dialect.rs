@@ -79,9 +79,20 @@ const COMMAND_LONG: RawKind = raw_kind::<apm::COMMAND_LONG_DATA>();
 const PARAM_SET: RawKind = raw_kind::<apm::PARAM_SET_DATA>();
 /// Sent raw, for a command id `MavCmd` does not hold.
 const COMMAND_ACK: RawKind = raw_kind::<apm::COMMAND_ACK_DATA>();
+/// Mission items carry the project's commands (`link::mission`), which
+/// `MavCmd` does not hold: both ways raw when the typed set cannot.
+const MISSION_ITEM_INT: RawKind = raw_kind::<apm::MISSION_ITEM_INT_DATA>();
+#[allow(deprecated)]
+const MISSION_ITEM: RawKind = raw_kind::<apm::MISSION_ITEM_DATA>();
 
 /// Messages whose payload is kept raw when the typed decode fails.
-const RAW_FALLBACK: [RawKind; 3] = [COMMAND_INT, COMMAND_LONG, PARAM_SET];
+const RAW_FALLBACK: [RawKind; 5] = [
+    COMMAND_INT,
+    COMMAND_LONG,
+    PARAM_SET,
+    MISSION_ITEM_INT,
+    MISSION_ITEM,
+];
 
 /// The [`RawKind`] of message `id`.
 fn raw_kind_of(id: u32) -> Option<RawKind> {
@@ -104,15 +115,15 @@ impl RawFrame {
         })
     }
 
-    fn u8_at(&self, i: usize) -> u8 {
+    pub(crate) fn u8_at(&self, i: usize) -> u8 {
         self.payload.get(i).copied().unwrap_or(0)
     }
 
-    fn u16_at(&self, i: usize) -> u16 {
+    pub(crate) fn u16_at(&self, i: usize) -> u16 {
         u16::from_le_bytes([self.u8_at(i), self.u8_at(i + 1)])
     }
 
-    fn u32_at(&self, i: usize) -> u32 {
+    pub(crate) fn u32_at(&self, i: usize) -> u32 {
         u32::from_le_bytes([
             self.u8_at(i),
             self.u8_at(i + 1),
@@ -121,7 +132,7 @@ impl RawFrame {
         ])
     }
 
-    fn f32_at(&self, i: usize) -> f32 {
+    pub(crate) fn f32_at(&self, i: usize) -> f32 {
         f32::from_bits(self.u32_at(i))
     }
 }

@@ -1,10 +1,11 @@
 //! MAVLink: the project dialect, the GCS link (UDP + TCP), the parameter
-//! server, the telemetry streams' table, command handling and the plant
+//! server, the mission protocol, the telemetry streams' table, command handling and the plant
 //! link (HIL messages). See DESIGN.md §4.
 
 pub mod dialect;
 pub mod gcs;
 pub mod hil;
+pub mod mission;
 pub mod param_server;
 pub mod plant_link;
 pub mod streams;

@@ -29,6 +29,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 
 use super::dialect::{self, apm, backstep, Msg};
+use super::mission::MissionPlan;
 use crate::params::ParamSet;
 
 pub use router::{ack, autopilot_version};
@@ -68,6 +69,8 @@ pub enum VehicleRequest {
     },
     /// SET_MODE message.
     SetMode { base_mode: u8, custom_mode: u32 },
+    /// MISSION_SET_CURRENT of an item the mission has.
+    SetMissionCurrent(u16),
 }
 
 /// The slots the control loop polls once per step.
@@ -76,6 +79,7 @@ pub struct Inbox {
     setpoint: Mutex<Option<SetpointIn>>,
     manual: Mutex<Option<apm::MANUAL_CONTROL_DATA>>,
     params: Mutex<Option<ParamSet>>,
+    mission: Mutex<Option<MissionPlan>>,
 }
 
 impl Inbox {
@@ -101,6 +105,15 @@ impl Inbox {
 
     pub fn take_params(&self) -> Option<ParamSet> {
         Self::take(&self.params)
+    }
+
+    /// The newest uploaded (or cleared) mission.
+    pub fn take_mission(&self) -> Option<MissionPlan> {
+        Self::take(&self.mission)
+    }
+
+    fn put_mission(&self, m: MissionPlan) {
+        Self::put(&self.mission, m);
     }
 
     /// The newest setpoint replaces one the loop has not read yet.

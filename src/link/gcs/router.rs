@@ -1,5 +1,6 @@
 //! What a received message asks for (DESIGN.md §4): the parameter protocol,
-//! commands, setpoints, manual control and stream rates.
+//! the mission protocol (`link::mission`), commands, setpoints, manual
+//! control and stream rates.
 //!
 //! [`Router::handle`] decides, and holds the only state the decision needs
 //! (the network side's parameter set and when the last parameter list went
@@ -13,6 +14,7 @@ use mavlink::MessageData;
 
 use super::{SetpointIn, VehicleRequest};
 use crate::link::dialect::{apm, backstep, command_ack_raw, Msg, RawCommand, Received, SYSTEM_ID};
+use crate::link::mission::{MissionOut, MissionPlan, MissionServer};
 use crate::link::param_server::{
     addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome,
 };
@@ -45,6 +47,18 @@ pub enum Routed {
     /// MAV_CMD_PREFLIGHT_STORAGE param1 (0 load, 1 save, 2 reset), done by
     /// the `.parm` writer; its COMMAND_ACK goes to `from`.
     Storage { action: u8, from: (u8, u8) },
+    /// A new mission (possibly empty), for the control loop.
+    Mission(MissionPlan),
+}
+
+impl From<MissionOut> for Routed {
+    fn from(o: MissionOut) -> Self {
+        match o {
+            MissionOut::Reply(m) => Routed::Reply(m),
+            MissionOut::Plan(p) => Routed::Mission(p),
+            MissionOut::SetCurrent(seq) => Routed::Vehicle(VehicleRequest::SetMissionCurrent(seq)),
+        }
+    }
 }
 
 /// The network side's parameter values, shared by the router and the
@@ -79,6 +93,8 @@ pub struct Router {
     params: SharedParams,
     /// When the last PARAM_REQUEST_LIST was answered (see [`LIST_COALESCE`]).
     last_list: Option<Instant>,
+    /// The mission and the transfer in progress.
+    missions: MissionServer,
 }
 
 impl Router {
@@ -86,7 +102,14 @@ impl Router {
         Self {
             params: SharedParams::new(params),
             last_list: None,
+            missions: MissionServer::default(),
         }
+    }
+
+    /// What is due at `now` without a message: an overdue mission item
+    /// requested again, or an upload given up.
+    pub fn tick(&mut self, now: Instant) -> Vec<Routed> {
+        self.missions.tick(now).into_iter().map(Routed::from).collect()
     }
 
     /// The parameter set the router answers from.
@@ -132,6 +155,9 @@ impl Router {
                     replies(msgs)
                 }
             };
+        }
+        if let Some(out) = self.missions.handle(&r.msg, sender, now) {
+            return out.into_iter().map(Routed::from).collect();
         }
         match r.msg {
             Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(sp))

@@ -164,6 +164,7 @@ impl RouterPorts {
                 Routed::Storage { action, from } => {
                     self.persist(PersistJob::Storage { action, from });
                 }
+                Routed::Mission(plan) => self.inbox.put_mission(plan),
             }
         }
     }
@@ -337,7 +338,10 @@ async fn run(
                     tokio::spawn(serve_client(stream, id, rx, client_in_tx.clone()));
                 }
             }
-            _ = tick.tick() => hub.refresh_seen(),
+            _ = tick.tick() => {
+                hub.refresh_seen();
+                ports.carry_out(router.tick(Instant::now()));
+            }
         }
     }
 }
