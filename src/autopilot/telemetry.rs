@@ -208,6 +208,15 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             })
         }
         Stream::ControllerState => return Some(Msg::Bs(controller_state(r, v))),
+        Stream::MissionCurrent => return Some(v.mission_current()),
+        // home is the NED origin, on the ground (hil.rs)
+        Stream::HomePosition => apm::MavMessage::HOME_POSITION(apm::HOME_POSITION_DATA {
+            latitude: (crate::link::hil::HOME_LAT_DEG * 1e7).round() as i32,
+            longitude: (crate::link::hil::HOME_LON_DEG * 1e7).round() as i32,
+            q: [1.0, 0.0, 0.0, 0.0],
+            time_usec: (t * 1e6).round() as u64,
+            ..apm::HOME_POSITION_DATA::default()
+        }),
     };
     Some(Msg::Std(msg))
 }

@@ -310,6 +310,21 @@ impl Vehicle {
         }
     }
 
+    /// MISSION_CURRENT: the item flown to in AUTO, else the one AUTO
+    /// starts at.
+    pub fn mission_current(&self) -> Msg {
+        if let Some(flight) = &self.auto {
+            return flight.current();
+        }
+        let total = self.mission.item_start_s.len() as u16;
+        let state = if total == 0 {
+            apm::MissionState::MISSION_STATE_NO_MISSION
+        } else {
+            apm::MissionState::MISSION_STATE_NOT_STARTED
+        };
+        mission_current(self.mission_item, total, state)
+    }
+
     /// A new mission (uploaded or cleared): AUTO flies it from its next
     /// entry; a flight in progress goes on with the mission it started.
     pub fn on_mission(&mut self, plan: MissionPlan) {
@@ -359,6 +374,12 @@ impl Vehicle {
                         _ => R::MAV_RESULT_DENIED,
                     },
                     C::MAV_CMD_DO_CHANGE_SPEED => self.change_speed(p),
+                    // the whole mission, from its start (first and last
+                    // item 0: the defaults)
+                    C::MAV_CMD_MISSION_START => {
+                        self.mission_item = 0;
+                        self.set_mode(Mode::Auto)
+                    }
                     C::MAV_CMD_REQUEST_MESSAGE => match integral(p[0]) {
                         Some(id) if super::telemetry::can_send(id) => {
                             self.requested.push(id);

@@ -22,6 +22,10 @@ pub enum Stream {
     ServoOutputRaw,
     /// the project's BACKSTEP_CONTROLLER_STATE
     ControllerState,
+    /// the mission item flown to (MAVLink asks for it at 1 Hz)
+    MissionCurrent,
+    /// the NED frame's origin (what QGroundControl waits for on connect)
+    HomePosition,
 }
 
 /// One row of the table.
@@ -31,7 +35,8 @@ pub struct StreamSpec {
     pub id: u32,
     /// MAVLink message name
     pub name: &'static str,
-    /// the parameter that sets the rate (Hz); `None`: HEARTBEAT, always 1 Hz
+    /// the parameter that sets the rate (Hz); `None`: always 1 Hz
+    /// (HEARTBEAT, MISSION_CURRENT, HOME_POSITION)
     pub rate_param: Option<&'static str>,
 }
 
@@ -45,7 +50,7 @@ const fn row<D: MessageData>(rate_param: Option<&'static str>) -> StreamSpec {
 
 impl Stream {
     /// Every stream, in the order the scheduler serves them.
-    pub const ALL: [Stream; 9] = [
+    pub const ALL: [Stream; 11] = [
         Stream::Heartbeat,
         Stream::SysStatus,
         Stream::Attitude,
@@ -55,6 +60,8 @@ impl Stream {
         Stream::AttitudeTarget,
         Stream::ServoOutputRaw,
         Stream::ControllerState,
+        Stream::MissionCurrent,
+        Stream::HomePosition,
     ];
 
     /// The table.
@@ -71,6 +78,8 @@ impl Stream {
             Stream::ControllerState => {
                 row::<backstep::BACKSTEP_CONTROLLER_STATE_DATA>(Some("SR_CTRL_STATE"))
             }
+            Stream::MissionCurrent => row::<apm::MISSION_CURRENT_DATA>(None),
+            Stream::HomePosition => row::<apm::HOME_POSITION_DATA>(None),
         }
     }
 
@@ -118,7 +127,13 @@ mod tests {
     fn every_rate_parameter_is_a_rate_in_the_parameter_table() {
         for s in Stream::ALL {
             let Some(name) = s.rate_param() else {
-                assert_eq!(s, Stream::Heartbeat, "only HEARTBEAT has a fixed rate");
+                assert!(
+                    matches!(
+                        s,
+                        Stream::Heartbeat | Stream::MissionCurrent | Stream::HomePosition
+                    ),
+                    "{s:?} has no rate parameter"
+                );
                 continue;
             };
             let i = params::index_of(name).unwrap_or_else(|| panic!("{name} not in the table"));

@@ -248,7 +248,20 @@ impl Router {
         match command {
             C::MAV_CMD_DO_SET_MODE
             | C::MAV_CMD_COMPONENT_ARM_DISARM
-            | C::MAV_CMD_DO_CHANGE_SPEED => to_vehicle(),
+            | C::MAV_CMD_DO_CHANGE_SPEED
+            | C::MAV_CMD_MISSION_START => to_vehicle(),
+            C::MAV_CMD_DO_SET_MISSION_CURRENT => {
+                let seq = p[0];
+                let count = self.missions.items().len();
+                if seq.fract() == 0.0 && seq >= 0.0 && (seq as usize) < count {
+                    vec![
+                        Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+                        Routed::Vehicle(VehicleRequest::SetMissionCurrent(seq as u16)),
+                    ]
+                } else {
+                    vec![Routed::Reply(ack(command, R::MAV_RESULT_DENIED, from))]
+                }
+            }
             C::MAV_CMD_REQUEST_MESSAGE => {
                 if p[0] == apm::AUTOPILOT_VERSION_DATA::ID as f32 {
                     version()
