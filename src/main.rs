@@ -29,6 +29,9 @@ enum Command {
     Fly(backstep::fly::cli::FlyArgs),
     /// Print the parameter table (Markdown) or every default as a .parm file.
     Params(backstep::params::cli::ParamsArgs),
+    /// A maneuver script as a QGC WPL 110 mission (export), or such a
+    /// mission checked and listed (import).
+    Mission(backstep::link::mission::cli::MissionArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -46,6 +49,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Plant(a)) => cli::plant(&a),
         Some(Command::Autopilot(a)) => cli::autopilot(&a),
         Some(Command::Params(a)) => backstep::params::cli::run(&a),
+        Some(Command::Mission(a)) => backstep::link::mission::cli::run(&a),
         None => match Cli::try_parse_from(["backstep", "sitl"]) {
             Ok(Cli {
                 command: Some(Command::Sitl(a)),

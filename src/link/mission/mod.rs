@@ -15,6 +15,7 @@
 //! [`ITEM_TIMEOUT`], [`ITEM_RETRIES`] times, then cancels the upload
 //! (the mission protocol's timeouts and retries).
 
+pub mod cli;
 pub mod item;
 pub mod segment;
 pub mod wpl;
