@@ -200,9 +200,9 @@ def set_mode(conn, custom_mode):
         raise RuntimeError(f"DO_SET_MODE {custom_mode} not accepted: {ack}")
 
 
-def fly(conn, script, settle_s=1.0):
-    """Fly `script` on a connected vehicle; returns (Record, trim_alpha_rad,
-    parameters set)."""
+def prepare(conn, script, settle_s=1.0):
+    """Set the script's parameters, switch to AERO and let it settle; returns
+    (trim_alpha_rad, time_boot_ms after settling, parameters set)."""
     if conn.wait_heartbeat(timeout=WAIT_S) is None:
         raise RuntimeError("no HEARTBEAT")
     current = fetch_all(conn)
@@ -226,7 +226,13 @@ def fly(conn, script, settle_s=1.0):
         if (m.time_boot_ms - first.time_boot_ms) * 1e-3 >= settle_s:
             break
     trim_alpha = m.alpha_ref  # the vehicle's reference at rest: its trim α
-    t0_ms = m.time_boot_ms
+    return trim_alpha, m.time_boot_ms, wanted
+
+
+def fly(conn, script, settle_s=1.0):
+    """Fly `script` on a connected vehicle, streaming its setpoints; returns
+    (Record, trim_alpha_rad, parameters set, Timeline)."""
+    trim_alpha, t0_ms, wanted = prepare(conn, script, settle_s)
     timeline = Timeline(script.segments, (math.degrees(trim_alpha), 0.0, 0.0))
 
     rec = Record()

@@ -158,9 +158,12 @@ impl MissionServer {
                 }
             }
             M::MISSION_ACK(a) if addressed_to_us(a.target_system, a.target_component) => {
-                // A ground station ends our upload (cancelled, or its own
-                // error); after a download its ACK needs no answer.
-                if self.upload.as_ref().is_some_and(|u| u.from == from) {
+                // A ground station ends its upload with an error ACK
+                // (OPERATION_CANCELLED); after a download its ACCEPTED
+                // needs no answer.
+                if a.mavtype != Result_::MAV_MISSION_ACCEPTED
+                    && self.upload.as_ref().is_some_and(|u| u.from == from)
+                {
                     self.upload = None;
                 }
                 Vec::new()
