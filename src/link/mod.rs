@@ -1,8 +1,9 @@
 //! MAVLink: the project dialect, the GCS link (UDP + TCP), the parameter
-//! server, the mission protocol, the telemetry streams' table, command handling and the plant
+//! server, the mission protocol, MAVLink FTP (read-only), the telemetry streams' table, command handling and the plant
 //! link (HIL messages). See DESIGN.md §4.
 
 pub mod dialect;
+pub mod ftp;
 pub mod gcs;
 pub mod hil;
 pub mod mission;

@@ -14,6 +14,7 @@ use mavlink::MessageData;
 
 use super::{SetpointIn, VehicleRequest};
 use crate::link::dialect::{apm, backstep, command_ack_raw, Msg, RawCommand, Received, SYSTEM_ID};
+use crate::link::ftp::{self, FtpServer};
 use crate::link::mission::{MissionOut, MissionPlan, MissionServer};
 use crate::link::param_server::{
     addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome,
@@ -95,6 +96,8 @@ pub struct Router {
     last_list: Option<Instant>,
     /// The mission and the transfer in progress.
     missions: MissionServer,
+    /// MAVLink FTP sessions (the parameter file, the component metadata).
+    ftp: FtpServer,
 }
 
 impl Router {
@@ -103,6 +106,7 @@ impl Router {
             params: SharedParams::new(params),
             last_list: None,
             missions: MissionServer::default(),
+            ftp: FtpServer::default(),
         }
     }
 
@@ -160,6 +164,26 @@ impl Router {
             return out.into_iter().map(Routed::from).collect();
         }
         match r.msg {
+            Msg::Std(apm::MavMessage::FILE_TRANSFER_PROTOCOL(f))
+                if addressed_to_us(f.target_system, f.target_component) =>
+            {
+                let params = &self.params;
+                let read = |path: &str| ftp::files::read(path, &params.current());
+                self.ftp
+                    .handle(&f.payload, &read)
+                    .into_iter()
+                    .map(|payload| {
+                        Routed::Reply(Msg::Std(apm::MavMessage::FILE_TRANSFER_PROTOCOL(
+                            apm::FILE_TRANSFER_PROTOCOL_DATA {
+                                target_network: 0,
+                                target_system: sender.0,
+                                target_component: sender.1,
+                                payload,
+                            },
+                        )))
+                    })
+                    .collect()
+            }
             Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(sp))
                 if addressed_to_us(sp.target_system, sp.target_component) =>
             {
@@ -263,8 +287,16 @@ impl Router {
                 }
             }
             C::MAV_CMD_REQUEST_MESSAGE => {
-                if p[0] == apm::AUTOPILOT_VERSION_DATA::ID as f32 {
+                let id = p[0];
+                if id == apm::AUTOPILOT_VERSION_DATA::ID as f32 {
                     version()
+                } else if id == apm::COMPONENT_METADATA_DATA::ID as f32
+                    || id == apm::COMPONENT_INFORMATION_DATA::ID as f32
+                {
+                    vec![
+                        Routed::Reply(component_metadata(id as u32)),
+                        Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+                    ]
                 } else {
                     to_vehicle()
                 }
@@ -348,6 +380,30 @@ pub fn ack(command: apm::MavCmd, result: apm::MavResult, to: (u8, u8)) -> Msg {
     }))
 }
 
+/// COMPONENT_METADATA (or the older COMPONENT_INFORMATION, by `id`): the
+/// `mftp://` URI of the general metadata file, which names the parameter
+/// metadata (`link::ftp::files`).
+#[allow(deprecated)] // COMPONENT_INFORMATION: what older QGroundControl asks for
+fn component_metadata(id: u32) -> Msg {
+    use crate::link::dialect::char_array;
+    use ftp::files::{crc32, general_json, mftp_uri, GENERAL_JSON};
+    let uri = mftp_uri(GENERAL_JSON);
+    let crc = crc32(&general_json());
+    Msg::Std(if id == apm::COMPONENT_INFORMATION_DATA::ID {
+        apm::MavMessage::COMPONENT_INFORMATION(apm::COMPONENT_INFORMATION_DATA {
+            general_metadata_file_crc: crc,
+            general_metadata_uri: char_array(&uri),
+            ..apm::COMPONENT_INFORMATION_DATA::default()
+        })
+    } else {
+        apm::MavMessage::COMPONENT_METADATA(apm::COMPONENT_METADATA_DATA {
+            time_boot_ms: 0,
+            file_crc: crc,
+            uri: char_array(&uri),
+        })
+    })
+}
+
 /// AUTOPILOT_VERSION with the capability bits this vehicle implements.
 pub fn autopilot_version() -> Msg {
     let v = |s: &str| s.parse::<u32>().unwrap_or(0);
@@ -359,7 +415,9 @@ pub fn autopilot_version() -> Msg {
         apm::AUTOPILOT_VERSION_DATA {
             capabilities: apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP,
             flight_sw_version,
             uid: 0xB5_0001,
             ..apm::AUTOPILOT_VERSION_DATA::default()
