@@ -757,6 +757,51 @@ mod tests {
         );
     }
 
+    #[test]
+    fn component_metadata_names_the_ftp_file_the_router_serves() {
+        let mut r = router();
+        let id = apm::COMPONENT_METADATA_DATA::ID as f32;
+        let replies = only_replies(handle(
+            &mut r,
+            command_long(apm::MavCmd::MAV_CMD_REQUEST_MESSAGE, [id, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        ));
+        let apm::MavMessage::COMPONENT_METADATA(m) = &replies[0] else {
+            panic!("COMPONENT_METADATA first, got {replies:?}")
+        };
+        let uri = char_array_str(&m.uri).expect("a URI");
+        assert_eq!(uri, "mftp://@COMP/general.json");
+        assert_eq!(m.file_crc, ftp::files::crc32(&ftp::files::general_json()));
+        assert_eq!(the_ack(&replies[1]).result, apm::MavResult::MAV_RESULT_ACCEPTED);
+
+        // the file is there, over FILE_TRANSFER_PROTOCOL, answered to the sender
+        let open = ftp::Packet {
+            seq: 1,
+            session: 0,
+            opcode: ftp::op::OPEN_FILE_RO,
+            req_opcode: 0,
+            burst_complete: false,
+            offset: 0,
+            data: uri["mftp://".len()..].as_bytes().to_vec(),
+        };
+        let replies = only_replies(handle(
+            &mut r,
+            apm::MavMessage::FILE_TRANSFER_PROTOCOL(apm::FILE_TRANSFER_PROTOCOL_DATA {
+                target_network: 0,
+                target_system: 1,
+                target_component: 1,
+                payload: open.encode(),
+            }),
+        ));
+        let [apm::MavMessage::FILE_TRANSFER_PROTOCOL(f)] = replies.as_slice() else {
+            panic!("one FTP reply expected, got {replies:?}")
+        };
+        assert_eq!((f.target_system, f.target_component), GCS);
+        let reply = ftp::Packet::parse(&f.payload);
+        assert_eq!(reply.opcode, ftp::op::ACK);
+        let len = u32::from_le_bytes(reply.data[..4].try_into().expect("a size"));
+        assert_eq!(len as usize, ftp::files::general_json().len());
+    }
+
     /// SET_MESSAGE_INTERVAL for `id` at `interval_us`.
     fn interval(id: u32, interval_us: f32) -> apm::MavMessage {
         command_long(
