@@ -108,8 +108,7 @@ fn a_mission_flown_in_auto_reaches_each_item_then_holds_in_aero() {
         match &r.msg {
             Msg::Std(apm::MavMessage::MISSION_ITEM_REACHED(m)) => reached.push(m.seq),
             Msg::Std(apm::MavMessage::STATUSTEXT(s)) => {
-                complete |= char_array_str(&s.text)
-                    .is_some_and(|t| t.contains("mission complete"));
+                complete |= char_array_str(&s.text).is_some_and(|t| t.contains("mission complete"));
             }
             Msg::Std(apm::MavMessage::HEARTBEAT(h)) if r.header.system_id == 1 => {
                 modes.push(h.custom_mode);
@@ -134,7 +133,13 @@ fn a_mission_flown_in_auto_reaches_each_item_then_holds_in_aero() {
             later.push(h.custom_mode);
         }
     });
-    assert!(!later.is_empty() && later.iter().all(|m| *m == 1), "{later:?}");
+    assert!(
+        !later.is_empty() && later.iter().all(|m| *m == 1),
+        "{later:?}"
+    );
     let a = alpha_ref_at_end_deg.expect("controller state telemetry");
-    assert!((a - 5.0).abs() < REF_TOL_DEG, "α_ref {a}° held at the step's 5°");
+    assert!(
+        (a - 5.0).abs() < REF_TOL_DEG,
+        "α_ref {a}° held at the step's 5°"
+    );
 }

@@ -58,7 +58,11 @@ impl AutoFlight {
         } else {
             apm::MissionState::MISSION_STATE_ACTIVE
         };
-        mission_current(self.reached.min(total.saturating_sub(1)) as u16, total as u16, state)
+        mission_current(
+            self.reached.min(total.saturating_sub(1)) as u16,
+            total as u16,
+            state,
+        )
     }
 
     /// The references at `now_s` and the items reached by then.
@@ -84,12 +88,14 @@ impl AutoFlight {
 
 /// MISSION_CURRENT of item `seq` of `total`.
 pub fn mission_current(seq: u16, total: u16, mission_state: apm::MissionState) -> Msg {
-    Msg::Std(apm::MavMessage::MISSION_CURRENT(apm::MISSION_CURRENT_DATA {
-        seq,
-        total,
-        mission_state,
-        ..apm::MISSION_CURRENT_DATA::default()
-    }))
+    Msg::Std(apm::MavMessage::MISSION_CURRENT(
+        apm::MISSION_CURRENT_DATA {
+            seq,
+            total,
+            mission_state,
+            ..apm::MISSION_CURRENT_DATA::default()
+        },
+    ))
 }
 
 #[cfg(test)]
@@ -101,10 +107,14 @@ mod tests {
         let mut p = MissionPlan::default();
         for (signal, at, shape) in [
             (Signal::Alpha, 1.0, Shape::Step(Target::To(5.0))),
-            (Signal::Ps, 2.0, Shape::Doublet {
-                amplitude: 30.0,
-                duration_s: 2.0,
-            }),
+            (
+                Signal::Ps,
+                2.0,
+                Shape::Doublet {
+                    amplitude: 30.0,
+                    duration_s: 2.0,
+                },
+            ),
         ] {
             p.timeline
                 .push(Segment {
@@ -134,7 +144,10 @@ mod tests {
         let mut a = AutoFlight::start(&plan(), [2.0, 0.0, 0.0], entered_s, 0);
         let s = a.step(entered_s + 0.5);
         assert!(reached(&s).is_empty());
-        assert!((s.references[0] - 2f64.to_radians()).abs() < 1e-12, "initial α held");
+        assert!(
+            (s.references[0] - 2f64.to_radians()).abs() < 1e-12,
+            "initial α held"
+        );
         let s = a.step(entered_s + 1.0);
         assert_eq!(reached(&s), [0]);
         assert!((s.references[0] - 5f64.to_radians()).abs() < 1e-12);

@@ -487,7 +487,8 @@ impl Vehicle {
                 self.sp_deadline_s = None;
                 self.failsafe_reason = None;
                 let initial = self.setpoint_script_units();
-                let flight = AutoFlight::start(&self.mission, initial, self.now_s, self.mission_item);
+                let flight =
+                    AutoFlight::start(&self.mission, initial, self.now_s, self.mission_item);
                 self.outbox.push(flight.current());
                 self.auto = Some(flight);
             }

@@ -199,8 +199,7 @@ mod tests {
 
     #[test]
     fn the_parameter_metadata_has_every_row_with_its_range_and_units() {
-        let doc: serde_json::Value =
-            serde_json::from_slice(&param_json()).expect("valid JSON");
+        let doc: serde_json::Value = serde_json::from_slice(&param_json()).expect("valid JSON");
         let rows = doc["parameters"].as_array().expect("a list");
         assert_eq!(rows.len(), params::specs().len());
         for (row, spec) in rows.iter().zip(params::specs()) {
@@ -211,7 +210,10 @@ mod tests {
         }
         let general: serde_json::Value =
             serde_json::from_slice(&general_json()).expect("valid JSON");
-        assert_eq!(general["metadataTypes"][0]["uri"], "mftp://@COMP/param.json");
+        assert_eq!(
+            general["metadataTypes"][0]["uri"],
+            "mftp://@COMP/param.json"
+        );
         assert_eq!(
             general["metadataTypes"][0]["fileCrc"].as_u64(),
             Some(u64::from(crc32(&param_json())))

@@ -111,7 +111,11 @@ pub struct FtpServer {
 
 impl FtpServer {
     /// The replies to request `req`; `read` gives the file at a path.
-    pub fn handle(&mut self, req: &Payload, read: &dyn Fn(&str) -> Option<Vec<u8>>) -> Vec<Payload> {
+    pub fn handle(
+        &mut self,
+        req: &Payload,
+        read: &dyn Fn(&str) -> Option<Vec<u8>>,
+    ) -> Vec<Payload> {
         let r = Packet::parse(req);
         let reply = |opcode: u8, session: u8, offset: u32, data: Vec<u8>| Packet {
             seq: r.seq.wrapping_add(1),
@@ -250,7 +254,10 @@ mod tests {
     fn a_file_opened_is_read_whole_by_a_burst_and_by_reads() {
         let mut s = FtpServer::default();
         let open = one(s.handle(&request(op::OPEN_FILE_RO, 0, 0, 0, FILE.as_bytes()), &read));
-        assert_eq!((open.opcode, open.req_opcode, open.seq), (op::ACK, op::OPEN_FILE_RO, 8));
+        assert_eq!(
+            (open.opcode, open.req_opcode, open.seq),
+            (op::ACK, op::OPEN_FILE_RO, 8)
+        );
         assert_eq!(open.data, 600u32.to_le_bytes());
         let session = open.session;
 
@@ -280,15 +287,39 @@ mod tests {
     fn other_paths_writes_and_unknown_opcodes_are_refused_with_their_error() {
         let mut s = FtpServer::default();
         let cases = [
-            (request(op::OPEN_FILE_RO, 0, 0, 0, b"/etc/passwd"), FtpError::FileNotFound),
-            (request(op::CREATE_FILE, 0, 0, 0, FILE.as_bytes()), FtpError::FileProtected),
-            (request(op::WRITE_FILE, 0, 0, 4, &[]), FtpError::FileProtected),
-            (request(op::REMOVE_FILE, 0, 0, 0, FILE.as_bytes()), FtpError::FileProtected),
-            (request(op::OPEN_FILE_WO, 0, 0, 0, FILE.as_bytes()), FtpError::FileProtected),
-            (request(op::LIST_DIRECTORY, 0, 0, 0, b"/"), FtpError::UnknownCommand),
+            (
+                request(op::OPEN_FILE_RO, 0, 0, 0, b"/etc/passwd"),
+                FtpError::FileNotFound,
+            ),
+            (
+                request(op::CREATE_FILE, 0, 0, 0, FILE.as_bytes()),
+                FtpError::FileProtected,
+            ),
+            (
+                request(op::WRITE_FILE, 0, 0, 4, &[]),
+                FtpError::FileProtected,
+            ),
+            (
+                request(op::REMOVE_FILE, 0, 0, 0, FILE.as_bytes()),
+                FtpError::FileProtected,
+            ),
+            (
+                request(op::OPEN_FILE_WO, 0, 0, 0, FILE.as_bytes()),
+                FtpError::FileProtected,
+            ),
+            (
+                request(op::LIST_DIRECTORY, 0, 0, 0, b"/"),
+                FtpError::UnknownCommand,
+            ),
             (request(200, 0, 0, 0, &[]), FtpError::UnknownCommand),
-            (request(op::READ_FILE, 3, 0, 10, &[]), FtpError::InvalidSession),
-            (request(op::TERMINATE_SESSION, 9, 0, 0, &[]), FtpError::InvalidSession),
+            (
+                request(op::READ_FILE, 3, 0, 10, &[]),
+                FtpError::InvalidSession,
+            ),
+            (
+                request(op::TERMINATE_SESSION, 9, 0, 0, &[]),
+                FtpError::InvalidSession,
+            ),
         ];
         for (req, e) in cases {
             let p = one(s.handle(&req, &read));
@@ -305,7 +336,10 @@ mod tests {
             .map(|_| one(s.handle(&open, &read)).session)
             .collect();
         assert_eq!(sessions, [0, 1, 2, 3, 0]);
-        assert_eq!(one(s.handle(&request(op::RESET_SESSIONS, 0, 0, 0, &[]), &read)).opcode, op::ACK);
+        assert_eq!(
+            one(s.handle(&request(op::RESET_SESSIONS, 0, 0, 0, &[]), &read)).opcode,
+            op::ACK
+        );
         let gone = one(s.handle(&request(op::READ_FILE, 1, 0, 10, &[]), &read));
         assert_eq!(nak_of(&gone), Some(FtpError::InvalidSession as u8));
     }

@@ -113,7 +113,11 @@ impl Router {
     /// What is due at `now` without a message: an overdue mission item
     /// requested again, or an upload given up.
     pub fn tick(&mut self, now: Instant) -> Vec<Routed> {
-        self.missions.tick(now).into_iter().map(Routed::from).collect()
+        self.missions
+            .tick(now)
+            .into_iter()
+            .map(Routed::from)
+            .collect()
     }
 
     /// The parameter set the router answers from.
@@ -763,7 +767,10 @@ mod tests {
         let id = apm::COMPONENT_METADATA_DATA::ID as f32;
         let replies = only_replies(handle(
             &mut r,
-            command_long(apm::MavCmd::MAV_CMD_REQUEST_MESSAGE, [id, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            command_long(
+                apm::MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                [id, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ),
         ));
         let apm::MavMessage::COMPONENT_METADATA(m) = &replies[0] else {
             panic!("COMPONENT_METADATA first, got {replies:?}")
@@ -771,7 +778,10 @@ mod tests {
         let uri = char_array_str(&m.uri).expect("a URI");
         assert_eq!(uri, "mftp://@COMP/general.json");
         assert_eq!(m.file_crc, ftp::files::crc32(&ftp::files::general_json()));
-        assert_eq!(the_ack(&replies[1]).result, apm::MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(
+            the_ack(&replies[1]).result,
+            apm::MavResult::MAV_RESULT_ACCEPTED
+        );
 
         // the file is there, over FILE_TRANSFER_PROTOCOL, answered to the sender
         let open = ftp::Packet {

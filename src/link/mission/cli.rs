@@ -54,7 +54,10 @@ pub fn run(args: &MissionArgs) -> anyhow::Result<()> {
             let text = std::fs::read_to_string(file)
                 .with_context(|| format!("cannot read {}", file.display()))?;
             let items = wpl::read(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
-            print!("{}", describe(&items).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?);
+            print!(
+                "{}",
+                describe(&items).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?
+            );
         }
     }
     Ok(())

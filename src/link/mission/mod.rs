@@ -248,7 +248,12 @@ impl MissionServer {
         let mission = MissionType::MAV_MISSION_TYPE_MISSION;
         let Some(u) = self.upload.as_mut().filter(|u| u.from == from) else {
             if self.completed == Some((from, r.item.seq)) {
-                return vec![ack(from, mission, Result_::MAV_MISSION_ACCEPTED, self.opaque_id())];
+                return vec![ack(
+                    from,
+                    mission,
+                    Result_::MAV_MISSION_ACCEPTED,
+                    self.opaque_id(),
+                )];
             }
             return vec![ack(from, mission, Result_::MAV_MISSION_INVALID_SEQUENCE, 0)];
         };
@@ -301,7 +306,12 @@ impl MissionServer {
     }
 
     /// `items` become the mission; the ACK carries its id.
-    fn commit(&mut self, items: Vec<MissionItem>, plan: MissionPlan, to: (u8, u8)) -> Vec<MissionOut> {
+    fn commit(
+        &mut self,
+        items: Vec<MissionItem>,
+        plan: MissionPlan,
+        to: (u8, u8),
+    ) -> Vec<MissionOut> {
         self.items = items;
         for (i, it) in self.items.iter_mut().enumerate() {
             it.seq = i as u16;
@@ -323,7 +333,12 @@ impl MissionServer {
             .flatten();
         match item {
             Some(it) => vec![MissionOut::Reply(it.to_msg(from))],
-            None => vec![ack(from, mission_type, Result_::MAV_MISSION_INVALID_SEQUENCE, 0)],
+            None => vec![ack(
+                from,
+                mission_type,
+                Result_::MAV_MISSION_INVALID_SEQUENCE,
+                0,
+            )],
         }
     }
 

@@ -134,7 +134,15 @@ pub fn segment_of(it: &MissionItem) -> Result<Segment, Refusal> {
             ))
         }
     };
-    let target = || value().map(|v| if relative { Target::By(v) } else { Target::To(v) });
+    let target = || {
+        value().map(|v| {
+            if relative {
+                Target::By(v)
+            } else {
+                Target::To(v)
+            }
+        })
+    };
     let duration = f64::from(it.z);
     let timed = || {
         if duration.is_finite() && duration > 0.0 && p3 + duration <= MAX_MISSION_S {
@@ -377,19 +385,58 @@ mod tests {
                 },
                 R::MAV_MISSION_UNSUPPORTED,
             ),
-            (MissionItem { frame: 0, ..good }, R::MAV_MISSION_UNSUPPORTED_FRAME),
-            (seg([3.0, 1.0, 1.0, 5.0], 0, 2.0), R::MAV_MISSION_INVALID_PARAM1),
-            (seg([0.5, 1.0, 1.0, 5.0], 0, 2.0), R::MAV_MISSION_INVALID_PARAM1),
-            (seg([0.0, 5.0, 1.0, 5.0], 0, 2.0), R::MAV_MISSION_INVALID_PARAM2),
-            (seg([0.0, 1.0, f32::NAN, 5.0], 0, 2.0), R::MAV_MISSION_INVALID_PARAM3),
-            (seg([0.0, 1.0, -1.0, 5.0], 0, 2.0), R::MAV_MISSION_INVALID_PARAM3),
-            (seg([0.0, 1.0, 1.0, f32::NAN], 0, 2.0), R::MAV_MISSION_INVALID_PARAM4),
-            (seg([0.0, 1.0, 1.0, 95.0], 0, 2.0), R::MAV_MISSION_INVALID_PARAM4),
-            (seg([0.0, 1.0, 1.0, 5.0], 2, 2.0), R::MAV_MISSION_INVALID_PARAM5_X),
-            (seg([0.0, 3.0, 1.0, 5.0], 1, 2.0), R::MAV_MISSION_INVALID_PARAM5_X),
-            (seg([0.0, 1.0, 1.0, 5.0], 0, 0.0), R::MAV_MISSION_INVALID_PARAM7),
-            (seg([0.0, 1.0, 1.0, 5.0], 0, f32::INFINITY), R::MAV_MISSION_INVALID_PARAM7),
-            (seg([0.0, 0.0, 1.0, 5.0], 0, 1.0), R::MAV_MISSION_INVALID_PARAM7),
+            (
+                MissionItem { frame: 0, ..good },
+                R::MAV_MISSION_UNSUPPORTED_FRAME,
+            ),
+            (
+                seg([3.0, 1.0, 1.0, 5.0], 0, 2.0),
+                R::MAV_MISSION_INVALID_PARAM1,
+            ),
+            (
+                seg([0.5, 1.0, 1.0, 5.0], 0, 2.0),
+                R::MAV_MISSION_INVALID_PARAM1,
+            ),
+            (
+                seg([0.0, 5.0, 1.0, 5.0], 0, 2.0),
+                R::MAV_MISSION_INVALID_PARAM2,
+            ),
+            (
+                seg([0.0, 1.0, f32::NAN, 5.0], 0, 2.0),
+                R::MAV_MISSION_INVALID_PARAM3,
+            ),
+            (
+                seg([0.0, 1.0, -1.0, 5.0], 0, 2.0),
+                R::MAV_MISSION_INVALID_PARAM3,
+            ),
+            (
+                seg([0.0, 1.0, 1.0, f32::NAN], 0, 2.0),
+                R::MAV_MISSION_INVALID_PARAM4,
+            ),
+            (
+                seg([0.0, 1.0, 1.0, 95.0], 0, 2.0),
+                R::MAV_MISSION_INVALID_PARAM4,
+            ),
+            (
+                seg([0.0, 1.0, 1.0, 5.0], 2, 2.0),
+                R::MAV_MISSION_INVALID_PARAM5_X,
+            ),
+            (
+                seg([0.0, 3.0, 1.0, 5.0], 1, 2.0),
+                R::MAV_MISSION_INVALID_PARAM5_X,
+            ),
+            (
+                seg([0.0, 1.0, 1.0, 5.0], 0, 0.0),
+                R::MAV_MISSION_INVALID_PARAM7,
+            ),
+            (
+                seg([0.0, 1.0, 1.0, 5.0], 0, f32::INFINITY),
+                R::MAV_MISSION_INVALID_PARAM7,
+            ),
+            (
+                seg([0.0, 0.0, 1.0, 5.0], 0, 1.0),
+                R::MAV_MISSION_INVALID_PARAM7,
+            ),
         ];
         for (it, code) in cases {
             let r = segment_of(&it).expect_err("refused");

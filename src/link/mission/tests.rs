@@ -162,7 +162,10 @@ fn a_legacy_request_is_answered_with_mission_item_int() {
         panic!("one item expected, got {out:?}")
     };
     assert_eq!(m.message_id(), apm::MISSION_ITEM_INT_DATA::ID);
-    assert_eq!(ReceivedItem::from_msg(m).map(|r| r.item), Some(maneuver()[1]));
+    assert_eq!(
+        ReceivedItem::from_msg(m).map(|r| r.item),
+        Some(maneuver()[1])
+    );
 }
 
 #[test]
@@ -178,16 +181,33 @@ fn bad_missions_are_refused_with_their_code_and_the_previous_mission_kept() {
     };
     let cases: Vec<(Vec<MissionItem>, Result_)> = vec![
         (
-            with(1, &|it| it.command = apm::MavCmd::MAV_CMD_NAV_WAYPOINT as u16),
+            with(1, &|it| {
+                it.command = apm::MavCmd::MAV_CMD_NAV_WAYPOINT as u16
+            }),
             Result_::MAV_MISSION_UNSUPPORTED,
         ),
-        (with(1, &|it| it.params[3] = f32::NAN), Result_::MAV_MISSION_INVALID_PARAM4),
-        (with(0, &|it| it.params[0] = f32::NAN), Result_::MAV_MISSION_INVALID_PARAM1),
+        (
+            with(1, &|it| it.params[3] = f32::NAN),
+            Result_::MAV_MISSION_INVALID_PARAM4,
+        ),
+        (
+            with(0, &|it| it.params[0] = f32::NAN),
+            Result_::MAV_MISSION_INVALID_PARAM1,
+        ),
         // the first doublet lasts into the second
-        (with(0, &|it| it.z = 5.0), Result_::MAV_MISSION_INVALID_PARAM3),
+        (
+            with(0, &|it| it.z = 5.0),
+            Result_::MAV_MISSION_INVALID_PARAM3,
+        ),
         // the last item starts before the one before it
-        (with(2, &|it| it.params[2] = 3.0), Result_::MAV_MISSION_INVALID_PARAM3),
-        (with(2, &|it| it.z = f32::NAN), Result_::MAV_MISSION_INVALID_PARAM7),
+        (
+            with(2, &|it| it.params[2] = 3.0),
+            Result_::MAV_MISSION_INVALID_PARAM3,
+        ),
+        (
+            with(2, &|it| it.z = f32::NAN),
+            Result_::MAV_MISSION_INVALID_PARAM7,
+        ),
     ];
     for (items, code) in cases {
         let out = upload(&mut s, &items, now);
@@ -219,7 +239,10 @@ fn an_item_out_of_sequence_ends_the_upload_and_a_copy_is_ignored() {
     let out = s.handle(&item_msg(&items[0]), GCS, now).expect("handled");
     assert_eq!(requested(&out), Some(1));
     // item 0 again: a copy, ignored
-    assert!(s.handle(&item_msg(&items[0]), GCS, now).expect("handled").is_empty());
+    assert!(s
+        .handle(&item_msg(&items[0]), GCS, now)
+        .expect("handled")
+        .is_empty());
     // item 2 before 1: the upload ends
     let out = s.handle(&item_msg(&items[2]), GCS, now).expect("handled");
     assert_eq!(the_ack(&out).mavtype, Result_::MAV_MISSION_INVALID_SEQUENCE);
@@ -260,12 +283,16 @@ fn a_second_ground_station_cannot_upload_over_the_first() {
     let mut s = MissionServer::default();
     let now = Instant::now();
     s.handle(&count(3, MISSION), GCS, now).expect("handled");
-    let out = s.handle(&count(1, MISSION), OTHER_GCS, now).expect("handled");
+    let out = s
+        .handle(&count(1, MISSION), OTHER_GCS, now)
+        .expect("handled");
     let a = the_ack(&out);
     assert_eq!(a.mavtype, Result_::MAV_MISSION_DENIED);
     assert_eq!((a.target_system, a.target_component), OTHER_GCS);
     // the first one's upload goes on
-    let out = s.handle(&item_msg(&maneuver()[0]), GCS, now).expect("handled");
+    let out = s
+        .handle(&item_msg(&maneuver()[0]), GCS, now)
+        .expect("handled");
     assert_eq!(requested(&out), Some(1));
 }
 
@@ -322,7 +349,10 @@ fn clear_all_empties_the_mission_and_set_current_checks_the_item() {
         .handle(&set(3), GCS, now)
         .expect("handled")
         .iter()
-        .all(|o| matches!(o, MissionOut::Reply(Msg::Std(apm::MavMessage::STATUSTEXT(_))))));
+        .all(|o| matches!(
+            o,
+            MissionOut::Reply(Msg::Std(apm::MavMessage::STATUSTEXT(_)))
+        )));
     let clear = Msg::Std(apm::MavMessage::MISSION_CLEAR_ALL(
         apm::MISSION_CLEAR_ALL_DATA {
             target_system: 1,

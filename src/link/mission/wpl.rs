@@ -68,7 +68,8 @@ pub fn read(text: &str) -> Result<Vec<MissionItem>, String> {
                 .map_err(|_| format!("line {n}: {what} `{s}` is not a number"))
         };
         let coord = |s: &str, what: &str| -> Result<i32, String> {
-            i32::try_from(int(s, what)?).map_err(|_| format!("line {n}: {what} `{s}` is out of range"))
+            i32::try_from(int(s, what)?)
+                .map_err(|_| format!("line {n}: {what} `{s}` is out of range"))
         };
         let item = MissionItem {
             seq: small(seq, "index", i64::from(u16::MAX))? as u16,
@@ -144,8 +145,11 @@ mod tests {
 
     #[test]
     fn a_bad_file_names_its_line() {
-        assert!(read("QGC WPL 120\n").expect_err("header").starts_with("line 1"));
-        let e = read("QGC WPL 110\n0\t1\t2\t42900\t2\t3\t1\tsixty\t0\t0\t2\t1\n").expect_err("field");
+        assert!(read("QGC WPL 120\n")
+            .expect_err("header")
+            .starts_with("line 1"));
+        let e =
+            read("QGC WPL 110\n0\t1\t2\t42900\t2\t3\t1\tsixty\t0\t0\t2\t1\n").expect_err("field");
         assert!(e.starts_with("line 2: param4"), "{e}");
         let e = read("QGC WPL 110\n1\t1\t2\t42900\t2\t3\t1\t6\t0\t0\t2\t1\n").expect_err("index");
         assert!(e.contains("expected 0"), "{e}");
