@@ -791,7 +791,7 @@ mod tests {
             req_opcode: 0,
             burst_complete: false,
             offset: 0,
-            data: uri["mftp://".len()..].as_bytes().to_vec(),
+            data: uri.as_bytes()["mftp://".len()..].to_vec(),
         };
         let replies = only_replies(handle(
             &mut r,
