@@ -6,6 +6,7 @@ script; bad missions refused with the right MISSION_ACK, the previous
 mission kept."""
 
 import math
+import socket
 import subprocess
 import time
 
@@ -13,9 +14,15 @@ from pymavlink import mavutil, mavwp
 
 import conftest
 import maneuver
-from test_maneuvers import MANEUVERS, SPEEDUP, fly_verdicts
+from test_maneuvers import MANEUVERS, fly_verdicts
 
 SEGMENT = 42900  # BACKSTEP_CMD_SEGMENT
+# Slower than the streamed flights: the criteria need every controller
+# state, and a loaded machine can deschedule this reader for a while.
+FLIGHT_SPEEDUP = "2"
+# The longest hole in the 200 Hz controller-state record the criteria
+# tolerate (s of simulated time).
+MAX_TELEMETRY_GAP_S = 0.05
 AUTO_MODE = 3
 WAIT_S = 10.0
 
@@ -97,8 +104,10 @@ def test_an_exported_maneuver_flies_in_auto_with_the_verdicts_of_backstep_fly(tm
     assert [m.command for m in items] == [SEGMENT] * len(script.segments)
 
     port = conftest.free_udp_port()
-    sitl = conftest.start_sitl(tmp_path, port, ["--speedup", SPEEDUP, "--airframe", script.airframe])
+    sitl = conftest.start_sitl(tmp_path, port, ["--speedup", FLIGHT_SPEEDUP, "--airframe", script.airframe])
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    # room for a burst of telemetry while this process is descheduled
+    conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     try:
         trim_alpha, _, _ = maneuver.prepare(conn, script)
         ack = upload(conn, items)
@@ -143,6 +152,8 @@ def test_an_exported_maneuver_flies_in_auto_with_the_verdicts_of_backstep_fly(tm
     assert ctrl_modes[-1] == maneuver.AERO_MODE, "AERO after the mission"
     assert maneuver.FAILSAFE_MODE not in ctrl_modes and maneuver.FAILSAFE_MODE not in modes
     assert len(rec.ctrl) > script.duration_s * 100, f"only {len(rec.ctrl)} controller-state messages"
+    gaps = [b - a for (a, _), (b, _) in zip(rec.ctrl, rec.ctrl[1:])]
+    assert max(gaps) < MAX_TELEMETRY_GAP_S, f"controller-state telemetry lost for {max(gaps):.3f} s"
 
     timeline = maneuver.Timeline(script.segments, (math.degrees(trim_alpha), 0.0, 0.0))
     trace = maneuver.Trace(rec, timeline, trim_alpha)
