@@ -2,9 +2,12 @@
 //! of [`files`]: OpenFileRO, ReadFile, BurstReadFile, TerminateSession and
 //! ResetSessions. Any other path is FileNotFound, a write of any kind
 //! FileProtected, an opcode this server does not implement (ListDirectory,
-//! CalcFileCRC32, …) UnknownCommand. With every session taken, an open
-//! reuses the one opened longest ago (a ground station that went away
-//! without TerminateSession cannot lock the others out). Pure: [`FtpServer::handle`] takes a
+//! CalcFileCRC32, …) UnknownCommand. A session takes the id the client
+//! asks for in its OpenFileRO (as ArduPilot's server does, so that
+//! MAVProxy's and pymavlink's clients both find their replies); with
+//! every session taken, an open replaces the one opened longest ago (a
+//! ground station that went away without TerminateSession cannot lock the
+//! others out). Pure: [`FtpServer::handle`] takes a
 //! request payload and the files, and returns the reply payloads.
 //!
 //! Payload layout (MAVLink FTP): seq u16 at 0, session 2, opcode 3, size 4,
@@ -103,10 +106,17 @@ impl Packet {
 /// The open files.
 #[derive(Debug, Clone, Default)]
 pub struct FtpServer {
-    /// the bytes of each open file, read once at open
-    sessions: [Option<Vec<u8>>; MAX_SESSIONS],
-    /// the session an open reuses when all are taken
-    oldest: usize,
+    /// (session id, the file's bytes read once at open), oldest first
+    sessions: Vec<(u8, Vec<u8>)>,
+}
+
+impl FtpServer {
+    fn session(&self, id: u8) -> Option<&[u8]> {
+        self.sessions
+            .iter()
+            .find(|(s, _)| *s == id)
+            .map(|(_, f)| f.as_slice())
+    }
 }
 
 impl FtpServer {
@@ -130,36 +140,36 @@ impl FtpServer {
         let ack = |data: Vec<u8>| vec![reply(op::ACK, r.session, r.offset, data).encode()];
         match r.opcode {
             op::RESET_SESSIONS => {
-                self.sessions = Default::default();
+                self.sessions.clear();
                 ack(Vec::new())
             }
-            op::TERMINATE_SESSION => match self.sessions.get_mut(usize::from(r.session)) {
-                Some(s @ Some(_)) => {
-                    *s = None;
-                    ack(Vec::new())
+            op::TERMINATE_SESSION => {
+                match self.sessions.iter().position(|(s, _)| *s == r.session) {
+                    Some(i) => {
+                        self.sessions.remove(i);
+                        ack(Vec::new())
+                    }
+                    None => nak(FtpError::InvalidSession),
                 }
-                _ => nak(FtpError::InvalidSession),
-            },
+            }
             op::OPEN_FILE_RO => {
                 let path = String::from_utf8_lossy(&r.data);
                 let path = path.trim_end_matches('\0');
                 let Some(bytes) = read(path) else {
                     return nak(FtpError::FileNotFound);
                 };
-                let free = match self.sessions.iter().position(Option::is_none) {
-                    Some(i) => i,
-                    None => {
-                        let i = self.oldest;
-                        self.oldest = (i + 1) % MAX_SESSIONS;
-                        i
-                    }
-                };
+                // the client's id, reopened; or a new one, in place of the
+                // oldest when all are taken
+                self.sessions.retain(|(s, _)| *s != r.session);
+                if self.sessions.len() >= MAX_SESSIONS {
+                    self.sessions.remove(0);
+                }
                 let len = (bytes.len() as u32).to_le_bytes().to_vec();
-                self.sessions[free] = Some(bytes);
-                vec![reply(op::ACK, free as u8, 0, len).encode()]
+                self.sessions.push((r.session, bytes));
+                vec![reply(op::ACK, r.session, 0, len).encode()]
             }
             op::READ_FILE | op::BURST_READ_FILE => {
-                let Some(Some(file)) = self.sessions.get(usize::from(r.session)) else {
+                let Some(file) = self.session(r.session) else {
                     return nak(FtpError::InvalidSession);
                 };
                 let start = r.offset as usize;
@@ -329,18 +339,28 @@ mod tests {
     }
 
     #[test]
-    fn with_every_session_taken_an_open_reuses_the_oldest_and_a_reset_frees_all() {
+    fn sessions_take_the_clients_id_the_oldest_gives_way_and_a_reset_frees_all() {
         let mut s = FtpServer::default();
-        let open = request(op::OPEN_FILE_RO, 0, 0, 0, FILE.as_bytes());
-        let sessions: Vec<u8> = (0..=MAX_SESSIONS)
-            .map(|_| one(s.handle(&open, &read)).session)
+        let open = |id: u8| request(op::OPEN_FILE_RO, id, 0, 0, FILE.as_bytes());
+        let read_of = |id: u8| request(op::READ_FILE, id, 0, 10, &[]);
+        let ids: Vec<u8> = [60, 7, 60, 8, 9, 10]
+            .into_iter()
+            .map(|id| one(s.handle(&open(id), &read)).session)
             .collect();
-        assert_eq!(sessions, [0, 1, 2, 3, 0]);
+        assert_eq!(
+            ids,
+            [60, 7, 60, 8, 9, 10],
+            "each reply in the client's session"
+        );
+        // 60 reopened, then 7 was the oldest of five: it gave way
+        let gone = one(s.handle(&read_of(7), &read));
+        assert_eq!(nak_of(&gone), Some(FtpError::InvalidSession as u8));
+        assert_eq!(one(s.handle(&read_of(60), &read)).opcode, op::ACK);
         assert_eq!(
             one(s.handle(&request(op::RESET_SESSIONS, 0, 0, 0, &[]), &read)).opcode,
             op::ACK
         );
-        let gone = one(s.handle(&request(op::READ_FILE, 1, 0, 10, &[]), &read));
+        let gone = one(s.handle(&read_of(60), &read));
         assert_eq!(nak_of(&gone), Some(FtpError::InvalidSession as u8));
     }
 }
