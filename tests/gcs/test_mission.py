@@ -114,8 +114,13 @@ def test_an_exported_maneuver_flies_in_auto_with_the_verdicts_of_backstep_fly(tm
         assert ack is not None and ack.type == mavutil.mavlink.MAV_MISSION_ACCEPTED, ack
         assert same_items(download(conn), items), "read back identical"
 
-        maneuver.set_mode(conn, AUTO_MODE)
-        rec, reached, modes = maneuver.Record(), [], []
+        # DO_SET_MODE AUTO, its ACK read in the loop below so that no
+        # controller state before the switch is missed
+        conn.mav.command_long_send(
+            1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0,
+            mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO_MODE, 0, 0, 0, 0, 0,
+        )
+        rec, reached, modes, acks = maneuver.Record(), [], [], []
         t0_ms = None
         deadline = time.time() + 60.0
         while time.time() < deadline:
@@ -123,6 +128,8 @@ def test_an_exported_maneuver_flies_in_auto_with_the_verdicts_of_backstep_fly(tm
             if m is None or m.get_srcSystem() != 1:
                 continue
             kind = m.get_type()
+            if kind == "COMMAND_ACK" and m.command == mavutil.mavlink.MAV_CMD_DO_SET_MODE:
+                acks.append(m.result)
             if kind == "MISSION_ITEM_REACHED":
                 reached.append(m.seq)
             elif kind == "HEARTBEAT":
@@ -131,10 +138,14 @@ def test_an_exported_maneuver_flies_in_auto_with_the_verdicts_of_backstep_fly(tm
             if tb is None:
                 continue
             if t0_ms is None:
-                # mission time 0: the first step flown in AUTO
+                # The first controller state in AUTO comes at most one of
+                # its periods after mission time 0; counting from one period
+                # before it puts each reference change at or just after its
+                # scripted time (never before a criterion's window edge),
+                # as the streamed flight's setpoint lag does.
                 if kind != "BACKSTEP_CONTROLLER_STATE" or m.mode != AUTO_MODE:
                     continue
-                t0_ms = tb
+                t0_ms = tb - round(1000.0 / maneuver.RECORD_RATES["SR_CTRL_STATE"])
             t = (tb - t0_ms) * 1e-3
             if kind == "BACKSTEP_CONTROLLER_STATE":
                 rec.ctrl.append((t, m))
@@ -147,6 +158,7 @@ def test_an_exported_maneuver_flies_in_auto_with_the_verdicts_of_backstep_fly(tm
         sitl.proc.kill()
         sitl.proc.wait(timeout=10)
 
+    assert acks == [mavutil.mavlink.MAV_RESULT_ACCEPTED], f"DO_SET_MODE AUTO: {acks}"
     assert reached == list(range(len(items))), f"MISSION_ITEM_REACHED {reached}"
     ctrl_modes = [m.mode for _, m in rec.ctrl]
     assert ctrl_modes[-1] == maneuver.AERO_MODE, "AERO after the mission"
