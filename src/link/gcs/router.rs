@@ -1,5 +1,6 @@
 //! What a received message asks for (DESIGN.md §4): the parameter protocol,
-//! commands, setpoints, manual control and stream rates.
+//! the mission protocol (`link::mission`), commands, setpoints, manual
+//! control and stream rates.
 //!
 //! [`Router::handle`] decides, and holds the only state the decision needs
 //! (the network side's parameter set and when the last parameter list went
@@ -13,6 +14,8 @@ use mavlink::MessageData;
 
 use super::{SetpointIn, VehicleRequest};
 use crate::link::dialect::{apm, backstep, command_ack_raw, Msg, RawCommand, Received, SYSTEM_ID};
+use crate::link::ftp::{self, FtpServer};
+use crate::link::mission::{MissionOut, MissionPlan, MissionServer};
 use crate::link::param_server::{
     addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome,
 };
@@ -45,6 +48,18 @@ pub enum Routed {
     /// MAV_CMD_PREFLIGHT_STORAGE param1 (0 load, 1 save, 2 reset), done by
     /// the `.parm` writer; its COMMAND_ACK goes to `from`.
     Storage { action: u8, from: (u8, u8) },
+    /// A new mission (possibly empty), for the control loop.
+    Mission(MissionPlan),
+}
+
+impl From<MissionOut> for Routed {
+    fn from(o: MissionOut) -> Self {
+        match o {
+            MissionOut::Reply(m) => Routed::Reply(m),
+            MissionOut::Plan(p) => Routed::Mission(p),
+            MissionOut::SetCurrent(seq) => Routed::Vehicle(VehicleRequest::SetMissionCurrent(seq)),
+        }
+    }
 }
 
 /// The network side's parameter values, shared by the router and the
@@ -79,6 +94,10 @@ pub struct Router {
     params: SharedParams,
     /// When the last PARAM_REQUEST_LIST was answered (see [`LIST_COALESCE`]).
     last_list: Option<Instant>,
+    /// The mission and the transfer in progress.
+    missions: MissionServer,
+    /// MAVLink FTP sessions (the parameter file, the component metadata).
+    ftp: FtpServer,
 }
 
 impl Router {
@@ -86,7 +105,19 @@ impl Router {
         Self {
             params: SharedParams::new(params),
             last_list: None,
+            missions: MissionServer::default(),
+            ftp: FtpServer::default(),
         }
+    }
+
+    /// What is due at `now` without a message: an overdue mission item
+    /// requested again, or an upload given up.
+    pub fn tick(&mut self, now: Instant) -> Vec<Routed> {
+        self.missions
+            .tick(now)
+            .into_iter()
+            .map(Routed::from)
+            .collect()
     }
 
     /// The parameter set the router answers from.
@@ -133,7 +164,30 @@ impl Router {
                 }
             };
         }
+        if let Some(out) = self.missions.handle(&r.msg, sender, now) {
+            return out.into_iter().map(Routed::from).collect();
+        }
         match r.msg {
+            Msg::Std(apm::MavMessage::FILE_TRANSFER_PROTOCOL(f))
+                if addressed_to_us(f.target_system, f.target_component) =>
+            {
+                let params = &self.params;
+                let read = |path: &str| ftp::files::read(path, &params.current());
+                self.ftp
+                    .handle(&f.payload, &read)
+                    .into_iter()
+                    .map(|payload| {
+                        Routed::Reply(Msg::Std(apm::MavMessage::FILE_TRANSFER_PROTOCOL(
+                            apm::FILE_TRANSFER_PROTOCOL_DATA {
+                                target_network: 0,
+                                target_system: sender.0,
+                                target_component: sender.1,
+                                payload,
+                            },
+                        )))
+                    })
+                    .collect()
+            }
             Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(sp))
                 if addressed_to_us(sp.target_system, sp.target_component) =>
             {
@@ -222,10 +276,31 @@ impl Router {
         match command {
             C::MAV_CMD_DO_SET_MODE
             | C::MAV_CMD_COMPONENT_ARM_DISARM
-            | C::MAV_CMD_DO_CHANGE_SPEED => to_vehicle(),
+            | C::MAV_CMD_DO_CHANGE_SPEED
+            | C::MAV_CMD_MISSION_START => to_vehicle(),
+            C::MAV_CMD_DO_SET_MISSION_CURRENT => {
+                let seq = p[0];
+                let count = self.missions.items().len();
+                if seq.fract() == 0.0 && seq >= 0.0 && (seq as usize) < count {
+                    vec![
+                        Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+                        Routed::Vehicle(VehicleRequest::SetMissionCurrent(seq as u16)),
+                    ]
+                } else {
+                    vec![Routed::Reply(ack(command, R::MAV_RESULT_DENIED, from))]
+                }
+            }
             C::MAV_CMD_REQUEST_MESSAGE => {
-                if p[0] == apm::AUTOPILOT_VERSION_DATA::ID as f32 {
+                let id = p[0];
+                if id == apm::AUTOPILOT_VERSION_DATA::ID as f32 {
                     version()
+                } else if id == apm::COMPONENT_METADATA_DATA::ID as f32
+                    || id == apm::COMPONENT_INFORMATION_DATA::ID as f32
+                {
+                    vec![
+                        Routed::Reply(component_metadata(id as u32)),
+                        Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+                    ]
                 } else {
                     to_vehicle()
                 }
@@ -309,6 +384,30 @@ pub fn ack(command: apm::MavCmd, result: apm::MavResult, to: (u8, u8)) -> Msg {
     }))
 }
 
+/// COMPONENT_METADATA (or the older COMPONENT_INFORMATION, by `id`): the
+/// `mftp://` URI of the general metadata file, which names the parameter
+/// metadata (`link::ftp::files`).
+#[allow(deprecated)] // COMPONENT_INFORMATION: what older QGroundControl asks for
+fn component_metadata(id: u32) -> Msg {
+    use crate::link::dialect::char_array;
+    use ftp::files::{crc32, general_json, mftp_uri, GENERAL_JSON};
+    let uri = mftp_uri(GENERAL_JSON);
+    let crc = crc32(&general_json());
+    Msg::Std(if id == apm::COMPONENT_INFORMATION_DATA::ID {
+        apm::MavMessage::COMPONENT_INFORMATION(apm::COMPONENT_INFORMATION_DATA {
+            general_metadata_file_crc: crc,
+            general_metadata_uri: char_array(&uri),
+            ..apm::COMPONENT_INFORMATION_DATA::default()
+        })
+    } else {
+        apm::MavMessage::COMPONENT_METADATA(apm::COMPONENT_METADATA_DATA {
+            time_boot_ms: 0,
+            file_crc: crc,
+            uri: char_array(&uri),
+        })
+    })
+}
+
 /// AUTOPILOT_VERSION with the capability bits this vehicle implements.
 pub fn autopilot_version() -> Msg {
     let v = |s: &str| s.parse::<u32>().unwrap_or(0);
@@ -320,7 +419,9 @@ pub fn autopilot_version() -> Msg {
         apm::AUTOPILOT_VERSION_DATA {
             capabilities: apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
                 | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | apm::MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_FTP,
             flight_sw_version,
             uid: 0xB5_0001,
             ..apm::AUTOPILOT_VERSION_DATA::default()
@@ -658,6 +759,57 @@ mod tests {
             matches!(steps.as_slice(), [Routed::Vehicle(_)]),
             "{steps:?}"
         );
+    }
+
+    #[test]
+    fn component_metadata_names_the_ftp_file_the_router_serves() {
+        let mut r = router();
+        let id = apm::COMPONENT_METADATA_DATA::ID as f32;
+        let replies = only_replies(handle(
+            &mut r,
+            command_long(
+                apm::MavCmd::MAV_CMD_REQUEST_MESSAGE,
+                [id, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ),
+        ));
+        let apm::MavMessage::COMPONENT_METADATA(m) = &replies[0] else {
+            panic!("COMPONENT_METADATA first, got {replies:?}")
+        };
+        let uri = char_array_str(&m.uri).expect("a URI");
+        assert_eq!(uri, "mftp://@COMP/general.json");
+        assert_eq!(m.file_crc, ftp::files::crc32(&ftp::files::general_json()));
+        assert_eq!(
+            the_ack(&replies[1]).result,
+            apm::MavResult::MAV_RESULT_ACCEPTED
+        );
+
+        // the file is there, over FILE_TRANSFER_PROTOCOL, answered to the sender
+        let open = ftp::Packet {
+            seq: 1,
+            session: 0,
+            opcode: ftp::op::OPEN_FILE_RO,
+            req_opcode: 0,
+            burst_complete: false,
+            offset: 0,
+            data: uri.as_bytes()["mftp://".len()..].to_vec(),
+        };
+        let replies = only_replies(handle(
+            &mut r,
+            apm::MavMessage::FILE_TRANSFER_PROTOCOL(apm::FILE_TRANSFER_PROTOCOL_DATA {
+                target_network: 0,
+                target_system: 1,
+                target_component: 1,
+                payload: open.encode(),
+            }),
+        ));
+        let [apm::MavMessage::FILE_TRANSFER_PROTOCOL(f)] = replies.as_slice() else {
+            panic!("one FTP reply expected, got {replies:?}")
+        };
+        assert_eq!((f.target_system, f.target_component), GCS);
+        let reply = ftp::Packet::parse(&f.payload);
+        assert_eq!(reply.opcode, ftp::op::ACK);
+        let len = u32::from_le_bytes(reply.data[..4].try_into().expect("a size"));
+        assert_eq!(len as usize, ftp::files::general_json().len());
     }
 
     /// SET_MESSAGE_INTERVAL for `id` at `interval_us`.
