@@ -70,9 +70,14 @@ impl Scheduler {
             if hz <= 0.0 || !hz.is_finite() {
                 continue;
             }
+            let period = 1.0 / hz;
+            // A stream made faster (0.01 Hz, then 20 Hz) is due at once, not
+            // at the next-due time the slow rate set.
+            if self.next_due_s[i] - now_s > period {
+                self.next_due_s[i] = now_s;
+            }
             if now_s >= self.next_due_s[i] {
                 out.push(*id);
-                let period = 1.0 / hz;
                 // Keep the phase; after a long gap restart from now.
                 self.next_due_s[i] = if now_s - self.next_due_s[i] > period {
                     now_s + period
@@ -246,4 +251,38 @@ fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
             crate::control::ControlStatus::HeldLastGood(_)
         )),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use mavlink::MessageData;
+
+    use super::*;
+
+    /// How many ATTITUDE messages are due in `span_s` of 400 Hz steps from `t0_s`.
+    fn attitudes(s: &mut Scheduler, t0_s: f64, span_s: f64) -> usize {
+        let steps = (span_s * 400.0).round() as usize;
+        (0..steps)
+            .filter(|k| {
+                s.due(t0_s + *k as f64 / 400.0)
+                    .contains(&apm::ATTITUDE_DATA::ID)
+            })
+            .count()
+    }
+
+    #[test]
+    fn a_stream_set_very_slow_then_fast_again_is_fast_at_once() {
+        let mut p = ParamSet::defaults();
+        p.set("SR_ATTITUDE", 20.0).expect("in range");
+        let mut s = Scheduler::new(&p);
+        assert_eq!(attitudes(&mut s, 0.0, 1.0), 20);
+        // 0.01 Hz (the lowest a GCS can ask for with an interval of 100 s)
+        p.set("SR_ATTITUDE", 0.01).expect("in range");
+        s.set_rates(&p);
+        attitudes(&mut s, 1.0, 1.0);
+        p.set("SR_ATTITUDE", 20.0).expect("in range");
+        s.set_rates(&p);
+        let n = attitudes(&mut s, 2.0, 1.0);
+        assert!((19..=21).contains(&n), "{n} ATTITUDE in the second after");
+    }
 }
