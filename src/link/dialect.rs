@@ -370,18 +370,60 @@ pub struct DecodeStats {
 
 /// Decodes every valid frame in one datagram (MAVLink 1 or 2). Garbage, bad
 /// CRCs, truncated frames and unknown ids are skipped.
+///
+/// Each magic byte (0xFD, 0xFE) is tried as a frame start, and the frame it
+/// starts is read from exactly the bytes its header claims: a false start
+/// byte whose length runs past the datagram's end costs that byte only, and
+/// the frame behind it is still found.
 pub fn decode_datagram(bytes: &[u8]) -> (Vec<Received>, DecodeStats) {
-    let mut reader = MavlinkReader::new(bytes);
     let mut out = Vec::new();
     let mut stats = DecodeStats::default();
-    loop {
-        match read_one(&mut reader) {
-            Ok(Some(r)) => out.push(r),
-            Ok(None) => stats.parse_errors += 1,
-            Err(_) => break,
+    let mut at = 0;
+    while let Some(offset) = bytes[at..]
+        .iter()
+        .position(|b| *b == MAGIC_V2 || *b == MAGIC_V1)
+    {
+        let start = at + offset;
+        match frame_at(&bytes[start..]) {
+            Some((len, parsed)) => {
+                match parsed {
+                    Some(r) => out.push(r),
+                    None => stats.parse_errors += 1,
+                }
+                at = start + len;
+            }
+            None => at = start + 1,
         }
     }
     (out, stats)
+}
+
+const MAGIC_V2: u8 = 0xfd;
+const MAGIC_V1: u8 = 0xfe;
+
+/// The CRC-valid frame that starts at `bytes[0]`: its length and, when its
+/// payload parses, the message. `None`: no valid frame starts here.
+fn frame_at(bytes: &[u8]) -> Option<(usize, Option<Received>)> {
+    let payload_len = usize::from(*bytes.get(1)?);
+    let len = match bytes[0] {
+        // magic, 9 header bytes, payload, CRC, and the signature when flagged
+        MAGIC_V2 => 12 + payload_len + if bytes.get(2)? & 0x01 != 0 { 13 } else { 0 },
+        // magic, 5 header bytes, payload, CRC
+        _ => 8 + payload_len,
+    };
+    let frame = bytes.get(..len)?;
+    let mut reader = MavlinkReader::new(frame);
+    // An id the dialect does not know has no CRC_EXTRA to check it by: it
+    // may be a false start too, so it costs one byte like any other.
+    let raw = reader
+        .read_any_raw_message_with_dialect(&LinkDialect)
+        .ok()?;
+    // the reader skips what does not check; the frame must be this one
+    let read: &[u8] = match &raw {
+        mavlink::MAVLinkMessageRaw::V1(r) => r.raw_bytes(),
+        mavlink::MAVLinkMessageRaw::V2(r) => r.raw_bytes(),
+    };
+    (read == frame).then(|| (len, parse_raw(&raw)))
 }
 
 /// Reads the next frame: `Ok(Some)` a message, `Ok(None)` a CRC-valid frame
@@ -491,6 +533,25 @@ mod tests {
         let (frames, _) = decode_datagram(&bytes);
         assert_eq!(frames.len(), 1);
         assert_eq!(frames[0].msg, setpoint());
+    }
+
+    #[test]
+    fn a_frame_behind_a_false_start_byte_is_decoded() {
+        let good = encode_v2(&setpoint(), 1);
+        // a magic byte claiming a payload longer than the rest of the
+        // datagram, for MAVLink 2 and MAVLink 1, then a valid frame
+        for false_start in [[0xfd_u8, 0xf0, 0x00], [0xfe, 0xf0, 0x00]] {
+            let mut bytes = false_start.to_vec();
+            bytes.extend(&good);
+            let (frames, _) = decode_datagram(&bytes);
+            assert_eq!(frames.len(), 1, "{false_start:x?}");
+            assert_eq!(frames[0].msg, setpoint());
+        }
+        // two valid frames with a false start between them
+        let mut bytes = good.clone();
+        bytes.extend([0xfd, 0xff]);
+        bytes.extend(&good);
+        assert_eq!(decode_datagram(&bytes).0.len(), 2);
     }
 
     #[test]
