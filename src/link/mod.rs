@@ -5,6 +5,7 @@
 pub mod dialect;
 pub mod gcs;
 pub mod hil;
+pub mod log;
 pub mod param_server;
 pub mod plant_link;
 pub mod streams;

@@ -51,9 +51,9 @@ pub fn statustext(severity: apm::MavSeverity, text: &str) -> Vec<Msg> {
 /// The result of one PARAM_SET.
 #[derive(Debug, Clone)]
 pub enum SetOutcome {
-    /// Valid: the new set (to persist and apply) and the PARAM_VALUE to send
-    /// once that is done.
-    Accepted { params: ParamSet, reply: Box<Msg> },
+    /// Valid: parameter `index` is to become `value` once the `.parm` file
+    /// holds it (the writer applies, saves and answers, in arrival order).
+    Accepted { index: usize, value: f32 },
     /// Refused: the replies (PARAM_VALUE with the old value, PARAM_ERROR,
     /// STATUSTEXT). The set is unchanged.
     Refused { replies: Vec<Msg>, reason: String },
@@ -204,31 +204,17 @@ impl ParamServer {
                 .map_err(|e| (e.to_string(), error_code(&e)))
         };
         match checked {
-            Ok((i, next)) => {
-                let server = ParamServer::new(next);
-                match server.param_value(i) {
-                    Some(reply) => SetOutcome::Accepted {
-                        params: server.params,
-                        reply: Box::new(reply),
-                    },
-                    None => SetOutcome::Refused {
-                        replies: vec![param_error(
-                            -1,
-                            &name,
-                            apm::MavParamError::MAV_PARAM_ERROR_READ_FAIL,
-                            sender,
-                        )],
-                        reason: format!("{name}: index {i} outside the table"),
-                    },
-                }
-            }
+            Ok((index, next)) => SetOutcome::Accepted {
+                index,
+                value: next.value(index),
+            },
             Err((reason, code)) => self.refuse(&name, reason, code, sender),
         }
     }
 
     /// A refused PARAM_SET: the unchanged PARAM_VALUE (when the name
     /// exists), PARAM_ERROR and a STATUSTEXT.
-    fn refuse(
+    pub fn refuse(
         &self,
         name: &str,
         reason: String,
@@ -337,18 +323,19 @@ mod tests {
     }
 
     #[test]
-    fn accepted_set_returns_new_value() {
+    fn accepted_set_names_the_change_and_leaves_the_set_to_the_writer() {
         let s = ParamServer::new(ParamSet::defaults());
-        let Some(ParamAction::Set(SetOutcome::Accepted { params, reply })) =
+        let Some(ParamAction::Set(SetOutcome::Accepted { index, value })) =
             s.handle(&set_msg("ALPHA_MAX", 12.0))
         else {
             panic!("refused")
         };
-        assert_eq!(params.get("ALPHA_MAX"), Some(12.0));
-        let Msg::Std(apm::MavMessage::PARAM_VALUE(v)) = *reply else {
-            panic!("no PARAM_VALUE")
-        };
-        assert_eq!(v.param_value, 12.0);
+        assert_eq!(Some(index), params::index_of("ALPHA_MAX"));
+        assert_eq!(value, 12.0);
+        assert_eq!(
+            s.params().get("ALPHA_MAX"),
+            ParamSet::defaults().get("ALPHA_MAX")
+        );
     }
 
     #[test]

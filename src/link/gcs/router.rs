@@ -38,12 +38,18 @@ pub enum Routed {
     /// A request only the control loop can answer. When its queue is full, a
     /// command is answered MAV_RESULT_TEMPORARILY_REJECTED.
     Vehicle(VehicleRequest),
-    /// The router's new parameter set: hand it to the control loop, write
-    /// the `.parm` file, then send `replies` (an "accepted" goes out only
-    /// once the file holds the value).
-    NewParams { params: ParamSet, replies: Vec<Msg> },
+    /// A valid PARAM_SET for the `.parm` writer, which applies the sets and
+    /// storage commands in the order they came: parameter `index` becomes
+    /// `value` for the router and the control loop once the file holds it,
+    /// and then the PARAM_VALUE goes out; a set that cannot be saved is not
+    /// applied, and `from` gets a PARAM_ERROR.
+    Set {
+        index: usize,
+        value: f32,
+        from: (u8, u8),
+    },
     /// MAV_CMD_PREFLIGHT_STORAGE param1 (0 load, 1 save, 2 reset), done by
-    /// the `.parm` writer; its COMMAND_ACK goes to `from`.
+    /// the `.parm` writer in the same order; its COMMAND_ACK goes to `from`.
     Storage { action: u8, from: (u8, u8) },
 }
 
@@ -57,7 +63,7 @@ impl SharedParams {
         Self(Arc::new(Mutex::new(ParamServer::new(params))))
     }
 
-    fn with<T>(&self, f: impl FnOnce(&mut ParamServer) -> T) -> T {
+    pub(super) fn with<T>(&self, f: impl FnOnce(&mut ParamServer) -> T) -> T {
         match self.0.lock() {
             Ok(mut s) => f(&mut s),
             Err(poisoned) => f(&mut poisoned.into_inner()),
@@ -79,6 +85,8 @@ pub struct Router {
     params: SharedParams,
     /// When the last PARAM_REQUEST_LIST was answered (see [`LIST_COALESCE`]).
     last_list: Option<Instant>,
+    /// refused PARAM_SETs (their log lines are rate-limited)
+    refusals: crate::link::log::Limiter,
 }
 
 impl Router {
@@ -86,6 +94,7 @@ impl Router {
         Self {
             params: SharedParams::new(params),
             last_list: None,
+            refusals: crate::link::log::Limiter::default(),
         }
     }
 
@@ -121,14 +130,20 @@ impl Router {
         if let Some(action) = self.params.with(|s| s.handle_from(&r.msg, sender)) {
             return match action {
                 ParamAction::Reply(msgs) => replies(msgs),
-                ParamAction::Set(SetOutcome::Accepted { params, reply }) => {
-                    vec![self.accept(params, vec![*reply])]
-                }
+                ParamAction::Set(SetOutcome::Accepted { index, value }) => vec![Routed::Set {
+                    index,
+                    value,
+                    from: sender,
+                }],
                 ParamAction::Set(SetOutcome::Refused {
                     replies: msgs,
                     reason,
                 }) => {
-                    tracing::warn!("param set refused: {reason}");
+                    if let Some(suppressed) = self.refusals.note_at(now) {
+                        tracing::warn!(
+                            "param set refused: {reason} ({suppressed} more refusals not logged)"
+                        );
+                    }
                     replies(msgs)
                 }
             };
@@ -193,13 +208,6 @@ impl Router {
             }
             _ => Vec::new(),
         }
-    }
-
-    /// `params` becomes the router's set at once (later reads answer from
-    /// it); the rest is [`Routed::NewParams`].
-    fn accept(&mut self, params: ParamSet, replies: Vec<Msg>) -> Routed {
-        self.params.replace(params.clone());
-        Routed::NewParams { params, replies }
     }
 
     #[allow(deprecated)]
@@ -270,15 +278,11 @@ impl Router {
         } else {
             None
         };
-        let mut next = self.params.current();
-        match hz.map(|hz| next.set(name, hz)) {
-            Some(Ok(i)) => {
-                let reply = ParamServer::new(next.clone()).param_value(i);
-                vec![
-                    Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
-                    self.accept(next, reply.into_iter().collect()),
-                ]
-            }
+        match hz.map(|hz| ParamSet::check(name, hz).map(|index| (index, hz))) {
+            Some(Ok((index, value))) => vec![
+                Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+                Routed::Set { index, value, from },
+            ],
             Some(Err(e)) => {
                 let mut out = denied();
                 out.extend(replies(statustext(
@@ -500,21 +504,16 @@ mod tests {
     }
 
     #[test]
-    fn an_accepted_set_becomes_the_routers_value_and_is_written_before_its_answer() {
+    fn an_accepted_set_goes_to_the_writer_and_is_the_routers_value_only_once_saved() {
         let mut r = router();
         let steps = handle(&mut r, set_request("ALPHA_MAX", 12.0));
-        let [Routed::NewParams { params, replies }] = steps.as_slice() else {
-            panic!("one NewParams step expected, got {steps:?}")
+        let [Routed::Set { index, value, from }] = steps.as_slice() else {
+            panic!("one Set step expected, got {steps:?}")
         };
-        assert_eq!(params.get("ALPHA_MAX"), Some(12.0));
-        let [Msg::Std(m)] = replies.as_slice() else {
-            panic!("the PARAM_VALUE waits for the write: {replies:?}")
-        };
-        assert_eq!(param_value(m).param_value, 12.0);
-        // later reads answer from the new set
-        assert_eq!(r.params().get("ALPHA_MAX"), Some(12.0));
-        let read = only_replies(handle(&mut r, read_request(-1, "ALPHA_MAX")));
-        assert_eq!(param_value(&read[0]).param_value, 12.0);
+        assert_eq!(Some(*index), params::index_of("ALPHA_MAX"));
+        assert_eq!((*value, *from), (12.0, GCS));
+        // reads answer from what is saved (the writer replaces it)
+        assert_eq!(r.params(), ParamSet::defaults());
     }
 
     #[test]
@@ -670,17 +669,12 @@ mod tests {
 
     /// The rate the steps set for `name`, after an ACCEPTED.
     fn accepted_rate(steps: &[Routed], name: &str) -> f32 {
-        let [Routed::Reply(Msg::Std(ack_msg)), Routed::NewParams { params, replies }] = steps
-        else {
-            panic!("ACK then NewParams expected, got {steps:?}")
+        let [Routed::Reply(Msg::Std(ack_msg)), Routed::Set { index, value, from }] = steps else {
+            panic!("ACK then Set expected, got {steps:?}")
         };
         assert_eq!(the_ack(ack_msg).result, apm::MavResult::MAV_RESULT_ACCEPTED);
-        let [Msg::Std(value)] = replies.as_slice() else {
-            panic!("the new value follows the write: {replies:?}")
-        };
-        let rate = params.get(name).expect("a rate parameter");
-        assert_eq!(param_value(value).param_value, rate);
-        rate
+        assert_eq!((Some(*index), *from), (params::index_of(name), GCS));
+        *value
     }
 
     #[test]
@@ -689,7 +683,6 @@ mod tests {
         let attitude = apm::ATTITUDE_DATA::ID;
         let steps = handle(&mut r, interval(attitude, 40_000.0));
         assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 25.0);
-        assert_eq!(r.params().get("SR_ATTITUDE"), Some(25.0));
         // −1 stops the stream, 0 restores the table's default
         let steps = handle(&mut r, interval(attitude, -1.0));
         assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 0.0);

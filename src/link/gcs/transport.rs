@@ -14,10 +14,10 @@ use tokio::net::{TcpListener, UdpSocket};
 use tokio::sync::{mpsc, oneshot};
 
 use super::persist::{PersistJob, Persister};
-use super::router::{ack, Routed, Router};
+use super::router::{ack, Routed, Router, SharedParams};
 use super::{ControlPorts, GcsConfig, Inbox, LinkStats, VehicleRequest, GCS_SEEN_WINDOW};
 use crate::link::dialect::{self, apm, decode_datagram, Msg, Received};
-use crate::link::param_server::statustext;
+use crate::link::param_server::{statustext, SetOutcome};
 use crate::params::ParamSet;
 
 /// A running GCS link.
@@ -54,8 +54,14 @@ impl Drop for GcsLink {
 const OUT_QUEUE: usize = 4096;
 const CLIENT_QUEUE: usize = 1024;
 const REQUEST_QUEUE: usize = 64;
-const PERSIST_QUEUE: usize = 256;
+/// Parameter jobs waiting for the writer (a burst of PARAM_SETs is written
+/// at once: see `persist`).
+const PERSIST_QUEUE: usize = 1024;
+/// UDP peers learned from their frames (the configured `--udp-out` peers
+/// come on top and are never evicted).
 const MAX_UDP_PEERS: usize = 16;
+/// TCP clients served at once; one more is told why and closed.
+pub const MAX_TCP_CLIENTS: usize = 8;
 
 /// Binds the sockets and starts the link thread.
 ///
@@ -88,11 +94,12 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
 
     let hub = Hub {
         udp: Arc::new(udp),
-        peers: cfg.udp_out.clone(),
+        peers: Peers::new(cfg.udp_out.clone()),
         clients: Vec::new(),
         seq: 0,
         stats: stats.clone(),
         seen: HashMap::new(),
+        refusals: crate::link::log::Limiter::default(),
     };
     let router = Router::new(params);
     let persister = Persister {
@@ -103,6 +110,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
     };
     let ports = RouterPorts {
         inbox: inbox.clone(),
+        params: router.shared_params(),
         requests: req_tx,
         out: reply_tx.clone(),
         persist: persist_tx,
@@ -143,6 +151,8 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
 /// router runs on the hub's task, and waiting would stall the hub.
 pub(super) struct RouterPorts {
     pub inbox: Arc<Inbox>,
+    /// the router's values, for the answer to a set the writer cannot take
+    pub params: SharedParams,
     pub requests: std_mpsc::SyncSender<VehicleRequest>,
     pub out: mpsc::Sender<Msg>,
     pub persist: mpsc::Sender<PersistJob>,
@@ -157,9 +167,8 @@ impl RouterPorts {
                 Routed::Setpoint(s) => self.inbox.put_setpoint(s),
                 Routed::Manual(m) => self.inbox.put_manual(m),
                 Routed::Vehicle(req) => self.forward(req),
-                Routed::NewParams { params, replies } => {
-                    self.inbox.put_params(params.clone());
-                    self.persist(PersistJob::Save { params, replies });
+                Routed::Set { index, value, from } => {
+                    self.persist(PersistJob::Set { index, value, from });
                 }
                 Routed::Storage { action, from } => {
                     self.persist(PersistJob::Storage { action, from });
@@ -188,14 +197,38 @@ impl RouterPorts {
         }
     }
 
+    /// A full writer queue refuses the job, and says so to its sender: a
+    /// set stays unapplied (PARAM_VALUE with the current value, PARAM_ERROR),
+    /// a storage command is TEMPORARILY_REJECTED.
     fn persist(&self, job: PersistJob) {
-        if self.persist.try_send(job).is_err() {
-            for m in statustext(
-                apm::MavSeverity::MAV_SEVERITY_ERROR,
-                "param change not saved: writer busy",
-            ) {
-                self.reply(m);
+        let refused = match self.persist.try_send(job) {
+            Ok(()) => return,
+            Err(e) => e,
+        };
+        let (mpsc::error::TrySendError::Full(job) | mpsc::error::TrySendError::Closed(job)) =
+            refused;
+        match job {
+            PersistJob::Set { index, from, .. } => {
+                let name = crate::params::specs().get(index).map_or("", |s| s.name);
+                let outcome = self.params.with(|s| {
+                    s.refuse(
+                        name,
+                        format!("{name} not set: parameter writer busy"),
+                        apm::MavParamError::MAV_PARAM_ERROR_PERMISSION_DENIED,
+                        from,
+                    )
+                });
+                if let SetOutcome::Refused { replies, .. } = outcome {
+                    for m in replies {
+                        self.reply(m);
+                    }
+                }
             }
+            PersistJob::Storage { from, .. } => self.reply(ack(
+                apm::MavCmd::MAV_CMD_PREFLIGHT_STORAGE,
+                apm::MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                from,
+            )),
         }
     }
 }
@@ -211,14 +244,51 @@ enum Source {
     Tcp(u64),
 }
 
+/// Where UDP telemetry goes: the configured peers, then those learned from
+/// their frames (at most [`MAX_UDP_PEERS`], the oldest learned evicted).
+/// A stranger can take a learned place, never the operator's configured one.
+#[derive(Debug)]
+struct Peers {
+    configured: Vec<SocketAddr>,
+    learned: Vec<SocketAddr>,
+}
+
+impl Peers {
+    fn new(configured: Vec<SocketAddr>) -> Self {
+        Self {
+            configured,
+            learned: Vec::new(),
+        }
+    }
+
+    fn iter(&self) -> impl Iterator<Item = &SocketAddr> {
+        self.configured.iter().chain(&self.learned)
+    }
+
+    fn learn(&mut self, peer: SocketAddr) {
+        if self.configured.contains(&peer) || self.learned.contains(&peer) {
+            return;
+        }
+        if self.learned.len() >= MAX_UDP_PEERS {
+            let evicted = self.learned.remove(0);
+            tracing::info!(
+                "UDP peer {evicted} dropped for {peer} ({MAX_UDP_PEERS} learned at most)"
+            );
+        }
+        self.learned.push(peer);
+    }
+}
+
 struct Hub {
     udp: Arc<UdpSocket>,
-    peers: Vec<SocketAddr>,
+    peers: Peers,
     clients: Vec<Client>,
     seq: u8,
     stats: Arc<LinkStats>,
     /// Last valid frame per source (the link state on the status line).
     seen: HashMap<Source, Instant>,
+    /// refused TCP clients (their log lines are rate-limited)
+    refusals: crate::link::log::Limiter,
 }
 
 impl Hub {
@@ -226,7 +296,7 @@ impl Hub {
         let bytes: Arc<[u8]> = dialect::encode_v2(msg, self.seq).into();
         self.seq = self.seq.wrapping_add(1);
         self.stats.frames_out.fetch_add(1, Ordering::Relaxed);
-        for peer in &self.peers {
+        for peer in self.peers.iter() {
             // try_send_to never waits: a full socket buffer drops the frame.
             if self.udp.try_send_to(&bytes, *peer).is_err() {
                 self.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
@@ -259,12 +329,7 @@ impl Hub {
     }
 
     fn learn_peer(&mut self, peer: SocketAddr) {
-        if !self.peers.contains(&peer) {
-            if self.peers.len() >= MAX_UDP_PEERS {
-                self.peers.remove(0);
-            }
-            self.peers.push(peer);
-        }
+        self.peers.learn(peer);
     }
 }
 
@@ -282,6 +347,7 @@ async fn run(
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let udp = hub.udp.clone();
     let mut buf = vec![0u8; 65_536];
+    let mut backoff = AcceptBackoff::default();
     loop {
         tokio::select! {
             // Unbiased: a telemetry burst (lockstep runs produce thousands of
@@ -328,8 +394,13 @@ async fn run(
                 hub.heard(Source::Tcp(client));
                 ports.carry_out(router.handle(r, Instant::now()));
             }
-            a = accept(tcp.as_ref()) => {
+            a = accept(tcp.as_ref(), &mut backoff) => {
                 if let Some(stream) = a {
+                    hub.clients.retain(|c| !c.tx.is_closed());
+                    if hub.clients.len() >= MAX_TCP_CLIENTS {
+                        tokio::spawn(refuse_client(stream, hub.refusals.note()));
+                        continue;
+                    }
                     let (tx, rx) = mpsc::channel(CLIENT_QUEUE);
                     hub.clients.push(Client { tx });
                     let id = next_client;
@@ -342,11 +413,89 @@ async fn run(
     }
 }
 
-async fn accept(l: Option<&TcpListener>) -> Option<tokio::net::TcpStream> {
+async fn accept(
+    l: Option<&TcpListener>,
+    backoff: &mut AcceptBackoff,
+) -> Option<tokio::net::TcpStream> {
     match l {
-        Some(l) => l.accept().await.ok().map(|(s, _)| s),
+        Some(l) => accept_next(backoff, || async { l.accept().await.map(|(s, _)| s) }).await,
         None => std::future::pending().await,
     }
+}
+
+/// The pause after a failed `accept`: at the descriptor limit (EMFILE) the
+/// connection stays queued, and retrying at once spins a core. The pause
+/// doubles from [`ACCEPT_BACKOFF_MIN`] to [`ACCEPT_BACKOFF_MAX`] while the
+/// errors last; a success resets it.
+#[derive(Debug, Default)]
+struct AcceptBackoff {
+    delay: Duration,
+    /// no accept before this (kept across the `select!` that drops the
+    /// accept future when another branch wins)
+    not_before: Option<tokio::time::Instant>,
+    errors: u64,
+}
+
+const ACCEPT_BACKOFF_MIN: Duration = Duration::from_millis(10);
+const ACCEPT_BACKOFF_MAX: Duration = Duration::from_secs(1);
+
+impl AcceptBackoff {
+    fn failed(&mut self, e: &std::io::Error) {
+        self.delay = (self.delay * 2).clamp(ACCEPT_BACKOFF_MIN, ACCEPT_BACKOFF_MAX);
+        self.not_before = Some(tokio::time::Instant::now() + self.delay);
+        self.errors += 1;
+        // one line per doubling, then one a second at most
+        if self.delay < ACCEPT_BACKOFF_MAX || self.errors.is_power_of_two() {
+            tracing::warn!(
+                "TCP accept failed ({e}); {} errors, next try in {:?}",
+                self.errors,
+                self.delay
+            );
+        }
+    }
+
+    fn succeeded(&mut self) {
+        *self = Self::default();
+    }
+}
+
+/// One accept through `backoff`.
+async fn accept_next<S, F, Fut>(backoff: &mut AcceptBackoff, accept: F) -> Option<S>
+where
+    F: FnOnce() -> Fut,
+    Fut: std::future::Future<Output = std::io::Result<S>>,
+{
+    if let Some(t) = backoff.not_before {
+        tokio::time::sleep_until(t).await;
+    }
+    match accept().await {
+        Ok(s) => {
+            backoff.succeeded();
+            Some(s)
+        }
+        Err(e) => {
+            backoff.failed(&e);
+            None
+        }
+    }
+}
+
+/// Tells a client past [`MAX_TCP_CLIENTS`] why, then closes it.
+async fn refuse_client(mut stream: tokio::net::TcpStream, log: bool) {
+    let peer = stream
+        .peer_addr()
+        .map_or_else(|_| "?".to_string(), |a| a.to_string());
+    let text = format!("refused: {MAX_TCP_CLIENTS} TCP clients at most");
+    if log {
+        tracing::warn!("TCP client {peer} {text}");
+    }
+    for m in statustext(apm::MavSeverity::MAV_SEVERITY_ERROR, &text) {
+        let bytes = dialect::encode_v2(&m, 0);
+        if stream.write_all(&bytes).await.is_err() {
+            return;
+        }
+    }
+    let _ = stream.shutdown().await;
 }
 
 async fn serve_client(
@@ -393,6 +542,7 @@ mod tests {
         let (persist, persist_rx) = mpsc::channel(writer_room);
         let p = RouterPorts {
             inbox: Arc::new(Inbox::default()),
+            params: Router::new(ParamSet::defaults()).shared_params(),
             requests,
             out,
             persist,
@@ -426,29 +576,281 @@ mod tests {
     }
 
     #[test]
-    fn new_parameters_reach_the_control_loop_and_the_writer_in_order() {
+    fn a_set_the_writer_has_no_room_for_is_refused_to_its_sender_and_not_applied() {
         let (req_tx, _req_rx) = std_mpsc::sync_channel(1);
         let (p, mut out_rx, mut jobs) = ports(req_tx, 1);
-        let mut next = ParamSet::defaults();
-        next.set("ALPHA_MAX", 12.0).expect("in range");
-        let new_params = || Routed::NewParams {
-            params: next.clone(),
-            replies: Vec::new(),
+        let index = crate::params::index_of("ALPHA_MAX").expect("in the table");
+        let set = || Routed::Set {
+            index,
+            value: 12.0,
+            from: GCS,
         };
-        p.carry_out(vec![new_params()]);
-        assert_eq!(p.inbox.take_params().as_ref(), Some(&next));
+        p.carry_out(vec![set()]);
         assert!(matches!(
             jobs.try_recv(),
-            Ok(PersistJob::Save { params, .. }) if params == next
+            Ok(PersistJob::Set { index: i, value, from }) if i == index && value == 12.0 && from == GCS
         ));
+        assert!(p.inbox.take_params().is_none(), "applied only once saved");
         assert!(out_rx.try_recv().is_err(), "the answer waits for the write");
-        // a writer with no room: the change is applied, and the GCS told
-        // that it was not saved
-        p.carry_out(vec![new_params(), new_params()]);
-        assert_eq!(p.inbox.take_params().as_ref(), Some(&next));
-        let Ok(Msg::Std(apm::MavMessage::STATUSTEXT(t))) = out_rx.try_recv() else {
-            panic!("no STATUSTEXT")
+        // a writer with no room: not applied, and the sender told
+        p.carry_out(vec![set(), set()]);
+        let mut answers = Vec::new();
+        while let Ok(Msg::Std(m)) = out_rx.try_recv() {
+            answers.push(m);
+        }
+        assert!(answers.iter().any(|m| matches!(m,
+            apm::MavMessage::PARAM_ERROR(e) if (e.target_system, e.target_component) == GCS)));
+        assert!(answers.iter().any(|m| matches!(m,
+            apm::MavMessage::PARAM_VALUE(v) if v.param_value == ParamSet::defaults().req("ALPHA_MAX"))));
+        assert!(p.inbox.take_params().is_none());
+    }
+
+    fn addr(port: u16) -> SocketAddr {
+        SocketAddr::from(([127, 0, 0, 1], port))
+    }
+
+    /// The router, its ports and the `.parm` writer on `path`, wired as
+    /// [`start`] wires them, with the production queue sizes.
+    struct Wired {
+        router: Router,
+        ports: RouterPorts,
+        writer: Persister,
+        jobs: mpsc::Receiver<PersistJob>,
+        answers: mpsc::Receiver<Msg>,
+    }
+
+    fn wired(path: &std::path::Path) -> Wired {
+        let router = Router::new(ParamSet::defaults());
+        let inbox = Arc::new(Inbox::default());
+        let (out, answers) = mpsc::channel(OUT_QUEUE);
+        let (persist, jobs) = mpsc::channel(PERSIST_QUEUE);
+        let (requests, _) = std_mpsc::sync_channel(REQUEST_QUEUE);
+        let writer = Persister {
+            params: router.shared_params(),
+            inbox: inbox.clone(),
+            out: out.clone(),
+            parm_path: Some(path.to_path_buf()),
         };
-        assert_eq!(t.severity, apm::MavSeverity::MAV_SEVERITY_ERROR);
+        let ports = RouterPorts {
+            inbox,
+            params: router.shared_params(),
+            requests,
+            out,
+            persist,
+        };
+        Wired {
+            router,
+            ports,
+            writer,
+            jobs,
+            answers,
+        }
+    }
+
+    fn from_gcs(msg: apm::MavMessage) -> Received {
+        Received {
+            header: mavlink::MavHeader {
+                system_id: u32::from(GCS.0),
+                component_id: GCS.1,
+                sequence: 0,
+            },
+            version: mavlink::MavlinkVersion::V2,
+            msg: Msg::Std(msg),
+        }
+    }
+
+    fn set(name: &str, value: f32) -> apm::MavMessage {
+        apm::MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: crate::link::dialect::char_array(name),
+            param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+        })
+    }
+
+    fn storage(action: f32) -> apm::MavMessage {
+        apm::MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            param1: action,
+            command: apm::MavCmd::MAV_CMD_PREFLIGHT_STORAGE,
+            target_system: 1,
+            target_component: 1,
+            ..apm::COMMAND_LONG_DATA::default()
+        })
+    }
+
+    /// What the vehicle ends with after `msgs`, all routed before the
+    /// writer runs (a writer slower than the burst): the control loop's
+    /// set, the file's, the router's, and every answer.
+    struct Settled {
+        live: ParamSet,
+        file: ParamSet,
+        router: ParamSet,
+        answers: Vec<Msg>,
+    }
+
+    fn settle(path: &std::path::Path, msgs: Vec<apm::MavMessage>) -> Settled {
+        let Wired {
+            mut router,
+            ports,
+            writer,
+            jobs,
+            mut answers,
+        } = wired(path);
+        for m in msgs {
+            ports.carry_out(router.handle(from_gcs(m), Instant::now()));
+        }
+        let inbox = ports.inbox.clone();
+        drop(ports);
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        rt.block_on(writer.run(jobs));
+        let mut all = Vec::new();
+        while let Ok(m) = answers.try_recv() {
+            all.push(m);
+        }
+        Settled {
+            live: inbox.take_params().unwrap_or_default(),
+            file: ParamSet::load_parm(path).expect("the file loads"),
+            router: router.params(),
+            answers: all,
+        }
+    }
+
+    /// The PARAM_VALUEs for `name`, in order.
+    fn values_of(answers: &[Msg], name: &str) -> Vec<f32> {
+        answers
+            .iter()
+            .filter_map(|m| match m {
+                Msg::Std(apm::MavMessage::PARAM_VALUE(v))
+                    if crate::link::dialect::char_array_str(&v.param_id).as_deref()
+                        == Some(name) =>
+                {
+                    Some(v.param_value)
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn storage_commands_and_sets_take_effect_in_the_order_they_came() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("p.parm");
+        let default = ParamSet::defaults().req("ALPHA_MAX");
+        for (msgs, expected) in [
+            // load, then set: the set wins
+            (vec![storage(0.0), set("ALPHA_MAX", 12.0)], 12.0),
+            // set, then reset: the defaults win
+            (vec![set("ALPHA_MAX", 12.0), storage(2.0)], default),
+        ] {
+            ParamSet::defaults().save_parm_atomic(&path).expect("save");
+            let s = settle(&path, msgs);
+            assert_eq!(s.live.get("ALPHA_MAX"), Some(expected), "control loop");
+            assert_eq!(s.file.get("ALPHA_MAX"), Some(expected), "file");
+            assert_eq!(s.router.get("ALPHA_MAX"), Some(expected), "router");
+            assert_eq!(
+                values_of(&s.answers, "ALPHA_MAX").last(),
+                Some(&12.0),
+                "the set's answer"
+            );
+        }
+    }
+
+    #[test]
+    fn a_burst_of_sets_is_all_answered_and_memory_and_file_agree() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("p.parm");
+        let burst: Vec<apm::MavMessage> = (0..400)
+            .map(|i| set("ALPHA_MAX", 10.0 + (i % 7) as f32))
+            .collect();
+        let last = 10.0 + (399 % 7) as f32;
+        let s = settle(&path, burst);
+        let answered = values_of(&s.answers, "ALPHA_MAX");
+        assert_eq!(answered.len(), 400, "every PARAM_SET answered once");
+        assert_eq!(answered.last(), Some(&last));
+        assert_eq!(s.live.get("ALPHA_MAX"), Some(last));
+        assert_eq!(s.file.get("ALPHA_MAX"), Some(last));
+        assert_eq!(s.router.get("ALPHA_MAX"), Some(last));
+    }
+
+    #[test]
+    fn tcp_clients_past_the_cap_are_told_why_and_closed() {
+        use std::io::Read;
+        let cfg = GcsConfig {
+            udp_bind: addr(0),
+            udp_out: Vec::new(),
+            tcp_bind: Some(addr(0)),
+            parm_path: None,
+        };
+        let (link, _control) = start(cfg, ParamSet::defaults()).expect("link starts");
+        let tcp = link.tcp_addr.expect("a TCP server");
+        let served: Vec<std::net::TcpStream> = (0..MAX_TCP_CLIENTS)
+            .map(|_| std::net::TcpStream::connect(tcp).expect("connect"))
+            .collect();
+        let mut refused = std::net::TcpStream::connect(tcp).expect("connect");
+        refused
+            .set_read_timeout(Some(Duration::from_secs(3)))
+            .expect("timeout");
+        let mut bytes = Vec::new();
+        // the refusal, then end of stream (a timeout leaves `bytes` empty)
+        let _ = refused.read_to_end(&mut bytes);
+        let (frames, _) = decode_datagram(&bytes);
+        let text = frames.iter().find_map(|r| match &r.msg {
+            Msg::Std(apm::MavMessage::STATUSTEXT(t)) => {
+                crate::link::dialect::char_array_str(&t.text)
+            }
+            _ => None,
+        });
+        assert!(
+            text.as_deref().is_some_and(|t| t.contains("clients")),
+            "no refusal: {text:?}"
+        );
+        drop(served);
+        link.stop();
+    }
+
+    #[test]
+    fn accept_errors_back_off_instead_of_spinning() {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .expect("runtime");
+        let calls = rt.block_on(async {
+            let mut backoff = AcceptBackoff::default();
+            let mut calls = 0u32;
+            let until = Instant::now() + Duration::from_millis(300);
+            while Instant::now() < until {
+                let r: Option<()> = accept_next(&mut backoff, || {
+                    calls += 1;
+                    async { Err(std::io::Error::from_raw_os_error(24)) } // EMFILE
+                })
+                .await;
+                assert!(r.is_none());
+            }
+            calls
+        });
+        assert!(calls <= 10, "{calls} accept attempts in 300 ms");
+    }
+
+    #[test]
+    fn configured_peers_are_never_evicted_by_learned_ones() {
+        let configured = [addr(14550), addr(14551)];
+        let mut peers = Peers::new(configured.to_vec());
+        let strangers: Vec<SocketAddr> = (0..3 * MAX_UDP_PEERS as u16)
+            .map(|i| addr(20_000 + i))
+            .collect();
+        for s in &strangers {
+            peers.learn(*s);
+        }
+        let now: Vec<SocketAddr> = peers.iter().copied().collect();
+        for c in configured {
+            assert!(now.contains(&c), "configured peer {c} evicted");
+        }
+        // the learned ones are capped, the newest kept
+        assert_eq!(now.len(), configured.len() + MAX_UDP_PEERS);
+        assert!(now.contains(strangers.last().expect("strangers")));
     }
 }
