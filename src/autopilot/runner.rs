@@ -134,6 +134,9 @@ pub fn run(
             sched.set_rates(&p);
             vehicle.apply_params(p);
         }
+        if let Some(r) = ports.inbox.take_link_rates() {
+            sched.set_requested(r);
+        }
         let setpoint = ports.inbox.take_setpoint();
         if let Some(sp) = &setpoint {
             vehicle.on_setpoint(&sp.data);

@@ -32,6 +32,9 @@ pub struct LoopHealth {
 pub struct Scheduler {
     rates_hz: [f64; STREAMS.len()],
     next_due_s: [f64; STREAMS.len()],
+    /// faster rates the links ask for (MAV_CMD_SET_MESSAGE_INTERVAL); the
+    /// link gives each its own share
+    requested: streams::RateRequests,
 }
 
 impl Scheduler {
@@ -40,6 +43,7 @@ impl Scheduler {
         let mut s = Self {
             rates_hz: [0.0; STREAMS.len()],
             next_due_s: [0.0; STREAMS.len()],
+            requested: streams::RateRequests::default(),
         };
         s.set_rates(params);
         s
@@ -55,10 +59,23 @@ impl Scheduler {
         }
     }
 
+    /// The fastest rates the links ask for; a stream runs at the faster of
+    /// its SR_* rate and these.
+    pub fn set_requested(&mut self, requested: streams::RateRequests) {
+        self.requested = requested;
+    }
+
+    fn rate_hz(&self, i: usize) -> f64 {
+        let asked = Stream::from_id(STREAMS[i]).and_then(|s| self.requested.get(s));
+        asked.map_or(self.rates_hz[i], |hz| hz.max(self.rates_hz[i]))
+    }
+
     /// The shortest period of the streams that run: no stream falls due
     /// between two calls to [`Self::due`] this far apart.
     pub fn fastest_period_s(&self) -> f64 {
-        let fastest_hz = self.rates_hz.iter().copied().fold(1.0, f64::max);
+        let fastest_hz = (0..STREAMS.len())
+            .map(|i| self.rate_hz(i))
+            .fold(1.0, f64::max);
         1.0 / fastest_hz
     }
 
@@ -66,7 +83,7 @@ impl Scheduler {
     pub fn due(&mut self, now_s: f64) -> Vec<u32> {
         let mut out = Vec::new();
         for (i, id) in STREAMS.iter().enumerate() {
-            let hz = self.rates_hz[i];
+            let hz = self.rate_hz(i);
             if hz <= 0.0 || !hz.is_finite() {
                 continue;
             }

@@ -9,7 +9,7 @@ use mavlink::MessageData;
 use super::dialect::{apm, backstep};
 
 /// A message the control loop streams.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stream {
     Heartbeat,
     SysStatus,
@@ -102,6 +102,46 @@ pub const IDS: [u32; Stream::ALL.len()] = {
     }
     ids
 };
+
+/// Rates asked for with MAV_CMD_SET_MESSAGE_INTERVAL, per stream, over the
+/// SR_* parameters. For one link: its own rates; for the control loop: the
+/// fastest any link asked for, which it produces at when that beats SR_*.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RateRequests {
+    hz: Vec<(Stream, f64)>,
+}
+
+impl RateRequests {
+    /// The rate asked for `s`, if any.
+    pub fn get(&self, s: Stream) -> Option<f64> {
+        self.hz.iter().find(|(t, _)| *t == s).map(|(_, hz)| *hz)
+    }
+
+    /// Ask `hz` for `s`; `None` withdraws the request.
+    pub fn set(&mut self, s: Stream, hz: Option<f64>) {
+        self.hz.retain(|(t, _)| *t != s);
+        if let Some(hz) = hz {
+            self.hz.push((s, hz));
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.hz.is_empty()
+    }
+
+    /// Per stream, the fastest rate any of `all` asks for.
+    pub fn fastest<'a>(all: impl IntoIterator<Item = &'a RateRequests>) -> RateRequests {
+        let mut out = RateRequests::default();
+        for r in all {
+            for (s, hz) in &r.hz {
+                if out.get(*s).is_none_or(|have| *hz > have) {
+                    out.set(*s, Some(*hz));
+                }
+            }
+        }
+        out
+    }
+}
 
 /// The SR_* parameter that sets message `message_id`'s rate; `None` for a
 /// message that is no stream or has a fixed rate.

@@ -8,7 +8,8 @@
 //!   outgoing message out to all of them;
 //! - [`router`]: what a received message asks for (parameters, commands,
 //!   setpoints, stream rates), decided without sockets or channels;
-//! - [`persist`]: the `.parm` writer and MAV_CMD_PREFLIGHT_STORAGE.
+//! - [`persist`]: the `.parm` writer and MAV_CMD_PREFLIGHT_STORAGE;
+//! - [`rates`]: each link's own stream rates (MAV_CMD_SET_MESSAGE_INTERVAL).
 //!
 //! Nothing here can block the control loop: the loop reads setpoints and
 //! parameter snapshots from [`Inbox`] slots (a `try_lock` swap) and commands
@@ -17,6 +18,7 @@
 //! messages (counted) instead of stalling the others; a dead one is dropped.
 
 mod persist;
+mod rates;
 pub mod router;
 mod transport;
 
@@ -29,6 +31,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 
 use super::dialect::{self, apm, backstep, Msg};
+use super::streams::RateRequests;
 use crate::params::ParamSet;
 
 pub use router::{ack, autopilot_version};
@@ -76,6 +79,7 @@ pub struct Inbox {
     setpoint: Mutex<Option<SetpointIn>>,
     manual: Mutex<Option<apm::MANUAL_CONTROL_DATA>>,
     params: Mutex<Option<ParamSet>>,
+    link_rates: Mutex<Option<RateRequests>>,
 }
 
 impl Inbox {
@@ -101,6 +105,16 @@ impl Inbox {
 
     pub fn take_params(&self) -> Option<ParamSet> {
         Self::take(&self.params)
+    }
+
+    /// The fastest stream rates the links ask for (MAV_CMD_SET_MESSAGE_INTERVAL),
+    /// when they changed.
+    pub fn take_link_rates(&self) -> Option<RateRequests> {
+        Self::take(&self.link_rates)
+    }
+
+    fn put_link_rates(&self, r: RateRequests) {
+        Self::put(&self.link_rates, r);
     }
 
     /// The newest setpoint replaces one the loop has not read yet.

@@ -16,7 +16,7 @@ use crate::link::dialect::{apm, backstep, command_ack_raw, Msg, RawCommand, Rece
 use crate::link::param_server::{
     addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome,
 };
-use crate::link::streams::rate_param;
+use crate::link::streams::Stream;
 use crate::params::{self, ParamSet};
 
 /// A PARAM_REQUEST_LIST this soon after the last one is already answered by
@@ -48,6 +48,10 @@ pub enum Routed {
         value: f32,
         from: (u8, u8),
     },
+    /// MAV_CMD_SET_MESSAGE_INTERVAL: the requesting link's own rate for
+    /// `stream` (`None`: back to its SR_* parameter). Not a parameter
+    /// change and not saved.
+    LinkRate { stream: Stream, hz: Option<f64> },
     /// MAV_CMD_PREFLIGHT_STORAGE param1 (0 load, 1 save, 2 reset), done by
     /// the `.parm` writer in the same order; its COMMAND_ACK goes to `from`.
     Storage { action: u8, from: (u8, u8) },
@@ -255,44 +259,51 @@ impl Router {
         }
     }
 
-    /// MAV_CMD_SET_MESSAGE_INTERVAL sets the message's SR_* parameter, so the
-    /// parameter and the actual rate never disagree.
+    /// MAV_CMD_SET_MESSAGE_INTERVAL sets the rate of one stream for the
+    /// requesting link only, for as long as that link lasts; it changes no
+    /// parameter and nothing is saved. The SR_* parameters (PARAM_SET) are
+    /// the rates every link starts from, and the only persistent ones.
     fn set_interval(&mut self, p: [f32; 7], from: (u8, u8)) -> Vec<Routed> {
         use apm::MavResult as R;
         let command = apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL;
         let denied = || vec![Routed::Reply(ack(command, R::MAV_RESULT_DENIED, from))];
         let id = p[0];
-        let interval_us = p[1];
-        let name = (id.fract() == 0.0 && id >= 0.0)
-            .then(|| rate_param(id as u32))
+        let interval_us = f64::from(p[1]);
+        let stream = (id.fract() == 0.0 && id >= 0.0)
+            .then(|| Stream::from_id(id as u32))
             .flatten();
-        let Some(name) = name else {
+        let Some((stream, spec)) = stream.and_then(|s| {
+            let i = params::index_of(s.rate_param()?)?;
+            Some((s, &params::specs()[i]))
+        }) else {
             return denied();
         };
         let hz = if interval_us == -1.0 {
             Some(0.0)
         } else if interval_us == 0.0 {
-            params::index_of(name).map(|i| params::specs()[i].default)
-        } else if interval_us.is_finite() && interval_us > 0.0 {
-            Some(1e6 / interval_us)
-        } else {
             None
-        };
-        match hz.map(|hz| ParamSet::check(name, hz).map(|index| (index, hz))) {
-            Some(Ok((index, value))) => vec![
-                Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
-                Routed::Set { index, value, from },
-            ],
-            Some(Err(e)) => {
+        } else if interval_us.is_finite() && interval_us > 0.0 {
+            let hz = 1e6 / interval_us;
+            if hz > f64::from(spec.max) {
                 let mut out = denied();
                 out.extend(replies(statustext(
                     apm::MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("message interval refused: {e}"),
+                    &format!(
+                        "message interval refused: {} at {hz} Hz, {} Hz at most",
+                        stream.name(),
+                        spec.max
+                    ),
                 )));
-                out
+                return out;
             }
-            None => denied(),
-        }
+            Some(hz)
+        } else {
+            return denied();
+        };
+        vec![
+            Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+            Routed::LinkRate { stream, hz },
+        ]
     }
 }
 
@@ -667,28 +678,32 @@ mod tests {
         )
     }
 
-    /// The rate the steps set for `name`, after an ACCEPTED.
-    fn accepted_rate(steps: &[Routed], name: &str) -> f32 {
-        let [Routed::Reply(Msg::Std(ack_msg)), Routed::Set { index, value, from }] = steps else {
-            panic!("ACK then Set expected, got {steps:?}")
+    /// The rate the steps ask of the requesting link for `stream`, after
+    /// an ACCEPTED (`None`: back to the stream's SR_* rate).
+    fn accepted_link_rate(steps: &[Routed], stream: Stream) -> Option<f64> {
+        let [Routed::Reply(Msg::Std(ack_msg)), Routed::LinkRate { stream: s, hz }] = steps else {
+            panic!("ACK then LinkRate expected, got {steps:?}")
         };
         assert_eq!(the_ack(ack_msg).result, apm::MavResult::MAV_RESULT_ACCEPTED);
-        assert_eq!((Some(*index), *from), (params::index_of(name), GCS));
-        *value
+        assert_eq!(*s, stream);
+        *hz
     }
 
     #[test]
-    fn a_message_interval_sets_the_streams_rate_parameter() {
+    fn a_message_interval_sets_the_requesting_links_rate_and_no_parameter() {
         let mut r = router();
         let attitude = apm::ATTITUDE_DATA::ID;
         let steps = handle(&mut r, interval(attitude, 40_000.0));
-        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 25.0);
-        // −1 stops the stream, 0 restores the table's default
+        assert_eq!(accepted_link_rate(&steps, Stream::Attitude), Some(25.0));
+        // −1 stops the stream, 0 restores the SR_* rate, 10¹² µs is slow
         let steps = handle(&mut r, interval(attitude, -1.0));
-        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 0.0);
+        assert_eq!(accepted_link_rate(&steps, Stream::Attitude), Some(0.0));
         let steps = handle(&mut r, interval(attitude, 0.0));
-        let default = ParamSet::defaults().get("SR_ATTITUDE").expect("a default");
-        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), default);
+        assert_eq!(accepted_link_rate(&steps, Stream::Attitude), None);
+        let steps = handle(&mut r, interval(attitude, 1e12));
+        let slow = accepted_link_rate(&steps, Stream::Attitude).expect("a rate");
+        assert!((slow - 1e-6).abs() < 1e-12, "{slow}");
+        assert_eq!(r.params(), ParamSet::defaults(), "no parameter changed");
     }
 
     #[test]

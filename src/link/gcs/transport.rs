@@ -14,10 +14,12 @@ use tokio::net::{TcpListener, UdpSocket};
 use tokio::sync::{mpsc, oneshot};
 
 use super::persist::{PersistJob, Persister};
+use super::rates::{LinkRates, Source};
 use super::router::{ack, Routed, Router, SharedParams};
 use super::{ControlPorts, GcsConfig, Inbox, LinkStats, VehicleRequest, GCS_SEEN_WINDOW};
 use crate::link::dialect::{self, apm, decode_datagram, Msg, Received};
 use crate::link::param_server::{statustext, SetOutcome};
+use crate::link::streams::{RateRequests, Stream};
 use crate::params::ParamSet;
 
 /// A running GCS link.
@@ -60,6 +62,15 @@ const PERSIST_QUEUE: usize = 1024;
 /// UDP peers learned from their frames (the configured `--udp-out` peers
 /// come on top and are never evicted).
 const MAX_UDP_PEERS: usize = 16;
+/// Answers are packed several frames to a UDP datagram up to this size
+/// (under a 1500-byte MTU): a burst of answers (a parameter list, the
+/// PARAM_VALUEs of a burst of sets) would otherwise overflow a ground
+/// station's socket buffer, which holds a couple of hundred datagrams
+/// whatever their size. MAVLink readers (pymavlink, QGroundControl) take
+/// several frames from one datagram, as ArduPilot sends them.
+const DATAGRAM_BYTES: usize = 1200;
+/// Answers sent in one pass of the hub.
+const ANSWER_BATCH: usize = 512;
 /// TCP clients served at once; one more is told why and closed.
 pub const MAX_TCP_CLIENTS: usize = 8;
 
@@ -92,6 +103,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
     let (persist_tx, persist_rx) = mpsc::channel(PERSIST_QUEUE);
     let (stop_tx, stop_rx) = oneshot::channel();
 
+    let router = Router::new(params);
     let hub = Hub {
         udp: Arc::new(udp),
         peers: Peers::new(cfg.udp_out.clone()),
@@ -100,8 +112,11 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         stats: stats.clone(),
         seen: HashMap::new(),
         refusals: crate::link::log::Limiter::default(),
+        rates: LinkRates::default(),
+        fastest: RateRequests::default(),
+        params: router.shared_params(),
+        inbox: inbox.clone(),
     };
-    let router = Router::new(params);
     let persister = Persister {
         params: router.shared_params(),
         inbox: inbox.clone(),
@@ -173,6 +188,8 @@ impl RouterPorts {
                 Routed::Storage { action, from } => {
                     self.persist(PersistJob::Storage { action, from });
                 }
+                // the link's own (see `dispatch`)
+                Routed::LinkRate { .. } => {}
             }
         }
     }
@@ -234,14 +251,8 @@ impl RouterPorts {
 }
 
 struct Client {
+    id: u64,
     tx: mpsc::Sender<Arc<[u8]>>,
-}
-
-/// Who sent a frame: a UDP peer or a TCP client (by connection number).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-enum Source {
-    Udp(SocketAddr),
-    Tcp(u64),
 }
 
 /// Where UDP telemetry goes: the configured peers, then those learned from
@@ -265,17 +276,17 @@ impl Peers {
         self.configured.iter().chain(&self.learned)
     }
 
-    fn learn(&mut self, peer: SocketAddr) {
+    /// Adds `peer`; returns the learned peer it evicted, if any.
+    fn learn(&mut self, peer: SocketAddr) -> Option<SocketAddr> {
         if self.configured.contains(&peer) || self.learned.contains(&peer) {
-            return;
+            return None;
         }
-        if self.learned.len() >= MAX_UDP_PEERS {
-            let evicted = self.learned.remove(0);
-            tracing::info!(
-                "UDP peer {evicted} dropped for {peer} ({MAX_UDP_PEERS} learned at most)"
-            );
+        let evicted = (self.learned.len() >= MAX_UDP_PEERS).then(|| self.learned.remove(0));
+        if let Some(e) = evicted {
+            tracing::info!("UDP peer {e} dropped for {peer} ({MAX_UDP_PEERS} learned at most)");
         }
         self.learned.push(peer);
+        evicted
     }
 }
 
@@ -289,28 +300,126 @@ struct Hub {
     seen: HashMap<Source, Instant>,
     /// refused TCP clients (their log lines are rate-limited)
     refusals: crate::link::log::Limiter,
+    /// each link's own stream rates, and the fastest of them
+    rates: LinkRates,
+    fastest: RateRequests,
+    /// the SR_* rates
+    params: SharedParams,
+    /// where the fastest rates go to the control loop
+    inbox: Arc<Inbox>,
 }
 
 impl Hub {
-    fn fan_out(&mut self, msg: &Msg) {
-        let bytes: Arc<[u8]> = dialect::encode_v2(msg, self.seq).into();
+    /// Sends answers to every link, several frames to a UDP datagram (see
+    /// [`DATAGRAM_BYTES`]).
+    fn fan_out_answers(&mut self, msgs: Vec<Msg>) {
+        let mut datagrams: Vec<Vec<u8>> = Vec::new();
+        for m in &msgs {
+            let frame = self.encode(m);
+            match datagrams.last_mut() {
+                Some(d) if d.len() + frame.len() <= DATAGRAM_BYTES => d.extend(frame),
+                _ => datagrams.push(frame),
+            }
+        }
+        for d in datagrams {
+            self.send_to(d.into(), |_, _| true);
+        }
+    }
+
+    /// Sends a telemetry message to every link that wants it at its rate
+    /// (see [`LinkRates`]).
+    fn fan_out_stream(&mut self, msg: &Msg) {
+        let bytes: Arc<[u8]> = self.encode(msg).into();
+        let stream = Stream::from_id(msg.message_id()).filter(|s| s.rate_param().is_some());
+        match stream {
+            Some(s) if !self.rates.is_empty() => {
+                let sr_hz = s
+                    .rate_param()
+                    .and_then(|name| self.params.current().get(name))
+                    .map_or(0.0, f64::from);
+                let produced_hz = self.fastest.get(s).map_or(sr_hz, |hz| hz.max(sr_hz));
+                self.send_to(bytes, |rates, link| {
+                    rates.passes(link, s, sr_hz, produced_hz)
+                });
+            }
+            _ => self.send_to(bytes, |_, _| true),
+        }
+    }
+
+    fn encode(&mut self, msg: &Msg) -> Vec<u8> {
+        let bytes = dialect::encode_v2(msg, self.seq);
         self.seq = self.seq.wrapping_add(1);
         self.stats.frames_out.fetch_add(1, Ordering::Relaxed);
+        bytes
+    }
+
+    /// Sends `bytes` to every link for which `wants` says yes.
+    fn send_to(&mut self, bytes: Arc<[u8]>, mut wants: impl FnMut(&mut LinkRates, Source) -> bool) {
         for peer in self.peers.iter() {
+            if !wants(&mut self.rates, Source::Udp(*peer)) {
+                continue;
+            }
             // try_send_to never waits: a full socket buffer drops the frame.
             if self.udp.try_send_to(&bytes, *peer).is_err() {
                 self.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
             }
         }
         let stats = &self.stats;
-        self.clients.retain(|c| match c.tx.try_send(bytes.clone()) {
-            Ok(()) => true,
-            Err(mpsc::error::TrySendError::Full(_)) => {
-                stats.dropped_out.fetch_add(1, Ordering::Relaxed);
-                true
+        let rates = &mut self.rates;
+        let mut closed = Vec::new();
+        self.clients.retain(|c| {
+            if !wants(rates, Source::Tcp(c.id)) {
+                return !c.tx.is_closed();
             }
-            Err(mpsc::error::TrySendError::Closed(_)) => false,
+            match c.tx.try_send(bytes.clone()) {
+                Ok(()) => true,
+                Err(mpsc::error::TrySendError::Full(_)) => {
+                    stats.dropped_out.fetch_add(1, Ordering::Relaxed);
+                    true
+                }
+                Err(mpsc::error::TrySendError::Closed(_)) => {
+                    closed.push(c.id);
+                    false
+                }
+            }
         });
+        for id in closed {
+            self.forget(Source::Tcp(id));
+        }
+    }
+
+    fn drop_closed_clients(&mut self) {
+        let mut closed = Vec::new();
+        self.clients.retain(|c| {
+            let open = !c.tx.is_closed();
+            if !open {
+                closed.push(c.id);
+            }
+            open
+        });
+        for id in closed {
+            self.forget(Source::Tcp(id));
+        }
+    }
+
+    /// MAV_CMD_SET_MESSAGE_INTERVAL from `link`.
+    fn request_rate(&mut self, link: Source, stream: Stream, hz: Option<f64>) {
+        let fastest = self.rates.request(link, stream, hz);
+        self.set_fastest(fastest);
+    }
+
+    /// A link that is gone takes its rate requests with it.
+    fn forget(&mut self, link: Source) {
+        if let Some(fastest) = self.rates.forget(link) {
+            self.set_fastest(fastest);
+        }
+    }
+
+    fn set_fastest(&mut self, fastest: RateRequests) {
+        if fastest != self.fastest {
+            self.fastest = fastest.clone();
+            self.inbox.put_link_rates(fastest);
+        }
     }
 
     /// Records a valid frame from `src` and refreshes [`LinkStats::gcs_seen`].
@@ -329,7 +438,9 @@ impl Hub {
     }
 
     fn learn_peer(&mut self, peer: SocketAddr) {
-        self.peers.learn(peer);
+        if let Some(evicted) = self.peers.learn(peer) {
+            self.forget(Source::Udp(evicted));
+        }
     }
 }
 
@@ -354,20 +465,19 @@ async fn run(
             // messages per wall second) must not starve the inputs, nor a
             // flood of input the output.
             Some(msg) = reply_rx.recv() => {
-                hub.fan_out(&msg);
-                while let Ok(m) = reply_rx.try_recv() {
-                    hub.fan_out(&m);
-                }
+                hub.fan_out_answers(with_queued(msg, &mut reply_rx));
             }
             Some(msg) = out_rx.recv() => {
-                hub.fan_out(&msg);
+                hub.fan_out_stream(&msg);
                 // Answers first, then a bounded batch of what is queued.
+                let mut answers = Vec::new();
                 while let Ok(m) = reply_rx.try_recv() {
-                    hub.fan_out(&m);
+                    answers.push(m);
                 }
+                hub.fan_out_answers(answers);
                 for _ in 0..64 {
                     match out_rx.try_recv() {
-                        Ok(m) => hub.fan_out(&m),
+                        Ok(m) => hub.fan_out_stream(&m),
                         Err(_) => break,
                     }
                 }
@@ -385,32 +495,59 @@ async fn run(
                     }
                     for f in frames {
                         hub.stats.frames_in.fetch_add(1, Ordering::Relaxed);
-                        ports.carry_out(router.handle(f, Instant::now()));
+                        let steps = router.handle(f, Instant::now());
+                        dispatch(&mut hub, &ports, Source::Udp(peer), steps);
                     }
                 }
             }
             Some((client, r)) = client_in_rx.recv() => {
                 hub.stats.frames_in.fetch_add(1, Ordering::Relaxed);
                 hub.heard(Source::Tcp(client));
-                ports.carry_out(router.handle(r, Instant::now()));
+                let steps = router.handle(r, Instant::now());
+                dispatch(&mut hub, &ports, Source::Tcp(client), steps);
             }
             a = accept(tcp.as_ref(), &mut backoff) => {
                 if let Some(stream) = a {
-                    hub.clients.retain(|c| !c.tx.is_closed());
+                    hub.drop_closed_clients();
                     if hub.clients.len() >= MAX_TCP_CLIENTS {
                         tokio::spawn(refuse_client(stream, hub.refusals.note()));
                         continue;
                     }
                     let (tx, rx) = mpsc::channel(CLIENT_QUEUE);
-                    hub.clients.push(Client { tx });
                     let id = next_client;
                     next_client += 1;
+                    hub.clients.push(Client { id, tx });
                     tokio::spawn(serve_client(stream, id, rx, client_in_tx.clone()));
                 }
             }
             _ = tick.tick() => hub.refresh_seen(),
         }
     }
+}
+
+/// `first` and what is queued behind it, [`ANSWER_BATCH`] at most.
+fn with_queued(first: Msg, rx: &mut mpsc::Receiver<Msg>) -> Vec<Msg> {
+    let mut all = vec![first];
+    while all.len() < ANSWER_BATCH {
+        match rx.try_recv() {
+            Ok(m) => all.push(m),
+            Err(_) => break,
+        }
+    }
+    all
+}
+
+/// Carries out the router's steps for a message from `from`: a stream
+/// rate request is that link's, the rest go to [`RouterPorts`].
+fn dispatch(hub: &mut Hub, ports: &RouterPorts, from: Source, steps: Vec<Routed>) {
+    let mut rest = Vec::with_capacity(steps.len());
+    for step in steps {
+        match step {
+            Routed::LinkRate { stream, hz } => hub.request_rate(from, stream, hz),
+            other => rest.push(other),
+        }
+    }
+    ports.carry_out(rest);
 }
 
 async fn accept(
