@@ -63,6 +63,10 @@ pub struct VehicleArgs {
     /// TCP server bind address.
     #[arg(long, default_value = "0.0.0.0")]
     pub tcp_host: std::net::IpAddr,
+    /// Refuse a parameter file with names the table does not know (they
+    /// are skipped with a warning otherwise).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 impl VehicleArgs {
@@ -74,6 +78,7 @@ impl VehicleArgs {
             udp_bind: self.udp_bind,
             udp_out: self.udp_out.clone(),
             tcp_bind: Some(SocketAddr::new(self.tcp_host, self.tcp_port)),
+            strict_params: self.strict,
         }
     }
 }

@@ -26,15 +26,22 @@ use super::runner::{self, RunConfig, RunStats, RunSummary};
 use super::vehicle::{TrimInfo, Vehicle};
 
 /// The active parameter set: the `.parm` file when it exists (a corrupt one
-/// is an error, never replaced), the table defaults otherwise.
+/// is an error, never replaced), the table defaults otherwise. Names the
+/// table does not know are skipped with a warning, or with `strict` refuse
+/// the file.
 ///
 /// # Errors
 /// The file exists but cannot be read or parsed (message names file and line).
-pub fn load_params(path: &Path) -> anyhow::Result<ParamSet> {
-    if path.exists() {
-        ParamSet::load_parm(path).map_err(|e| anyhow::anyhow!("{e}"))
+pub fn load_params(path: &Path, strict: bool) -> anyhow::Result<ParamSet> {
+    if !path.exists() {
+        return Ok(ParamSet::defaults());
+    }
+    if strict {
+        ParamSet::load_parm_with(path, crate::params::UnknownNames::Refuse)
+            .map(|(p, _)| p)
+            .map_err(|e| anyhow::anyhow!("{e} (--strict)"))
     } else {
-        Ok(ParamSet::defaults())
+        ParamSet::load_parm(path).map_err(|e| anyhow::anyhow!("{e}"))
     }
 }
 
@@ -64,6 +71,8 @@ pub struct AutopilotOptions {
     pub udp_bind: SocketAddr,
     pub udp_out: Vec<SocketAddr>,
     pub tcp_bind: Option<SocketAddr>,
+    /// refuse a `.parm` file with names the table does not know
+    pub strict_params: bool,
 }
 
 /// A running autopilot (with its GCS link and, for `sitl`, the plant).
@@ -205,7 +214,7 @@ pub fn start_sitl(
     trace: Option<&Path>,
 ) -> anyhow::Result<Session> {
     let af = load_airframe(&opts.airframe)?;
-    let params = load_params(&opts.parm_path)?;
+    let params = load_params(&opts.parm_path, opts.strict_params)?;
     let plant = SitlPlant::new(af.clone(), seed, &params, &DEFAULT_TRIM).context("plant")?;
     let plant = TracedPlant::new(plant, trace).context("trace file")?;
     let frame_hz = f64::from(params.get("LOOP_HZ").unwrap_or(400.0));
@@ -226,7 +235,7 @@ pub fn start_autopilot(
     frame_timeout: Duration,
 ) -> anyhow::Result<Session> {
     let af = load_airframe(&opts.airframe)?;
-    let params = load_params(&opts.parm_path)?;
+    let params = load_params(&opts.parm_path, opts.strict_params)?;
     let vehicle = vehicle_for(&af, params.clone(), &DEFAULT_TRIM)?;
     start_session(opts, params, vehicle, move || {
         let c = TcpPlantClient::connect(plant_addr, connect_timeout, frame_timeout)?;
@@ -254,7 +263,7 @@ pub fn run_plant(
 ) -> anyhow::Result<PlantRunSummary> {
     use std::io::Write;
     let af = load_airframe(&opts.airframe)?;
-    let params = load_params(&opts.parm_path)?;
+    let params = load_params(&opts.parm_path, false)?;
     let mut plant = SitlPlant::new(af, opts.seed, &params, &DEFAULT_TRIM).context("plant")?;
     let mut trace = match &opts.trace {
         Some(p) => {

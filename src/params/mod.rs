@@ -10,7 +10,7 @@ pub mod table;
 
 use std::sync::OnceLock;
 
-pub use parm::{ParmError, ParmErrorKind};
+pub use parm::{ParmError, ParmErrorKind, SkippedName, UnknownNames};
 pub use table::{ParamSpec, CONTROL_PARAMS};
 
 /// Every parameter the vehicle exposes, in MAVLink index order: the
@@ -52,9 +52,14 @@ fn sim_specs() -> Vec<ParamSpec> {
 pub fn plant_options(p: &ParamSet) -> backstep_sitl::PlantOptions {
     let mut sim = backstep_sitl::options::SimParamSet::default();
     for (_, spec, value) in p.iter().filter(|(_, s, _)| s.name.starts_with("SIM_")) {
-        // Every value in a ParamSet passed the same range and integer checks.
+        // Every value in a ParamSet passed the same range and integer checks
+        // (a test holds the two tables equal); should they ever part, the
+        // plant keeps its default for the option, and says so.
         if let Err(e) = sim.set(spec.name, decimal_f64(value)) {
-            debug_assert!(false, "ParamSet holds a value the plant refuses: {e}");
+            tracing::error!(
+                "{} = {value} refused by the plant ({e}); its default stays",
+                spec.name
+            );
         }
     }
     sim.to_options()
@@ -276,6 +281,20 @@ mod tests {
         }
         let opts = plant_options(&ParamSet::defaults());
         assert_eq!(opts, backstep_sitl::PlantOptions::default());
+    }
+
+    #[test]
+    fn a_sim_value_the_plant_refuses_is_reported_not_dropped() {
+        let i = index_of("SIM_SEED").expect("in the table");
+        let mut bad = ParamSet::defaults();
+        bad.values[i] = 0.5; // not an integer: no ParamSet::set lets it in
+        let log = crate::link::log::captured(|| {
+            let _ = plant_options(&bad);
+        });
+        assert!(
+            log.contains("SIM_SEED") && log.contains("ERROR"),
+            "nothing said: {log:?}"
+        );
     }
 
     #[test]

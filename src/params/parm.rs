@@ -99,31 +99,107 @@ pub fn parse(text: &str, origin: &str) -> Result<Vec<ParmEntry>, ParmError> {
     Ok(entries)
 }
 
+/// What a `.parm` name the table does not know does to the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UnknownNames {
+    /// Skipped with a warning naming file, line and name (as ArduPilot
+    /// does): renaming or retiring a parameter does not break saved files.
+    Skip,
+    /// The file is refused (`--strict`).
+    Refuse,
+}
+
+/// A line skipped because the table does not know its name.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SkippedName {
+    pub origin: String,
+    pub line: usize,
+    pub name: String,
+}
+
+impl fmt::Display for SkippedName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}:{}: unknown parameter {} skipped",
+            self.origin,
+            self.line,
+            crate::link::log::escaped(&self.name)
+        )
+    }
+}
+
 impl ParamSet {
-    /// Apply `.parm` text on top of this set. All-or-nothing: on error the
-    /// set is unchanged.
+    /// Apply `.parm` text on top of this set, refusing unknown names.
+    /// All-or-nothing: on error the set is unchanged.
     ///
     /// # Errors
     /// Syntax errors, unknown names and out-of-range values, with the line.
     pub fn apply_parm_text(&mut self, text: &str, origin: &str) -> Result<(), ParmError> {
-        let entries = parse(text, origin)?;
-        let mut next = self.clone();
-        for e in entries {
-            next.set(&e.name, e.value).map_err(|kind| ParmError {
-                origin: origin.to_string(),
-                line: e.line,
-                kind: ParmErrorKind::Invalid(kind),
-            })?;
-        }
-        *self = next;
-        Ok(())
+        self.apply_parm_text_with(text, origin, UnknownNames::Refuse)
+            .map(|_| ())
     }
 
-    /// Defaults overridden by the file at `path`.
+    /// Apply `.parm` text on top of this set; unknown names as `unknown`
+    /// says. All-or-nothing: on error the set is unchanged. Returns the
+    /// lines skipped.
     ///
     /// # Errors
-    /// The file cannot be read, or any line is bad (see [`Self::apply_parm_text`]).
+    /// Syntax errors, out-of-range values and (with [`UnknownNames::Refuse`])
+    /// unknown names, with the line.
+    pub fn apply_parm_text_with(
+        &mut self,
+        text: &str,
+        origin: &str,
+        unknown: UnknownNames,
+    ) -> Result<Vec<SkippedName>, ParmError> {
+        let entries = parse(text, origin)?;
+        let mut next = self.clone();
+        let mut skipped = Vec::new();
+        for e in entries {
+            match next.set(&e.name, e.value) {
+                Ok(_) => {}
+                Err(ParamError::Unknown(_)) if unknown == UnknownNames::Skip => {
+                    skipped.push(SkippedName {
+                        origin: origin.to_string(),
+                        line: e.line,
+                        name: e.name,
+                    });
+                }
+                Err(kind) => {
+                    return Err(ParmError {
+                        origin: origin.to_string(),
+                        line: e.line,
+                        kind: ParmErrorKind::Invalid(kind),
+                    })
+                }
+            }
+        }
+        *self = next;
+        Ok(skipped)
+    }
+
+    /// Defaults overridden by the file at `path`; unknown names skipped,
+    /// each with a WARN line naming file, line and name.
+    ///
+    /// # Errors
+    /// The file cannot be read, or a line is bad (see [`Self::apply_parm_text`]).
     pub fn load_parm(path: &Path) -> Result<ParamSet, ParmError> {
+        let (set, skipped) = Self::load_parm_with(path, UnknownNames::Skip)?;
+        for s in skipped {
+            tracing::warn!("{s}");
+        }
+        Ok(set)
+    }
+
+    /// Defaults overridden by the file at `path`, and the lines skipped.
+    ///
+    /// # Errors
+    /// As [`Self::apply_parm_text_with`], or the file cannot be read.
+    pub fn load_parm_with(
+        path: &Path,
+        unknown: UnknownNames,
+    ) -> Result<(ParamSet, Vec<SkippedName>), ParmError> {
         let origin = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| ParmError {
             origin: origin.clone(),
@@ -131,8 +207,8 @@ impl ParamSet {
             kind: ParmErrorKind::Io(e.to_string()),
         })?;
         let mut set = ParamSet::defaults();
-        set.apply_parm_text(&text, &origin)?;
-        Ok(set)
+        let skipped = set.apply_parm_text_with(&text, &origin, unknown)?;
+        Ok((set, skipped))
     }
 
     /// Every parameter as `.parm` text, one per line with its units and
@@ -246,6 +322,44 @@ mod tests {
         assert_eq!(p, q);
         let leftovers: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
         assert_eq!(leftovers.len(), 1, "temporary file left behind");
+    }
+
+    #[test]
+    fn a_name_the_table_does_not_know_is_skipped_with_file_line_and_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.parm");
+        std::fs::write(&path, "BS_C_ALPHA 5\nRETIRED_P 1\n").unwrap();
+        let mut loaded = None;
+        let log = crate::link::log::captured(|| loaded = Some(ParamSet::load_parm(&path)));
+        let p = loaded
+            .unwrap()
+            .expect("a retired name does not refuse the file");
+        assert_eq!(p.get("BS_C_ALPHA"), Some(5.0));
+        let line = log
+            .lines()
+            .find(|l| l.contains("RETIRED_P"))
+            .unwrap_or_else(|| panic!("no warning naming RETIRED_P: {log:?}"));
+        assert!(line.contains("WARN"), "{line}");
+        assert!(line.contains(&format!("{}:2", path.display())), "{line}");
+    }
+
+    #[test]
+    fn strict_loading_refuses_a_name_the_table_does_not_know() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.parm");
+        std::fs::write(&path, "BS_C_ALPHA 5\nRETIRED_P 1\n").unwrap();
+        let err = ParamSet::load_parm_with(&path, UnknownNames::Refuse).unwrap_err();
+        assert_eq!(err.line, 2);
+        assert!(matches!(
+            err.kind,
+            ParmErrorKind::Invalid(ParamError::Unknown(_))
+        ));
+        let (_, skipped) = ParamSet::load_parm_with(&path, UnknownNames::Skip).unwrap();
+        assert_eq!(skipped.len(), 1);
+        assert_eq!(
+            (skipped[0].line, skipped[0].name.as_str()),
+            (2, "RETIRED_P")
+        );
     }
 
     #[test]

@@ -175,6 +175,7 @@ pub fn start_sitl(
         udp_bind: "127.0.0.1:0".parse().expect("addr"),
         udp_out: vec![gcs.addr()],
         tcp_bind: Some("127.0.0.1:0".parse().expect("addr")),
+        strict_params: false,
     };
     let s = session::start_sitl(&opts, Some(7), None).expect("sitl starts");
     gcs.vehicle = s.udp_addr;

@@ -19,7 +19,7 @@ use super::router::{ack, SharedParams};
 use super::Inbox;
 use crate::link::dialect::{apm, Msg};
 use crate::link::param_server::{statustext, SetOutcome};
-use crate::params::{self, ParamSet};
+use crate::params::{self, ParamSet, UnknownNames};
 
 /// Work for the writer.
 #[derive(Debug)]
@@ -164,13 +164,21 @@ impl Persister {
                     );
                 };
                 let shown = path.display().to_string();
-                match tokio::task::spawn_blocking(move || ParamSet::load_parm(&path)).await {
-                    Ok(Ok(p)) => {
+                let load = move || ParamSet::load_parm_with(&path, UnknownNames::Skip);
+                match tokio::task::spawn_blocking(load).await {
+                    Ok(Ok((p, skipped))) => {
+                        for s in &skipped {
+                            tracing::warn!("{s}");
+                        }
                         *working = p.clone();
                         self.commit(p);
+                        let skipped = match skipped.len() {
+                            0 => String::new(),
+                            n => format!(", {n} unknown names skipped"),
+                        };
                         (
                             apm::MavResult::MAV_RESULT_ACCEPTED,
-                            format!("params loaded from {shown}"),
+                            format!("params loaded from {shown}{skipped}"),
                         )
                     }
                     Ok(Err(e)) => (
