@@ -212,3 +212,21 @@ fn a_frame_behind_a_false_start_byte_is_answered() {
         ParamSet::defaults().get("LOOP_HZ")
     );
 }
+
+#[test]
+fn a_loop_rate_the_loop_cannot_keep_is_reported() {
+    let dir = temp_dir("loophz");
+    let parm = dir.join("p.parm");
+    let mut p = ParamSet::defaults();
+    p.set("LOOP_HZ", 20_000.0).expect("in the table's range");
+    p.save_parm_atomic(&parm).expect("save");
+    let mut gcs = Gcs::bind();
+    let _sitl = start_sitl(&mut gcs, &parm, Some(1.0), None);
+    let text = gcs.wait_for(WAIT, |r| match &r.msg {
+        Msg::Std(apm::MavMessage::STATUSTEXT(t)) => {
+            backstep::link::dialect::char_array_str(&t.text).filter(|s| s.contains("LOOP_HZ"))
+        }
+        _ => None,
+    });
+    assert!(text.is_some(), "no STATUSTEXT about LOOP_HZ");
+}

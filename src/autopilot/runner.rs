@@ -200,8 +200,10 @@ pub fn run(
                 last_overrun_report_s = t_s;
                 let new = health.overruns - reported_overruns;
                 reported_overruns = health.overruns;
+                // named after the parameter to change: a LOOP_HZ this
+                // machine cannot keep shows as steps late at every report
                 let text = format!(
-                    "loop overrun: {new} late steps (total {}), last {:.2} ms late",
+                    "LOOP_HZ {loop_hz} not kept: {new} late steps (total {}), last {:.2} ms late",
                     health.overruns,
                     late_s * 1e3
                 );

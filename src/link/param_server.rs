@@ -10,6 +10,7 @@
 //!   the unchanged value (when the name exists), PARAM_ERROR and a STATUSTEXT.
 
 use super::dialect::{apm, char_array, char_array_str, Msg, RawParamSet, COMPONENT_ID, SYSTEM_ID};
+use super::log::escaped;
 use crate::params::{self, ParamError, ParamSet};
 
 /// Whether a message addressed (`target_system`, `target_component`) is for us.
@@ -131,7 +132,7 @@ impl ParamServer {
                 let name = char_array_str(&s.param_id).unwrap_or_default();
                 return Some(ParamAction::Set(self.refuse(
                     &name,
-                    format!("{name}: type {} is not REAL32", s.param_type),
+                    format!("{}: type {} is not REAL32", escaped(&name), s.param_type),
                     apm::MavParamError::MAV_PARAM_ERROR_TYPE_UNSUPPORTED,
                     sender,
                 )));
@@ -171,7 +172,7 @@ impl ParamServer {
                 let what = if r.param_index >= 0 {
                     format!("index {}", r.param_index)
                 } else {
-                    name.clone()
+                    escaped(&name)
                 };
                 let mut out = vec![param_error(
                     r.param_index,
@@ -194,7 +195,7 @@ impl ParamServer {
         let checked = if index.is_some() && s.param_type != apm::MavParamType::MAV_PARAM_TYPE_REAL32
         {
             Err((
-                format!("{name}: type {:?} is not REAL32", s.param_type),
+                format!("{}: type {:?} is not REAL32", escaped(&name), s.param_type),
                 apm::MavParamError::MAV_PARAM_ERROR_TYPE_MISMATCH,
             ))
         } else {
@@ -336,6 +337,34 @@ mod tests {
             s.params().get("ALPHA_MAX"),
             ParamSet::defaults().get("ALPHA_MAX")
         );
+    }
+
+    #[test]
+    fn a_name_with_a_newline_cannot_forge_a_line() {
+        let s = ParamServer::new(ParamSet::defaults());
+        for (name, ty) in [
+            ("X\nFORGED LINE", apm::MavParamType::MAV_PARAM_TYPE_REAL32),
+            ("X\rFORGED", apm::MavParamType::MAV_PARAM_TYPE_REAL32),
+        ] {
+            let msg = Msg::Std(apm::MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+                param_value: 1.0,
+                target_system: 1,
+                target_component: 1,
+                param_id: char_array(name),
+                param_type: ty,
+            }));
+            let Some(ParamAction::Set(SetOutcome::Refused { replies, reason })) = s.handle(&msg)
+            else {
+                panic!("{name:?} accepted")
+            };
+            assert!(!reason.contains(['\n', '\r']), "{reason:?}");
+            for m in replies {
+                if let Msg::Std(apm::MavMessage::STATUSTEXT(t)) = m {
+                    let text = char_array_str(&t.text).unwrap_or_default();
+                    assert!(!text.contains(['\n', '\r']), "{text:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -73,7 +73,8 @@ pub fn index_of(name: &str) -> Option<usize> {
 /// Why a value was refused. `Display` is one line, fit for a STATUSTEXT.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
-    #[error("unknown parameter {0}")]
+    /// (the name as received; shown escaped, so that it stays one line)
+    #[error("unknown parameter {}", crate::link::log::escaped(.0))]
     Unknown(String),
     #[error("{name}: value {value} is not finite")]
     NotFinite { name: &'static str, value: f32 },

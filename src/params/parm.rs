@@ -4,7 +4,7 @@
 
 use std::fmt;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::{ParamError, ParamSet};
 
@@ -234,15 +234,8 @@ impl ParamSet {
     /// # Errors
     /// Any I/O failure; `path` is untouched then.
     pub fn save_parm_atomic(&self, path: &Path) -> std::io::Result<()> {
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d,
-            _ => Path::new("."),
-        };
-        let file_name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "params.parm".to_string());
-        let tmp = dir.join(format!(".{file_name}.tmp{}", std::process::id()));
+        let (dir, name) = temp_name(path, std::process::id());
+        let tmp = dir.join(name);
         let result = (|| {
             let mut f = std::fs::File::create(&tmp)?;
             f.write_all(self.to_parm_text().as_bytes())?;
@@ -254,6 +247,51 @@ impl ParamSet {
         }
         result
     }
+}
+
+/// The temporary file [`ParamSet::save_parm_atomic`] writes for `path` in
+/// process `pid`, as (directory, file name).
+fn temp_name(path: &Path, pid: u32) -> (PathBuf, String) {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let file_name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "params.parm".to_string());
+    (dir, format!(".{file_name}.tmp{pid}"))
+}
+
+/// Removes the temporary files of [`ParamSet::save_parm_atomic`] for
+/// `path` that writers killed mid-save (kill -9, power loss) left behind:
+/// those of processes that no longer run (on Linux, no `/proc/PID`;
+/// elsewhere every process but this one). The `.parm` itself is never
+/// touched: the rename either happened or did not. Returns what was
+/// removed.
+pub fn remove_stale_temp_files(path: &Path) -> Vec<PathBuf> {
+    let own = std::process::id();
+    let (dir, own_name) = temp_name(path, own);
+    let prefix = own_name.trim_end_matches(char::is_numeric).to_string();
+    let proc_fs = Path::new("/proc/self").exists();
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Vec::new();
+    };
+    let mut removed = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix(&prefix)
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let running = pid == own || (proc_fs && Path::new("/proc").join(pid.to_string()).exists());
+        if !running && std::fs::remove_file(entry.path()).is_ok() {
+            removed.push(entry.path());
+        }
+    }
+    removed
 }
 
 /// Shortest text that parses back to the same f32.

@@ -95,6 +95,14 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
     let udp_addr = udp.local_addr()?;
     let tcp_addr = tcp.as_ref().map(TcpListener::local_addr).transpose()?;
 
+    if let Some(path) = &cfg.parm_path {
+        for f in crate::params::parm::remove_stale_temp_files(path) {
+            tracing::info!(
+                "removed {} (left by a writer that was stopped mid-save)",
+                crate::link::log::escaped(&f.display().to_string())
+            );
+        }
+    }
     let inbox = Arc::new(Inbox::default());
     let stats = Arc::new(LinkStats::default());
     let (out_tx, out_rx) = mpsc::channel(OUT_QUEUE);
@@ -946,6 +954,34 @@ mod tests {
             "no refusal: {text:?}"
         );
         drop(served);
+        link.stop();
+    }
+
+    #[test]
+    fn stale_temporary_parameter_files_are_removed_at_start() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("p.parm");
+        // left by writers killed mid-save (no such process runs now)
+        let stale: Vec<_> = [4_194_999u32, 4_195_000]
+            .iter()
+            .map(|pid| dir.path().join(format!(".p.parm.tmp{pid}")))
+            .collect();
+        for f in &stale {
+            std::fs::write(f, "half a file").expect("write");
+        }
+        let other = dir.path().join(".q.parm.tmp4194999");
+        std::fs::write(&other, "another file's").expect("write");
+        let cfg = GcsConfig {
+            udp_bind: addr(0),
+            udp_out: Vec::new(),
+            tcp_bind: None,
+            parm_path: Some(path),
+        };
+        let (link, _control) = start(cfg, ParamSet::defaults()).expect("link starts");
+        for f in &stale {
+            assert!(!f.exists(), "{} left", f.display());
+        }
+        assert!(other.exists(), "another file's temporary removed");
         link.stop();
     }
 
