@@ -675,6 +675,8 @@ async fn serve_client(
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
     use super::*;
 
     const GCS: (u8, u8) = (255, 190);
@@ -919,6 +921,58 @@ mod tests {
         assert_eq!(s.live.get("ALPHA_MAX"), Some(last));
         assert_eq!(s.file.get("ALPHA_MAX"), Some(last));
         assert_eq!(s.router.get("ALPHA_MAX"), Some(last));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig {
+            cases: std::env::var("BACKSTEP_FUZZ_CASES")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .map_or(200, |n: u32| n / 100),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        /// Sets (valid or not) and storage commands in any order, all routed
+        /// before the writer runs: memory, file and answers agree with the
+        /// one order they came in.
+        #[test]
+        fn fuzz_sets_and_storage_commands_in_one_order(ops in proptest::collection::vec(
+            proptest::prop_oneof![
+                4 => (0.0f32..60.0).prop_map(Some),
+                1 => Just(None),
+            ],
+            1..20,
+        )) {
+            let dir = tempfile::tempdir().expect("temp dir");
+            let path = dir.path().join("p.parm");
+            ParamSet::defaults().save_parm_atomic(&path).expect("save");
+            // Some(v): ALPHA_MAX = v (refused outside its range); None: a
+            // storage command, load or reset by the value's parity
+            let mut model = ParamSet::defaults();
+            let mut msgs = Vec::new();
+            let mut sets = 0;
+            for (k, op) in ops.iter().enumerate() {
+                match op {
+                    Some(v) => {
+                        let _ = model.set("ALPHA_MAX", *v);
+                        msgs.push(set("ALPHA_MAX", *v));
+                        sets += 1;
+                    }
+                    None if k % 2 == 0 => msgs.push(storage(0.0)), // the file = the model
+                    None => {
+                        model = ParamSet::defaults();
+                        msgs.push(storage(2.0));
+                    }
+                }
+            }
+            let s = settle(&path, msgs);
+            let want = model.get("ALPHA_MAX");
+            prop_assert_eq!(s.router.get("ALPHA_MAX"), want, "router");
+            prop_assert_eq!(s.file.get("ALPHA_MAX"), want, "file");
+            prop_assert_eq!(s.live.get("ALPHA_MAX"), want, "control loop");
+            prop_assert_eq!(values_of(&s.answers, "ALPHA_MAX").len(), sets, "one PARAM_VALUE per set");
+        }
     }
 
     #[test]
