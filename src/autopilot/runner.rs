@@ -134,6 +134,9 @@ pub fn run(
             sched.set_rates(&p);
             vehicle.apply_params(p);
         }
+        if let Some(r) = ports.inbox.take_link_rates() {
+            sched.set_requested(r);
+        }
         let setpoint = ports.inbox.take_setpoint();
         if let Some(sp) = &setpoint {
             vehicle.on_setpoint(&sp.data);
@@ -205,8 +208,10 @@ pub fn run(
                 last_overrun_report_s = t_s;
                 let new = health.overruns - reported_overruns;
                 reported_overruns = health.overruns;
+                // named after the parameter to change: a LOOP_HZ this
+                // machine cannot keep shows as steps late at every report
                 let text = format!(
-                    "loop overrun: {new} late steps (total {}), last {:.2} ms late",
+                    "LOOP_HZ {loop_hz} not kept: {new} late steps (total {}), last {:.2} ms late",
                     health.overruns,
                     late_s * 1e3
                 );

@@ -32,6 +32,9 @@ pub struct LoopHealth {
 pub struct Scheduler {
     rates_hz: [f64; STREAMS.len()],
     next_due_s: [f64; STREAMS.len()],
+    /// faster rates the links ask for (MAV_CMD_SET_MESSAGE_INTERVAL); the
+    /// link gives each its own share
+    requested: streams::RateRequests,
 }
 
 impl Scheduler {
@@ -40,6 +43,7 @@ impl Scheduler {
         let mut s = Self {
             rates_hz: [0.0; STREAMS.len()],
             next_due_s: [0.0; STREAMS.len()],
+            requested: streams::RateRequests::default(),
         };
         s.set_rates(params);
         s
@@ -55,10 +59,23 @@ impl Scheduler {
         }
     }
 
+    /// The fastest rates the links ask for; a stream runs at the faster of
+    /// its SR_* rate and these.
+    pub fn set_requested(&mut self, requested: streams::RateRequests) {
+        self.requested = requested;
+    }
+
+    fn rate_hz(&self, i: usize) -> f64 {
+        let asked = Stream::from_id(STREAMS[i]).and_then(|s| self.requested.get(s));
+        asked.map_or(self.rates_hz[i], |hz| hz.max(self.rates_hz[i]))
+    }
+
     /// The shortest period of the streams that run: no stream falls due
     /// between two calls to [`Self::due`] this far apart.
     pub fn fastest_period_s(&self) -> f64 {
-        let fastest_hz = self.rates_hz.iter().copied().fold(1.0, f64::max);
+        let fastest_hz = (0..STREAMS.len())
+            .map(|i| self.rate_hz(i))
+            .fold(1.0, f64::max);
         1.0 / fastest_hz
     }
 
@@ -66,13 +83,18 @@ impl Scheduler {
     pub fn due(&mut self, now_s: f64) -> Vec<u32> {
         let mut out = Vec::new();
         for (i, id) in STREAMS.iter().enumerate() {
-            let hz = self.rates_hz[i];
+            let hz = self.rate_hz(i);
             if hz <= 0.0 || !hz.is_finite() {
                 continue;
             }
+            let period = 1.0 / hz;
+            // A stream made faster (0.01 Hz, then 20 Hz) is due at once, not
+            // at the next-due time the slow rate set.
+            if self.next_due_s[i] - now_s > period {
+                self.next_due_s[i] = now_s;
+            }
             if now_s >= self.next_due_s[i] {
                 out.push(*id);
-                let period = 1.0 / hz;
                 // Keep the phase; after a long gap restart from now.
                 self.next_due_s[i] = if now_s - self.next_due_s[i] > period {
                     now_s + period
@@ -256,4 +278,38 @@ fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
             crate::control::ControlStatus::HeldLastGood(_)
         )),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use mavlink::MessageData;
+
+    use super::*;
+
+    /// How many ATTITUDE messages are due in `span_s` of 400 Hz steps from `t0_s`.
+    fn attitudes(s: &mut Scheduler, t0_s: f64, span_s: f64) -> usize {
+        let steps = (span_s * 400.0).round() as usize;
+        (0..steps)
+            .filter(|k| {
+                s.due(t0_s + *k as f64 / 400.0)
+                    .contains(&apm::ATTITUDE_DATA::ID)
+            })
+            .count()
+    }
+
+    #[test]
+    fn a_stream_set_very_slow_then_fast_again_is_fast_at_once() {
+        let mut p = ParamSet::defaults();
+        p.set("SR_ATTITUDE", 20.0).expect("in range");
+        let mut s = Scheduler::new(&p);
+        assert_eq!(attitudes(&mut s, 0.0, 1.0), 20);
+        // 0.01 Hz (the lowest a GCS can ask for with an interval of 100 s)
+        p.set("SR_ATTITUDE", 0.01).expect("in range");
+        s.set_rates(&p);
+        attitudes(&mut s, 1.0, 1.0);
+        p.set("SR_ATTITUDE", 20.0).expect("in range");
+        s.set_rates(&p);
+        let n = attitudes(&mut s, 2.0, 1.0);
+        assert!((19..=21).contains(&n), "{n} ATTITUDE in the second after");
+    }
 }

@@ -6,6 +6,7 @@ pub mod dialect;
 pub mod ftp;
 pub mod gcs;
 pub mod hil;
+pub mod log;
 pub mod mission;
 pub mod param_server;
 pub mod plant_link;

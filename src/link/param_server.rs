@@ -10,6 +10,7 @@
 //!   the unchanged value (when the name exists), PARAM_ERROR and a STATUSTEXT.
 
 use super::dialect::{apm, char_array, char_array_str, Msg, RawParamSet, COMPONENT_ID, SYSTEM_ID};
+use super::log::escaped;
 use crate::params::{self, ParamError, ParamSet};
 
 /// Whether a message addressed (`target_system`, `target_component`) is for us.
@@ -51,9 +52,9 @@ pub fn statustext(severity: apm::MavSeverity, text: &str) -> Vec<Msg> {
 /// The result of one PARAM_SET.
 #[derive(Debug, Clone)]
 pub enum SetOutcome {
-    /// Valid: the new set (to persist and apply) and the PARAM_VALUE to send
-    /// once that is done.
-    Accepted { params: ParamSet, reply: Box<Msg> },
+    /// Valid: parameter `index` is to become `value` once the `.parm` file
+    /// holds it (the writer applies, saves and answers, in arrival order).
+    Accepted { index: usize, value: f32 },
     /// Refused: the replies (PARAM_VALUE with the old value, PARAM_ERROR,
     /// STATUSTEXT). The set is unchanged.
     Refused { replies: Vec<Msg>, reason: String },
@@ -131,7 +132,7 @@ impl ParamServer {
                 let name = char_array_str(&s.param_id).unwrap_or_default();
                 return Some(ParamAction::Set(self.refuse(
                     &name,
-                    format!("{name}: type {} is not REAL32", s.param_type),
+                    format!("{}: type {} is not REAL32", escaped(&name), s.param_type),
                     apm::MavParamError::MAV_PARAM_ERROR_TYPE_UNSUPPORTED,
                     sender,
                 )));
@@ -171,7 +172,7 @@ impl ParamServer {
                 let what = if r.param_index >= 0 {
                     format!("index {}", r.param_index)
                 } else {
-                    name.clone()
+                    escaped(&name)
                 };
                 let mut out = vec![param_error(
                     r.param_index,
@@ -194,7 +195,7 @@ impl ParamServer {
         let checked = if index.is_some() && s.param_type != apm::MavParamType::MAV_PARAM_TYPE_REAL32
         {
             Err((
-                format!("{name}: type {:?} is not REAL32", s.param_type),
+                format!("{}: type {:?} is not REAL32", escaped(&name), s.param_type),
                 apm::MavParamError::MAV_PARAM_ERROR_TYPE_MISMATCH,
             ))
         } else {
@@ -204,31 +205,17 @@ impl ParamServer {
                 .map_err(|e| (e.to_string(), error_code(&e)))
         };
         match checked {
-            Ok((i, next)) => {
-                let server = ParamServer::new(next);
-                match server.param_value(i) {
-                    Some(reply) => SetOutcome::Accepted {
-                        params: server.params,
-                        reply: Box::new(reply),
-                    },
-                    None => SetOutcome::Refused {
-                        replies: vec![param_error(
-                            -1,
-                            &name,
-                            apm::MavParamError::MAV_PARAM_ERROR_READ_FAIL,
-                            sender,
-                        )],
-                        reason: format!("{name}: index {i} outside the table"),
-                    },
-                }
-            }
+            Ok((index, next)) => SetOutcome::Accepted {
+                index,
+                value: next.value(index),
+            },
             Err((reason, code)) => self.refuse(&name, reason, code, sender),
         }
     }
 
     /// A refused PARAM_SET: the unchanged PARAM_VALUE (when the name
     /// exists), PARAM_ERROR and a STATUSTEXT.
-    fn refuse(
+    pub fn refuse(
         &self,
         name: &str,
         reason: String,
@@ -337,18 +324,47 @@ mod tests {
     }
 
     #[test]
-    fn accepted_set_returns_new_value() {
+    fn accepted_set_names_the_change_and_leaves_the_set_to_the_writer() {
         let s = ParamServer::new(ParamSet::defaults());
-        let Some(ParamAction::Set(SetOutcome::Accepted { params, reply })) =
+        let Some(ParamAction::Set(SetOutcome::Accepted { index, value })) =
             s.handle(&set_msg("ALPHA_MAX", 12.0))
         else {
             panic!("refused")
         };
-        assert_eq!(params.get("ALPHA_MAX"), Some(12.0));
-        let Msg::Std(apm::MavMessage::PARAM_VALUE(v)) = *reply else {
-            panic!("no PARAM_VALUE")
-        };
-        assert_eq!(v.param_value, 12.0);
+        assert_eq!(Some(index), params::index_of("ALPHA_MAX"));
+        assert_eq!(value, 12.0);
+        assert_eq!(
+            s.params().get("ALPHA_MAX"),
+            ParamSet::defaults().get("ALPHA_MAX")
+        );
+    }
+
+    #[test]
+    fn a_name_with_a_newline_cannot_forge_a_line() {
+        let s = ParamServer::new(ParamSet::defaults());
+        for (name, ty) in [
+            ("X\nFORGED LINE", apm::MavParamType::MAV_PARAM_TYPE_REAL32),
+            ("X\rFORGED", apm::MavParamType::MAV_PARAM_TYPE_REAL32),
+        ] {
+            let msg = Msg::Std(apm::MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+                param_value: 1.0,
+                target_system: 1,
+                target_component: 1,
+                param_id: char_array(name),
+                param_type: ty,
+            }));
+            let Some(ParamAction::Set(SetOutcome::Refused { replies, reason })) = s.handle(&msg)
+            else {
+                panic!("{name:?} accepted")
+            };
+            assert!(!reason.contains(['\n', '\r']), "{reason:?}");
+            for m in replies {
+                if let Msg::Std(apm::MavMessage::STATUSTEXT(t)) = m {
+                    let text = char_array_str(&t.text).unwrap_or_default();
+                    assert!(!text.contains(['\n', '\r']), "{text:?}");
+                }
+            }
+        }
     }
 
     #[test]

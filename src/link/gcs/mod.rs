@@ -8,7 +8,8 @@
 //!   outgoing message out to all of them;
 //! - [`router`]: what a received message asks for (parameters, commands,
 //!   setpoints, stream rates), decided without sockets or channels;
-//! - [`persist`]: the `.parm` writer and MAV_CMD_PREFLIGHT_STORAGE.
+//! - [`persist`]: the `.parm` writer and MAV_CMD_PREFLIGHT_STORAGE;
+//! - [`rates`]: each link's own stream rates (MAV_CMD_SET_MESSAGE_INTERVAL).
 //!
 //! Nothing here can block the control loop: the loop reads setpoints and
 //! parameter snapshots from [`Inbox`] slots (a `try_lock` swap) and commands
@@ -17,6 +18,7 @@
 //! messages (counted) instead of stalling the others; a dead one is dropped.
 
 mod persist;
+mod rates;
 pub mod router;
 mod transport;
 
@@ -30,6 +32,7 @@ use tokio::sync::mpsc;
 
 use super::dialect::{self, apm, backstep, Msg};
 use super::mission::MissionPlan;
+use super::streams::RateRequests;
 use crate::params::ParamSet;
 
 pub use router::{ack, autopilot_version};
@@ -80,6 +83,7 @@ pub struct Inbox {
     manual: Mutex<Option<apm::MANUAL_CONTROL_DATA>>,
     params: Mutex<Option<ParamSet>>,
     mission: Mutex<Option<MissionPlan>>,
+    link_rates: Mutex<Option<RateRequests>>,
 }
 
 impl Inbox {
@@ -114,6 +118,16 @@ impl Inbox {
 
     fn put_mission(&self, m: MissionPlan) {
         Self::put(&self.mission, m);
+    }
+
+    /// The fastest stream rates the links ask for (MAV_CMD_SET_MESSAGE_INTERVAL),
+    /// when they changed.
+    pub fn take_link_rates(&self) -> Option<RateRequests> {
+        Self::take(&self.link_rates)
+    }
+
+    fn put_link_rates(&self, r: RateRequests) {
+        Self::put(&self.link_rates, r);
     }
 
     /// The newest setpoint replaces one the loop has not read yet.

@@ -19,7 +19,7 @@ use crate::link::mission::{MissionOut, MissionPlan, MissionServer};
 use crate::link::param_server::{
     addressed_to_us, statustext, ParamAction, ParamServer, SetOutcome,
 };
-use crate::link::streams::rate_param;
+use crate::link::streams::Stream;
 use crate::params::{self, ParamSet};
 
 /// A PARAM_REQUEST_LIST this soon after the last one is already answered by
@@ -41,12 +41,22 @@ pub enum Routed {
     /// A request only the control loop can answer. When its queue is full, a
     /// command is answered MAV_RESULT_TEMPORARILY_REJECTED.
     Vehicle(VehicleRequest),
-    /// The router's new parameter set: hand it to the control loop, write
-    /// the `.parm` file, then send `replies` (an "accepted" goes out only
-    /// once the file holds the value).
-    NewParams { params: ParamSet, replies: Vec<Msg> },
+    /// A valid PARAM_SET for the `.parm` writer, which applies the sets and
+    /// storage commands in the order they came: parameter `index` becomes
+    /// `value` for the router and the control loop once the file holds it,
+    /// and then the PARAM_VALUE goes out; a set that cannot be saved is not
+    /// applied, and `from` gets a PARAM_ERROR.
+    Set {
+        index: usize,
+        value: f32,
+        from: (u8, u8),
+    },
+    /// MAV_CMD_SET_MESSAGE_INTERVAL: the requesting link's own rate for
+    /// `stream` (`None`: back to its SR_* parameter). Not a parameter
+    /// change and not saved.
+    LinkRate { stream: Stream, hz: Option<f64> },
     /// MAV_CMD_PREFLIGHT_STORAGE param1 (0 load, 1 save, 2 reset), done by
-    /// the `.parm` writer; its COMMAND_ACK goes to `from`.
+    /// the `.parm` writer in the same order; its COMMAND_ACK goes to `from`.
     Storage { action: u8, from: (u8, u8) },
     /// A new mission (possibly empty), for the control loop.
     Mission(MissionPlan),
@@ -72,7 +82,7 @@ impl SharedParams {
         Self(Arc::new(Mutex::new(ParamServer::new(params))))
     }
 
-    fn with<T>(&self, f: impl FnOnce(&mut ParamServer) -> T) -> T {
+    pub(super) fn with<T>(&self, f: impl FnOnce(&mut ParamServer) -> T) -> T {
         match self.0.lock() {
             Ok(mut s) => f(&mut s),
             Err(poisoned) => f(&mut poisoned.into_inner()),
@@ -98,6 +108,8 @@ pub struct Router {
     missions: MissionServer,
     /// MAVLink FTP sessions (the parameter file, the component metadata).
     ftp: FtpServer,
+    /// refused PARAM_SETs (their log lines are rate-limited)
+    refusals: crate::link::log::Limiter,
 }
 
 impl Router {
@@ -107,6 +119,7 @@ impl Router {
             last_list: None,
             missions: MissionServer::default(),
             ftp: FtpServer::default(),
+            refusals: crate::link::log::Limiter::default(),
         }
     }
 
@@ -152,14 +165,20 @@ impl Router {
         if let Some(action) = self.params.with(|s| s.handle_from(&r.msg, sender)) {
             return match action {
                 ParamAction::Reply(msgs) => replies(msgs),
-                ParamAction::Set(SetOutcome::Accepted { params, reply }) => {
-                    vec![self.accept(params, vec![*reply])]
-                }
+                ParamAction::Set(SetOutcome::Accepted { index, value }) => vec![Routed::Set {
+                    index,
+                    value,
+                    from: sender,
+                }],
                 ParamAction::Set(SetOutcome::Refused {
                     replies: msgs,
                     reason,
                 }) => {
-                    tracing::warn!("param set refused: {reason}");
+                    if let Some(suppressed) = self.refusals.note_at(now) {
+                        tracing::warn!(
+                            "param set refused: {reason} ({suppressed} more refusals not logged)"
+                        );
+                    }
                     replies(msgs)
                 }
             };
@@ -249,13 +268,6 @@ impl Router {
         }
     }
 
-    /// `params` becomes the router's set at once (later reads answer from
-    /// it); the rest is [`Routed::NewParams`].
-    fn accept(&mut self, params: ParamSet, replies: Vec<Msg>) -> Routed {
-        self.params.replace(params.clone());
-        Routed::NewParams { params, replies }
-    }
-
     #[allow(deprecated)]
     fn command(&mut self, command: apm::MavCmd, p: [f32; 7], from: (u8, u8)) -> Vec<Routed> {
         use apm::MavCmd as C;
@@ -322,48 +334,51 @@ impl Router {
         }
     }
 
-    /// MAV_CMD_SET_MESSAGE_INTERVAL sets the message's SR_* parameter, so the
-    /// parameter and the actual rate never disagree.
+    /// MAV_CMD_SET_MESSAGE_INTERVAL sets the rate of one stream for the
+    /// requesting link only, for as long as that link lasts; it changes no
+    /// parameter and nothing is saved. The SR_* parameters (PARAM_SET) are
+    /// the rates every link starts from, and the only persistent ones.
     fn set_interval(&mut self, p: [f32; 7], from: (u8, u8)) -> Vec<Routed> {
         use apm::MavResult as R;
         let command = apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL;
         let denied = || vec![Routed::Reply(ack(command, R::MAV_RESULT_DENIED, from))];
         let id = p[0];
-        let interval_us = p[1];
-        let name = (id.fract() == 0.0 && id >= 0.0)
-            .then(|| rate_param(id as u32))
+        let interval_us = f64::from(p[1]);
+        let stream = (id.fract() == 0.0 && id >= 0.0)
+            .then(|| Stream::from_id(id as u32))
             .flatten();
-        let Some(name) = name else {
+        let Some((stream, spec)) = stream.and_then(|s| {
+            let i = params::index_of(s.rate_param()?)?;
+            Some((s, &params::specs()[i]))
+        }) else {
             return denied();
         };
         let hz = if interval_us == -1.0 {
             Some(0.0)
         } else if interval_us == 0.0 {
-            params::index_of(name).map(|i| params::specs()[i].default)
-        } else if interval_us.is_finite() && interval_us > 0.0 {
-            Some(1e6 / interval_us)
-        } else {
             None
-        };
-        let mut next = self.params.current();
-        match hz.map(|hz| next.set(name, hz)) {
-            Some(Ok(i)) => {
-                let reply = ParamServer::new(next.clone()).param_value(i);
-                vec![
-                    Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
-                    self.accept(next, reply.into_iter().collect()),
-                ]
-            }
-            Some(Err(e)) => {
+        } else if interval_us.is_finite() && interval_us > 0.0 {
+            let hz = 1e6 / interval_us;
+            if hz > f64::from(spec.max) {
                 let mut out = denied();
                 out.extend(replies(statustext(
                     apm::MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("message interval refused: {e}"),
+                    &format!(
+                        "message interval refused: {} at {hz} Hz, {} Hz at most",
+                        stream.name(),
+                        spec.max
+                    ),
                 )));
-                out
+                return out;
             }
-            None => denied(),
-        }
+            Some(hz)
+        } else {
+            return denied();
+        };
+        vec![
+            Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
+            Routed::LinkRate { stream, hz },
+        ]
     }
 }
 
@@ -601,21 +616,16 @@ mod tests {
     }
 
     #[test]
-    fn an_accepted_set_becomes_the_routers_value_and_is_written_before_its_answer() {
+    fn an_accepted_set_goes_to_the_writer_and_is_the_routers_value_only_once_saved() {
         let mut r = router();
         let steps = handle(&mut r, set_request("ALPHA_MAX", 12.0));
-        let [Routed::NewParams { params, replies }] = steps.as_slice() else {
-            panic!("one NewParams step expected, got {steps:?}")
+        let [Routed::Set { index, value, from }] = steps.as_slice() else {
+            panic!("one Set step expected, got {steps:?}")
         };
-        assert_eq!(params.get("ALPHA_MAX"), Some(12.0));
-        let [Msg::Std(m)] = replies.as_slice() else {
-            panic!("the PARAM_VALUE waits for the write: {replies:?}")
-        };
-        assert_eq!(param_value(m).param_value, 12.0);
-        // later reads answer from the new set
-        assert_eq!(r.params().get("ALPHA_MAX"), Some(12.0));
-        let read = only_replies(handle(&mut r, read_request(-1, "ALPHA_MAX")));
-        assert_eq!(param_value(&read[0]).param_value, 12.0);
+        assert_eq!(Some(*index), params::index_of("ALPHA_MAX"));
+        assert_eq!((*value, *from), (12.0, GCS));
+        // reads answer from what is saved (the writer replaces it)
+        assert_eq!(r.params(), ParamSet::defaults());
     }
 
     #[test]
@@ -820,34 +830,32 @@ mod tests {
         )
     }
 
-    /// The rate the steps set for `name`, after an ACCEPTED.
-    fn accepted_rate(steps: &[Routed], name: &str) -> f32 {
-        let [Routed::Reply(Msg::Std(ack_msg)), Routed::NewParams { params, replies }] = steps
-        else {
-            panic!("ACK then NewParams expected, got {steps:?}")
+    /// The rate the steps ask of the requesting link for `stream`, after
+    /// an ACCEPTED (`None`: back to the stream's SR_* rate).
+    fn accepted_link_rate(steps: &[Routed], stream: Stream) -> Option<f64> {
+        let [Routed::Reply(Msg::Std(ack_msg)), Routed::LinkRate { stream: s, hz }] = steps else {
+            panic!("ACK then LinkRate expected, got {steps:?}")
         };
         assert_eq!(the_ack(ack_msg).result, apm::MavResult::MAV_RESULT_ACCEPTED);
-        let [Msg::Std(value)] = replies.as_slice() else {
-            panic!("the new value follows the write: {replies:?}")
-        };
-        let rate = params.get(name).expect("a rate parameter");
-        assert_eq!(param_value(value).param_value, rate);
-        rate
+        assert_eq!(*s, stream);
+        *hz
     }
 
     #[test]
-    fn a_message_interval_sets_the_streams_rate_parameter() {
+    fn a_message_interval_sets_the_requesting_links_rate_and_no_parameter() {
         let mut r = router();
         let attitude = apm::ATTITUDE_DATA::ID;
         let steps = handle(&mut r, interval(attitude, 40_000.0));
-        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 25.0);
-        assert_eq!(r.params().get("SR_ATTITUDE"), Some(25.0));
-        // −1 stops the stream, 0 restores the table's default
+        assert_eq!(accepted_link_rate(&steps, Stream::Attitude), Some(25.0));
+        // −1 stops the stream, 0 restores the SR_* rate, 10¹² µs is slow
         let steps = handle(&mut r, interval(attitude, -1.0));
-        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), 0.0);
+        assert_eq!(accepted_link_rate(&steps, Stream::Attitude), Some(0.0));
         let steps = handle(&mut r, interval(attitude, 0.0));
-        let default = ParamSet::defaults().get("SR_ATTITUDE").expect("a default");
-        assert_eq!(accepted_rate(&steps, "SR_ATTITUDE"), default);
+        assert_eq!(accepted_link_rate(&steps, Stream::Attitude), None);
+        let steps = handle(&mut r, interval(attitude, 1e12));
+        let slow = accepted_link_rate(&steps, Stream::Attitude).expect("a rate");
+        assert!((slow - 1e-6).abs() < 1e-12, "{slow}");
+        assert_eq!(r.params(), ParamSet::defaults(), "no parameter changed");
     }
 
     #[test]
