@@ -3,7 +3,12 @@
 //! `controller` field its name. Adding a law is its file here, its
 //! parameter rows in the parameter table and one line in [`LAWS`].
 
+pub mod full_state_backstepping;
+pub mod indi;
 pub mod observer_backstepping;
+pub mod pid;
+#[cfg(test)]
+mod test_support;
 
 use crate::law::{ControlLaw, LawError, ParamSource};
 
@@ -20,11 +25,13 @@ pub struct LawSpec {
 }
 
 /// Every law the vehicle can fly.
-pub const LAWS: &[LawSpec] = &[LawSpec {
-    name: observer_backstepping::NAME,
-    code: 0,
-    build: observer_backstepping::build,
-}];
+#[rustfmt::skip]
+pub const LAWS: &[LawSpec] = &[
+    LawSpec { name: observer_backstepping::NAME, code: 0, build: observer_backstepping::build },
+    LawSpec { name: full_state_backstepping::NAME, code: 1, build: full_state_backstepping::build },
+    LawSpec { name: pid::NAME, code: 2, build: pid::build },
+    LawSpec { name: indi::NAME, code: 3, build: indi::build },
+];
 
 fn known() -> String {
     LAWS.iter()
@@ -69,7 +76,7 @@ mod tests {
                 Some(a.name)
             );
         }
-        let e = by_name("pid").expect_err("not registered");
+        let e = by_name("lqr").expect_err("not registered");
         assert!(e.to_string().contains("observer-backstepping"), "{e}");
         assert!(by_code(99.0).is_err());
     }
