@@ -27,6 +27,8 @@ enum Command {
     Autopilot(cli::AutopilotArgs),
     /// Fly maneuver scripts in lockstep, judge them, write logs and plots.
     Fly(backstep::fly::cli::FlyArgs),
+    /// Fly every script with every law and compare them side by side.
+    Compare(backstep::fly::compare::CompareArgs),
     /// Print the parameter table (Markdown) or every default as a .parm file.
     Params(backstep::params::cli::ParamsArgs),
 }
@@ -42,6 +44,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Fly(a)) => return backstep::fly::cli::run(a),
+        Some(Command::Compare(a)) => return backstep::fly::compare::run(&a),
         Some(Command::Sitl(a)) => cli::sitl(&a),
         Some(Command::Plant(a)) => cli::plant(&a),
         Some(Command::Autopilot(a)) => cli::autopilot(&a),

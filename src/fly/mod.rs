@@ -24,6 +24,7 @@
 
 pub mod autopilot_driver;
 pub mod cli;
+pub mod compare;
 pub mod metrics;
 pub mod plot;
 pub mod record;

@@ -293,3 +293,114 @@ pub fn write_all(dir: &Path, o: &Outcome, records: &[Record], signals: &[&str]) 
         &panels,
     )
 }
+
+/// One law's flight in an overlay.
+#[derive(Debug, Clone, Copy)]
+pub struct OverlayRun<'a> {
+    pub label: &'a str,
+    pub records: &'a [Record],
+}
+
+/// Colours of the laws in an overlay, in order (then repeated).
+const LAW_COLORS: [RGBColor; 6] = [
+    BLUE_,
+    RGBColor(214, 39, 40),
+    GREEN_,
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(23, 190, 207),
+];
+
+/// `backstep compare`'s figure of one script: the commands (grey, dashed)
+/// and every law's true α, β, p_s, then every law's surface positions.
+///
+/// # Errors
+/// The figure cannot be drawn or written (e.g. no usable font).
+pub fn write_overlay(path: &Path, script: &str, runs: &[OverlayRun<'_>]) -> PlotResult {
+    type Get = fn(&Record) -> f64;
+    let panels: [(&str, &str, Option<Get>, Get); 6] = [
+        ("angle of attack α", "deg", Some(|r| r.cmd[0] * DEG), |r| {
+            r.alpha_true * DEG
+        }),
+        ("sideslip β", "deg", Some(|r| r.cmd[1] * DEG), |r| {
+            r.beta_true * DEG
+        }),
+        (
+            "stability-axis roll rate p_s",
+            "deg/s",
+            Some(|r| r.cmd[2] * DEG),
+            |r| r.omega_stab_true[0] * DEG,
+        ),
+        ("elevator position", "deg", None, |r| r.surf_pos[0] * DEG),
+        ("aileron position", "deg", None, |r| r.surf_pos[1] * DEG),
+        ("rudder position", "deg", None, |r| r.surf_pos[2] * DEG),
+    ];
+    let thin: Vec<Vec<&Record>> = runs.iter().map(|r| thinned(r.records)).collect();
+    let t_end = thin
+        .iter()
+        .filter_map(|p| p.last().map(|r| r.t_s))
+        .fold(1e-3, f64::max);
+    let root = BitMapBackend::new(path, (1200, 1500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let labels: Vec<&str> = runs.iter().map(|r| r.label).collect();
+    let root = root.titled(
+        &format!("{script} — {} (true responses)", labels.join(", ")),
+        ("sans-serif", 22),
+    )?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (area, (title, unit, reference, value)) in areas.iter().zip(panels) {
+        let (lo, hi) = range(thin.iter().flat_map(|pts| {
+            pts.iter()
+                .flat_map(move |r| [Some(value(r)), reference.map(|f| f(r))])
+                .flatten()
+        }));
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 16))
+            .margin(6)
+            .x_label_area_size(28)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, lo..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(unit)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        if let (Some(f), Some(pts)) = (reference, thin.first()) {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    pts.iter().map(|r| (r.t_s, f(r))),
+                    6,
+                    4,
+                    GREY_.stroke_width(2),
+                ))?
+                .label("command")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], GREY_.stroke_width(2))
+                });
+        }
+        for (k, (run, pts)) in runs.iter().zip(&thin).enumerate() {
+            let color = LAW_COLORS[k % LAW_COLORS.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    pts.iter()
+                        .map(|r| (r.t_s, value(r)))
+                        .filter(|(_, v)| v.is_finite()),
+                    color.stroke_width(2),
+                ))?
+                .label(run.label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
