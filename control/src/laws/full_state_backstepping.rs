@@ -292,6 +292,11 @@ mod tests {
     /// e^(−2 min(c, 1) t) (the designed rate); α returns to the reference.
     #[test]
     fn z1_and_z2_decay_at_the_designed_rate() {
+        /// V2 may not grow by more than the Euler plant's rounding
+        const GROWTH_TOL: f64 = 1e-6;
+        /// slack on the designed envelope (400 Hz sampling, Euler plant)
+        const ENVELOPE_SLACK: f64 = 1.05;
+        const FINAL_TOL_RAD: f64 = 1e-3 * DEG;
         let g = gains();
         let mut law = FullStateBackstepping::new(&g);
         let names = FullStateBackstepping::new(&g);
@@ -303,12 +308,15 @@ mod tests {
             let z2 = signal(&names, sig, "alpha_z2_radps");
             let v = 0.5 * (z1 * z1 + z2 * z2);
             let v0 = *v0.get_or_insert(v);
-            assert!(v <= last * (1.0 + 1e-6), "V2 grew at {t} s");
-            assert!(v <= v0 * (-rate * t).exp() * 1.05, "V2 {v} at {t} s");
+            assert!(v <= last * (1.0 + GROWTH_TOL), "V2 grew at {t} s");
+            assert!(
+                v <= v0 * (-rate * t).exp() * ENVELOPE_SLACK,
+                "V2 {v} at {t} s"
+            );
             last = v;
         });
         assert!(
-            (end.alpha_rad - trim).abs() < 1e-3 * DEG,
+            (end.alpha_rad - trim).abs() < FINAL_TOL_RAD,
             "{}",
             end.alpha_rad / DEG
         );

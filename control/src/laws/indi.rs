@@ -425,6 +425,10 @@ mod tests {
     /// stay near zero.
     #[test]
     fn the_acceleration_follows_nu_despite_the_model_error() {
+        /// ṗ_s − ν_p while the roll damping builds up behind the lags
+        const NU_TOL_RADPS2: f64 = 0.15;
+        const CROSS_RATE_TOL_RADPS: f64 = 0.02;
+        const PS_TOL_RADPS: f64 = 0.005;
         let model = gam();
         let g = gains(4.0);
         let mut law = Indi::new(&g);
@@ -457,19 +461,22 @@ mod tests {
             let nu_p = signal(&law, &sig, "nu_p_radps2");
             if k as f64 * dt > 0.3 {
                 assert!(
-                    (wdot_s.x - nu_p).abs() < 0.15,
+                    (wdot_s.x - nu_p).abs() < NU_TOL_RADPS2,
                     "at {} s: ṗ_s {} vs ν_p {nu_p}",
                     k as f64 * dt,
                     wdot_s.x
                 );
                 let ws =
                     frames::body_to_stab_rates(m.alpha_rad, &Vector3::from(m.omega_body_radps));
-                assert!(ws.y.abs() < 0.02 && ws.z.abs() < 0.02, "{ws:?}");
+                assert!(
+                    ws.y.abs() < CROSS_RATE_TOL_RADPS && ws.z.abs() < CROSS_RATE_TOL_RADPS,
+                    "{ws:?}"
+                );
             }
             let w = Vector3::from(m.omega_body_radps) + wdot_b * dt;
             m.omega_body_radps = w.into();
         }
         let ws = frames::body_to_stab_rates(m.alpha_rad, &Vector3::from(m.omega_body_radps));
-        assert!((ws.x - 0.5).abs() < 0.005, "p_s {}", ws.x);
+        assert!((ws.x - 0.5).abs() < PS_TOL_RADPS, "p_s {}", ws.x);
     }
 }

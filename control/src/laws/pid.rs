@@ -281,7 +281,7 @@ impl ControlLaw for Pid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::laws::test_support::{fly_pitch, signal, trim, DEG};
+    use crate::laws::test_support::{fly_pitch, signal, DEG};
 
     fn gains(ki: f64, u_max: f64) -> PidGains {
         PidGains {
@@ -306,19 +306,21 @@ mod tests {
     /// proportional error remains.
     #[test]
     fn the_integrator_removes_a_constant_disturbance() {
+        const REMOVED_TOL_RAD: f64 = 0.01 * DEG;
+        const LEFT_WITHOUT_RAD: f64 = 0.2 * DEG;
         let cmd = 6.0 * DEG;
         let d = 1.0;
         let mut pid = Pid::new(&gains(10.0, 1e3));
         let end = fly_pitch(&mut pid, 0.0, cmd, d, 15.0, |_, _, _, _| {});
         assert!(
-            (end.alpha_rad - cmd).abs() < 0.01 * DEG,
+            (end.alpha_rad - cmd).abs() < REMOVED_TOL_RAD,
             "{}",
             end.alpha_rad / DEG
         );
         let mut p = Pid::new(&gains(0.0, 1e3));
         let end = fly_pitch(&mut p, 0.0, cmd, d, 15.0, |_, _, _, _| {});
         assert!(
-            (end.alpha_rad - cmd).abs() > 0.2 * DEG,
+            (end.alpha_rad - cmd).abs() > LEFT_WITHOUT_RAD,
             "{}",
             end.alpha_rad / DEG
         );
@@ -357,6 +359,5 @@ mod tests {
             ..gains(10.0, 1e3)
         });
         assert_eq!(off.schedule(1000.0), 1.0);
-        let _ = trim();
     }
 }
