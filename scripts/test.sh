@@ -17,12 +17,13 @@ cargo clippy --workspace --all-targets -- -D warnings
 step "cargo test (release)"
 cargo test --workspace --release
 
-step "python venv (tests/gcs/requirements.txt)"
+step "python venv (tests/gcs/requirements*.txt)"
 VENV=${BACKSTEP_VENV:-.venv}
 if [ ! -x "$VENV/bin/python" ]; then
   python3 -m venv "$VENV"
 fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r tests/gcs/requirements.txt
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps -r tests/gcs/requirements-nodeps.txt
 
 step "pytest tests/gcs"
 # `cargo test --release` above built the binary the integration tests run;

@@ -1,25 +1,19 @@
 """MAVProxy against `backstep sitl`: its parameter download goes through
 MAVLink FTP (`@PARAM/param.pck`, no fallback to PARAM_REQUEST_LIST), and
 `wp load` of a file from `backstep mission export` uploads, `wp list`
-reads it back. Skipped where MAVProxy is not installed
-(tests/gcs/requirements-mavproxy.txt)."""
+reads it back. scripts/test.sh installs MAVProxy
+(tests/gcs/requirements-nodeps.txt); without it this test fails."""
 
-import importlib.util
 import re
 import subprocess
 import sys
 import threading
 import time
 
-import pytest
 
 import conftest
 from test_maneuvers import MANEUVERS
 from test_mission import export
-
-pytestmark = pytest.mark.skipif(
-    importlib.util.find_spec("MAVProxy") is None, reason="MAVProxy is not installed"
-)
 
 WAIT_S = 30.0
 
