@@ -10,7 +10,6 @@ import sys
 import threading
 import time
 
-
 import conftest
 from test_maneuvers import MANEUVERS
 from test_mission import export
