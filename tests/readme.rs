@@ -2,11 +2,9 @@
 
 #[test]
 fn docs_parameter_table_is_current() {
-    let readme = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/docs/parameters.md"
-    ))
-    .expect("docs/parameters.md");
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/parameters.md"))
+            .expect("docs/parameters.md");
     let begin = "<!-- params:begin -->\n";
     let end = "<!-- params:end -->";
     let start = readme.find(begin).expect("params:begin marker") + begin.len();

@@ -10,8 +10,8 @@ use toml::Spanned;
 use super::build::build_timeline;
 use super::locate::{field_at, line_of, missing_field, Ctx};
 use super::{
-    About, CriterionKind, CriterionSpec, Expect, FaultSpecToml, NoiseSpec,
-    PlantSpec, Quantity, Script, ScriptError, TrimSpec, DEFAULT_SETPOINT_RATE_HZ,
+    About, CriterionKind, CriterionSpec, Expect, FaultSpecToml, NoiseSpec, PlantSpec, Quantity,
+    Script, ScriptError, TrimSpec, DEFAULT_SETPOINT_RATE_HZ,
 };
 use crate::fly::timeline::Signal;
 
@@ -45,7 +45,6 @@ struct RawScript {
 fn default_expect() -> Expect {
     Expect::Pass
 }
-
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
