@@ -26,6 +26,11 @@ pub struct ControlOutput {
     pub u_saturated: [bool; 3],
     pub surfaces_clamped: bool,
     pub status: ControlStatus,
+    /// [p_s, q_s, r_s]: this sample's gyro rates in stability axes
+    /// (rad/s), resolved once for the law, the allocation and whoever
+    /// records the step; the sample's own on a held step too (non-finite
+    /// where the sample's α or rates are)
+    pub omega_stab_radps: [f64; 3],
     /// the law's signals, in the order of its names (the first
     /// `signals().len()` entries; on a held step, the last good step's)
     pub signals: [f64; MAX_SIGNALS],
@@ -47,6 +52,7 @@ impl ControlOutput {
             u_saturated: [false; 3],
             surfaces_clamped: false,
             status: ControlStatus::Ok,
+            omega_stab_radps: [0.0; 3],
             signals: [0.0; MAX_SIGNALS],
         }
     }
@@ -166,13 +172,14 @@ impl<L: ControlLaw, A: Allocator> Controller<L, A> {
     /// a bad result) holds the last good command and leaves the law's state
     /// as it was.
     pub fn step(&mut self, m: &Measurements, sp: &Setpoint) -> &ControlOutput {
+        let sample = Sample::of(m);
         if let Some(reason) = first_invalid(m, sp) {
-            return self.hold(reason);
+            return self.hold(reason, &sample);
         }
         let next = 1 - self.good;
-        self.compute(m, sp, next);
+        self.compute(m, sp, &sample, next);
         if !self.outputs[next].all_finite(self.law.signals().len()) {
-            return self.hold("non-finite result");
+            return self.hold("non-finite result", &sample);
         }
         self.law.commit(sp);
         self.good = next;
@@ -186,11 +193,12 @@ impl<L: ControlLaw, A: Allocator> Controller<L, A> {
         &self.outputs[self.last]
     }
 
-    /// The last good output, held, with why.
-    fn hold(&mut self, reason: &'static str) -> &ControlOutput {
+    /// The last good output, held, with why (and this sample's rates).
+    fn hold(&mut self, reason: &'static str, sample: &Sample) -> &ControlOutput {
         let next = 1 - self.good;
         self.outputs[next] = self.outputs[self.good];
         self.outputs[next].status = ControlStatus::HeldLastGood(reason);
+        self.outputs[next].omega_stab_radps = sample.omega_stab.into();
         self.last = next;
         &self.outputs[next]
     }
@@ -198,11 +206,13 @@ impl<L: ControlLaw, A: Allocator> Controller<L, A> {
     /// The command for this sample, written into `outputs[slot]`; the law
     /// is not advanced here.
     #[inline]
-    fn compute(&mut self, m: &Measurements, sp: &Setpoint, slot: usize) {
+    fn compute(&mut self, m: &Measurements, sp: &Setpoint, sample: &Sample, slot: usize) {
         let rho = isa(m.altitude_m).density_kgm3;
-        let omega_body = Vector3::from(m.omega_body_radps);
-        let alpha = SinCos::of(m.alpha_rad);
-        let omega_stab = frames::body_to_stab_rates_sc(alpha.sin, alpha.cos, &omega_body);
+        let Sample {
+            alpha,
+            omega_body,
+            omega_stab,
+        } = *sample;
         let fc = FlightCondition {
             data: FlightData {
                 alpha_rad: m.alpha_rad,
@@ -268,6 +278,29 @@ impl<L: ControlLaw, A: Allocator> Controller<L, A> {
         out.u_saturated = saturated;
         out.surfaces_clamped = clamped;
         out.status = ControlStatus::Ok;
+        out.omega_stab_radps = omega_stab.into();
+    }
+}
+
+/// What the step resolves from a sample before anything else, once: sin α
+/// and cos α, and the gyro rates in body and stability axes.
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    alpha: SinCos,
+    omega_body: Vector3<f64>,
+    omega_stab: Vector3<f64>,
+}
+
+impl Sample {
+    #[inline]
+    fn of(m: &Measurements) -> Self {
+        let alpha = SinCos::of(m.alpha_rad);
+        let omega_body = Vector3::from(m.omega_body_radps);
+        Self {
+            omega_stab: frames::body_to_stab_rates_sc(alpha.sin, alpha.cos, &omega_body),
+            alpha,
+            omega_body,
+        }
     }
 }
 

@@ -14,14 +14,13 @@ use backstep_sitl::{
     Airframe, FaultKind, FaultSpec, NoiseOptions, Plant, PlantOptions, SensorChannel,
     SensorReadings, TrimCondition, TrimPoint,
 };
-use nalgebra::Vector3;
 
 use super::metrics::{columns_of_all, TrimValues};
 use super::record::Record;
 use super::script::{FaultSensor, FaultType, Script};
 use super::trace::{Signal, Trace, TraceRecorder, SIGNALS};
 use crate::autopilot::vehicle::Mode;
-use crate::control::{frames, ControlOutput, ControlStatus, Setpoint};
+use crate::control::{ControlOutput, ControlStatus, Setpoint};
 use crate::params::ParamSet;
 
 /// Why a flight could not start (the script's data, not the flight).
@@ -403,44 +402,55 @@ fn law_sources(names: &[&str]) -> [Option<(usize, f64)>; SIGNALS] {
 }
 
 /// Append one control step to the criteria's trace: what the sensors read,
-/// what the vehicle commanded and what the law published.
+/// what the vehicle commanded and what the law published. The
+/// stability-axis rates are the controller's, resolved from the same
+/// sample ([`ControlOutput::omega_stab_radps`]).
 fn push_trace(
     t: &mut TraceRecorder,
     law: &[Option<(usize, f64)>; SIGNALS],
     s: &SensorReadings,
     out: &DriverStep,
 ) {
-    let stab = if t.wants(Signal::Ps) || t.wants(Signal::Qs) || t.wants(Signal::Rs) {
-        frames::body_to_stab_rates(s.alpha_rad, &Vector3::from(s.omega_body_radps))
-    } else {
-        Vector3::zeros()
-    };
+    t.push(trace_row(law, s, out));
+}
+
+/// One control step's row of the trace, one store per signal (a `match`
+/// on each signal of the list, mapped over it, cost a call and a jump per
+/// signal): the law's signals where [`Signal::law_source`] names them
+/// (NaN for a law that does not publish the name), every other signal
+/// from the sample, the command and the vehicle.
+fn trace_row(
+    law: &[Option<(usize, f64)>; SIGNALS],
+    s: &SensorReadings,
+    out: &DriverStep,
+) -> [f64; SIGNALS] {
     let c = out.control;
-    let row = Signal::ALL.map(|sig| match sig {
-        Signal::Time => s.time_s,
-        Signal::CmdAlpha => out.setpoint.alpha_rad,
-        Signal::CmdBeta => out.setpoint.beta_rad,
-        Signal::CmdPs => out.setpoint.ps_radps,
-        Signal::Alpha => s.alpha_rad,
-        Signal::Beta => s.beta_rad,
-        Signal::Ps => stab.x,
-        Signal::Qs => stab.y,
-        Signal::Rs => stab.z,
-        Signal::Roll => s.roll_rad,
-        Signal::Pitch => s.pitch_rad,
-        Signal::Airspeed => s.airspeed_mps,
-        Signal::U1 => c.u_stab_radps2[0],
-        Signal::U2 => c.u_stab_radps2[1],
-        Signal::U3 => c.u_stab_radps2[2],
-        Signal::Mode => f64::from(out.mode as u32),
-        Signal::RAlpha
-        | Signal::RBeta
-        | Signal::AlphaHat
-        | Signal::BetaHat
-        | Signal::QsHat
-        | Signal::RsHat => law[sig.index()].map_or(f64::NAN, |(i, sign)| sign * c.signals[i]),
-    });
-    t.push(row);
+    let mut row = [f64::NAN; SIGNALS];
+    for (value, source) in row.iter_mut().zip(law) {
+        if let Some((i, sign)) = *source {
+            *value = sign * c.signals[i];
+        }
+    }
+    let [ps, qs, rs] = c.omega_stab_radps;
+    let [u1, u2, u3] = c.u_stab_radps2;
+    let mut set = |sig: Signal, v: f64| row[sig.index()] = v;
+    set(Signal::Time, s.time_s);
+    set(Signal::CmdAlpha, out.setpoint.alpha_rad);
+    set(Signal::CmdBeta, out.setpoint.beta_rad);
+    set(Signal::CmdPs, out.setpoint.ps_radps);
+    set(Signal::Alpha, s.alpha_rad);
+    set(Signal::Beta, s.beta_rad);
+    set(Signal::Ps, ps);
+    set(Signal::Qs, qs);
+    set(Signal::Rs, rs);
+    set(Signal::Roll, s.roll_rad);
+    set(Signal::Pitch, s.pitch_rad);
+    set(Signal::Airspeed, s.airspeed_mps);
+    set(Signal::U1, u1);
+    set(Signal::U2, u2);
+    set(Signal::U3, u3);
+    set(Signal::Mode, f64::from(out.mode as u32));
+    row
 }
 
 /// A law pinned at a limit this long (every step saturated, or chattering
@@ -700,6 +710,54 @@ mod tests {
             t_s,
             ..Record::default()
         }
+    }
+
+    /// Every signal that no law provides is recorded from the step (none
+    /// is left at its NaN fill), and the law's come from its signals by
+    /// name, with their sign.
+    #[test]
+    fn a_trace_row_records_every_signal() {
+        let sensors = SensorReadings {
+            time_s: 1.5,
+            alpha_rad: 0.1,
+            beta_rad: 0.01,
+            airspeed_mps: 170.0,
+            altitude_m: 1000.0,
+            omega_body_radps: [0.1, 0.2, 0.3],
+            roll_rad: 0.2,
+            pitch_rad: 0.05,
+            yaw_rad: 0.0,
+            quaternion: [1.0, 0.0, 0.0, 0.0],
+            position_ned_m: [0.0; 3],
+            velocity_ned_mps: [0.0; 3],
+            accel_body_mps2: [0.0; 3],
+            mach: 0.5,
+            fresh: true,
+        };
+        let mut control = ControlOutput::neutral();
+        control.signals[1] = 0.25;
+        let step = DriverStep {
+            commands: ActuatorCommands::default(),
+            control: &control,
+            mode: Mode::Aero,
+            setpoint: Setpoint {
+                alpha_rad: 0.1,
+                beta_rad: 0.0,
+                ps_radps: 0.0,
+            },
+        };
+        let names = ["unrelated", "minus_rs_hat_radps"];
+        let row = trace_row(&law_sources(&names), &sensors, &step);
+        for sig in Signal::ALL {
+            let v = row[sig.index()];
+            match sig {
+                Signal::RsHat => assert_eq!(v, -0.25),
+                _ if sig.law_source().is_some() => assert!(v.is_nan(), "{sig:?}"),
+                _ => assert!(v.is_finite(), "{sig:?} not recorded"),
+            }
+        }
+        assert_eq!(row[Signal::Time.index()], 1.5);
+        assert_eq!(row[Signal::Airspeed.index()], 170.0);
     }
 
     /// The countdown in `Thinned::take` keeps exactly the steps that the

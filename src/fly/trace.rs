@@ -217,12 +217,6 @@ impl TraceRecorder {
         }
     }
 
-    /// Whether the kept columns include `s` (a signal that costs something
-    /// to compute is computed only then).
-    pub fn wants(&self, s: Signal) -> bool {
-        self.columns.contains(s)
-    }
-
     /// Record one control step, its signals in [`Signal::ALL`]'s order.
     #[inline]
     pub fn push(&mut self, row: [f64; SIGNALS]) {
