@@ -4,9 +4,9 @@
 //! stage (ω̇_body, required moment, [`Allocator`]) and holds the last good
 //! output when an input or a result is unusable.
 
-use backstep_airframe::isa;
 use nalgebra::Vector3;
 
+use crate::air::AirDensity;
 use crate::allocation::{Allocator, DirectInverse, Inertia};
 use crate::frames;
 use crate::law::{ControlLaw, LawCommand, LawInput, MAX_SIGNALS};
@@ -82,6 +82,8 @@ pub struct Controller<L: ControlLaw, A: Allocator = DirectInverse> {
     model: ControllerModel,
     /// `model`'s inertia tensor as the allocation multiplies by it
     inertia: Inertia,
+    /// the ISA density near the measured altitude
+    air: AirDensity,
     /// this step's output and the last good one: `outputs[good]` is the
     /// last good command, a step is computed into the other slot and
     /// becomes the good one when it checks out
@@ -117,6 +119,7 @@ impl<L: ControlLaw, A: Allocator> Controller<L, A> {
             law,
             allocator,
             inertia: Inertia::new(&model.inertia_kgm2),
+            air: AirDensity::default(),
             model: model.clone(),
             base_model: model,
             scales: ModelScales::default(),
@@ -207,7 +210,7 @@ impl<L: ControlLaw, A: Allocator> Controller<L, A> {
     /// is not advanced here.
     #[inline]
     fn compute(&mut self, m: &Measurements, sp: &Setpoint, sample: &Sample, slot: usize) {
-        let rho = isa(m.altitude_m).density_kgm3;
+        let rho = self.air.at(m.altitude_m);
         let Sample {
             alpha,
             omega_body,

@@ -13,6 +13,7 @@
 //!                 └──► named signals (run.csv, telemetry, plots, criteria)
 //! ```
 
+pub mod air;
 pub mod allocation;
 pub mod backstepping;
 pub mod controller;
