@@ -189,19 +189,33 @@ fn scaled(v: &[f64], k: f64) -> Vec<f64> {
     v.iter().map(|x| x * k).collect()
 }
 
-/// A C¹ Hermite curve at a located point, continued beyond the grid along
-/// its end tangent (`alpha_rad` off the grid, `at` clamped to its end).
-#[inline]
-fn hermite_tangent(
-    grid: &Grid,
-    values: &[f64],
-    slopes: &[f64],
+/// Where the C¹ Hermite curves of one grid are evaluated: the located
+/// point, the width of its interval and how far beyond the grid's ends the
+/// angle lies (zero on the grid), each found once for all the curves.
+#[derive(Debug, Clone, Copy)]
+struct HermiteAt {
     at: GridPoint,
-    alpha_rad: f64,
-) -> (f64, f64) {
-    let (v, s) = hermite(values, slopes, at, grid.spacing(at.index));
-    let beyond = alpha_rad - alpha_rad.clamp(grid.first(), grid.last());
-    (v + s * beyond, s)
+    width: f64,
+    beyond: f64,
+}
+
+impl HermiteAt {
+    #[inline]
+    fn new(grid: &Grid, at: GridPoint, x: f64) -> Self {
+        Self {
+            at,
+            width: grid.spacing(at.index),
+            beyond: x - x.clamp(grid.first(), grid.last()),
+        }
+    }
+
+    /// The curve through `values` with node `slopes` (value, slope),
+    /// continued beyond the grid along its end tangent.
+    #[inline]
+    fn tangent(&self, values: &[f64], slopes: &[f64]) -> (f64, f64) {
+        let (v, s) = hermite(values, slopes, self.at, self.width);
+        (v + s * self.beyond, s)
+    }
 }
 
 impl ControllerModel {
@@ -232,9 +246,9 @@ impl ControllerModel {
         let lat = &self.lateral;
         let a = lon.grid.locate(alpha_rad);
         let b = lat.grid.locate(alpha_rad);
-        let (cl, cl_alpha_per_rad) =
-            hermite_tangent(&lon.grid, &lon.cl, &lon.cl_alpha_per_rad, a, alpha_rad);
-        let (cm, _) = hermite_tangent(&lon.grid, &lon.cm, &lon.cm_alpha_per_rad, a, alpha_rad);
+        let curves = HermiteAt::new(&lon.grid, a, alpha_rad);
+        let (cl, cl_alpha_per_rad) = curves.tangent(&lon.cl, &lon.cl_alpha_per_rad);
+        let (cm, _) = curves.tangent(&lon.cm, &lon.cm_alpha_per_rad);
         AeroCoefficients {
             cl,
             cl_alpha_per_rad,
