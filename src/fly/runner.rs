@@ -392,25 +392,37 @@ impl Flight {
     }
 }
 
-/// Where each law-provided [`Signal`] sits in the law's signals (and its
-/// sign), resolved once per flight by name.
-fn law_sources(names: &[&str]) -> [Option<(usize, f64)>; SIGNALS] {
-    Signal::ALL.map(|s| {
-        s.law_source()
-            .and_then(|(name, sign)| names.iter().position(|n| *n == name).map(|i| (i, sign)))
-    })
+/// A law-provided [`Signal`] the law publishes: where it sits in the
+/// law's signals, and the sign it is taken with.
+#[derive(Debug, Clone, Copy)]
+struct LawSource {
+    signal: Signal,
+    index: usize,
+    sign: f64,
+}
+
+/// The law-provided signals the law publishes, resolved once per flight by
+/// name (those it does not publish stay NaN in the trace).
+fn law_sources(names: &[&str]) -> Vec<LawSource> {
+    Signal::ALL
+        .into_iter()
+        .filter_map(|signal| {
+            let (name, sign) = signal.law_source()?;
+            let index = names.iter().position(|n| *n == name)?;
+            Some(LawSource {
+                signal,
+                index,
+                sign,
+            })
+        })
+        .collect()
 }
 
 /// Append one control step to the criteria's trace: what the sensors read,
 /// what the vehicle commanded and what the law published. The
 /// stability-axis rates are the controller's, resolved from the same
 /// sample ([`ControlOutput::omega_stab_radps`]).
-fn push_trace(
-    t: &mut TraceRecorder,
-    law: &[Option<(usize, f64)>; SIGNALS],
-    s: &SensorReadings,
-    out: &DriverStep,
-) {
+fn push_trace(t: &mut TraceRecorder, law: &[LawSource], s: &SensorReadings, out: &DriverStep) {
     t.push(trace_row(law, s, out));
 }
 
@@ -419,17 +431,11 @@ fn push_trace(
 /// signal): the law's signals where [`Signal::law_source`] names them
 /// (NaN for a law that does not publish the name), every other signal
 /// from the sample, the command and the vehicle.
-fn trace_row(
-    law: &[Option<(usize, f64)>; SIGNALS],
-    s: &SensorReadings,
-    out: &DriverStep,
-) -> [f64; SIGNALS] {
+fn trace_row(law: &[LawSource], s: &SensorReadings, out: &DriverStep) -> [f64; SIGNALS] {
     let c = out.control;
     let mut row = [f64::NAN; SIGNALS];
-    for (value, source) in row.iter_mut().zip(law) {
-        if let Some((i, sign)) = *source {
-            *value = sign * c.signals[i];
-        }
+    for l in law {
+        row[l.signal.index()] = l.sign * c.signals[l.index];
     }
     let [ps, qs, rs] = c.omega_stab_radps;
     let [u1, u2, u3] = c.u_stab_radps2;
