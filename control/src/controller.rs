@@ -61,14 +61,14 @@ impl ControlOutput {
     /// clamped, but a 0/0 in the normalisation is not).
     #[inline]
     fn all_finite(&self, n_signals: usize) -> bool {
-        let commands = self
-            .u_stab_radps2
-            .iter()
-            .chain(&self.surfaces_rad)
-            .chain(&self.surfaces_norm);
-        commands
-            .chain(&self.signals[..n_signals])
-            .all(|v| v.is_finite())
+        [
+            &self.u_stab_radps2[..],
+            &self.surfaces_rad,
+            &self.surfaces_norm,
+            &self.signals[..n_signals],
+        ]
+        .iter()
+        .all(|values| values.iter().all(|v| v.is_finite()))
     }
 }
 
