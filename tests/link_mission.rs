@@ -128,14 +128,23 @@ fn a_mission_flown_in_auto_reaches_each_item_then_holds_in_aero() {
     assert!(complete, "a STATUSTEXT says the mission is complete");
     // AERO holds the last references: no stream expected, no failsafe
     let mut later = Vec::new();
-    gcs.collect_for(Duration::from_millis(1500), |r| {
-        if let Msg::Std(apm::MavMessage::HEARTBEAT(h)) = &r.msg {
-            later.push(h.custom_mode);
-        }
+    let mut states = Vec::new();
+    gcs.collect_for(Duration::from_millis(1500), |r| match &r.msg {
+        Msg::Std(apm::MavMessage::HEARTBEAT(h)) => later.push(h.custom_mode),
+        Msg::Std(apm::MavMessage::MISSION_CURRENT(m)) => states.push((m.seq, m.mission_state)),
+        _ => {}
     });
     assert!(
         !later.is_empty() && later.iter().all(|m| *m == 1),
         "{later:?}"
+    );
+    // the flown mission reads as complete at its last item (MISSION_CURRENT, 1 Hz)
+    assert!(
+        !states.is_empty()
+            && states
+                .iter()
+                .all(|s| *s == (1, apm::MissionState::MISSION_STATE_COMPLETE)),
+        "{states:?}"
     );
     let a = alpha_ref_at_end_deg.expect("controller state telemetry");
     assert!(

@@ -153,6 +153,9 @@ pub struct Vehicle {
     auto: Option<AutoFlight>,
     /// the item AUTO starts at (MISSION_SET_CURRENT)
     mission_item: u16,
+    /// the last AUTO flight flew the mission to its end: MISSION_CURRENT
+    /// says COMPLETE until a new mission, a new current item or the next AUTO
+    mission_complete: bool,
 }
 
 impl Vehicle {
@@ -213,6 +216,7 @@ impl Vehicle {
             mission: MissionPlan::default(),
             auto: None,
             mission_item: 0,
+            mission_complete: false,
         })
     }
 
@@ -381,12 +385,17 @@ impl Vehicle {
             return flight.current();
         }
         let total = self.mission.item_start_s.len() as u16;
-        let state = if total == 0 {
-            apm::MissionState::MISSION_STATE_NO_MISSION
-        } else {
-            apm::MissionState::MISSION_STATE_NOT_STARTED
-        };
-        mission_current(self.mission_item, total, state)
+        if total == 0 {
+            return mission_current(0, 0, apm::MissionState::MISSION_STATE_NO_MISSION);
+        }
+        if self.mission_complete {
+            return mission_current(total - 1, total, apm::MissionState::MISSION_STATE_COMPLETE);
+        }
+        mission_current(
+            self.mission_item,
+            total,
+            apm::MissionState::MISSION_STATE_NOT_STARTED,
+        )
     }
 
     /// A new mission (uploaded or cleared): AUTO flies it from its next
@@ -394,6 +403,7 @@ impl Vehicle {
     pub fn on_mission(&mut self, plan: MissionPlan) {
         self.mission = plan;
         self.mission_item = 0;
+        self.mission_complete = false;
     }
 
     pub fn on_manual(&mut self, m: apm::MANUAL_CONTROL_DATA) {
@@ -486,6 +496,7 @@ impl Vehicle {
             return;
         }
         self.mission_item = seq;
+        self.mission_complete = false;
         if self.mode == Mode::Auto {
             let initial = self.setpoint_script_units();
             self.auto = Some(AutoFlight::start(&self.mission, initial, self.now_s, seq));
@@ -555,6 +566,7 @@ impl Vehicle {
                     AutoFlight::start(&self.mission, initial, self.now_s, self.mission_item);
                 self.outbox.push(flight.current());
                 self.auto = Some(flight);
+                self.mission_complete = false;
             }
         }
         if m != Mode::Auto {
@@ -587,6 +599,7 @@ impl Vehicle {
         if step.done {
             self.auto = None;
             self.mission_item = 0;
+            self.mission_complete = true;
             self.mode = Mode::Aero;
             self.sp_deadline_s = None;
             self.say(
