@@ -51,7 +51,7 @@ law tracks (α, β; for p_s against the command itself); the error against the
 raw command is in each script's \`summary.json\` (the \`note\` of every
 tracking criterion) and in the console table.
 
-### The paper, reproduced
+## The paper, reproduced
 
 \`tests/maneuvers/paper.toml\` flies the seed's scenario on the seed's own
 reduced model (\`ideal\` airframe: u = ω̇_s applied directly, no actuator,
@@ -64,7 +64,7 @@ seed's "perfect tracking" holds on the model it was designed for.
 ![paper: states and estimates](img/paper-estimates.png)
 ![paper: control signals](img/paper-controls.png)
 
-### Why \`paper-400hz.toml\` fails
+## Why \`paper-400hz.toml\` fails
 
 The same gains sampled at 400 Hz diverge, and the script says so
 (\`expect = "fail"\`). With c_α = 75 and κ = 1 the z2 loop of the α channel
@@ -81,7 +81,7 @@ at 400 Hz. Flying the realistic plant at 400 Hz needs the retuned gains of
 
 ![paper at 400 Hz: u2 chatters between its limits](img/paper-400hz-controls.png)
 
-### The realistic plant
+## The realistic plant
 
 \`alpha-steps\`, \`roll-doublet\`, \`high-alpha\`, \`noise-and-delay\` and
 \`failsafe\` fly the 6-DOF \`gam\` airframe (ADMIRE/GAM data at Mach 0.5,
@@ -94,7 +94,7 @@ autopilot holds trim α with the wings level.
 
 ![alpha-steps](img/alpha-steps-references.png)
 
-### All scripts
+## All scripts
 
 Speed on this machine: \`alpha-steps\` $(speed alpha-steps)× real time (1 kHz physics,
 400 Hz control), \`paper\` $(speed paper)× (10 kHz): the lockstep loop alone, while it
