@@ -9,6 +9,7 @@
 pub mod airframe;
 pub mod atmosphere;
 pub mod commands;
+pub mod condition;
 pub mod table;
 
 pub use airframe::{
@@ -18,4 +19,5 @@ pub use airframe::{
 };
 pub use atmosphere::{density_gradient_kgm4, isa, speed_of_sound_mps, Atmosphere};
 pub use commands::ActuatorCommands;
+pub use condition::TrimCondition;
 pub use table::{hermite, interp, Grid, GridPoint, TableError};

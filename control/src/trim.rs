@@ -16,16 +16,10 @@
 //! and the thrust's moment being small), and α is the first root of the
 //! lift balance on the model's grid, refined by bisection.
 
-use backstep_airframe::{isa, ActuatorCommands};
+use backstep_airframe::ActuatorCommands;
+pub use backstep_airframe::TrimCondition;
 
 use crate::model::ControllerModel;
-
-/// The requested flight condition (ISA, no wind).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrimCondition {
-    pub mach: f64,
-    pub altitude_m: f64,
-}
 
 /// The model's trim at a condition.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,20 +74,7 @@ impl ControllerModel {
     /// A condition out of range, no lift solution on the model's grid, or a
     /// trim beyond the elevator's or the engine's limits.
     pub fn trim(&self, cond: &TrimCondition) -> Result<ModelTrim, TrimError> {
-        if !(cond.mach.is_finite() && cond.mach > 0.0) {
-            return Err(TrimError::InvalidCondition(format!(
-                "mach must be positive, got {}",
-                cond.mach
-            )));
-        }
-        if !(cond.altitude_m.is_finite() && (-1000.0..=20_000.0).contains(&cond.altitude_m)) {
-            return Err(TrimError::InvalidCondition(format!(
-                "altitude_m must be within -1000..20000 m, got {}",
-                cond.altitude_m
-            )));
-        }
-        let atm = isa(cond.altitude_m);
-        let airspeed_mps = cond.mach * atm.speed_of_sound_mps;
+        let (atm, airspeed_mps) = cond.air().map_err(TrimError::InvalidCondition)?;
         let qbar_s = 0.5 * atm.density_kgm3 * airspeed_mps * airspeed_mps * self.s_ref_m2;
         let weight_n = self.mass_kg * self.g_mps2;
         let qbar_s_c = qbar_s * self.c_ref_m;
@@ -190,7 +171,7 @@ mod tests {
         for name in ["gam", "ideal"] {
             let m = model(name);
             let t = m.trim(&AT).expect("trim");
-            let atm = isa(AT.altitude_m);
+            let atm = backstep_airframe::isa(AT.altitude_m);
             let fc = FlightCondition::from(FlightData {
                 alpha_rad: t.alpha_rad,
                 beta_rad: 0.0,

@@ -7,15 +7,9 @@
 
 use crate::six_dof::{BodyState, Forcing, LocalDensity, RigidBody};
 use crate::state::EffectorPositions;
-use backstep_airframe::{isa, ActuatorCommands, Airframe, AirframeKind};
+pub use backstep_airframe::TrimCondition;
+use backstep_airframe::{ActuatorCommands, Airframe, AirframeKind};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
-
-/// The requested flight condition (ISA, no wind).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrimCondition {
-    pub mach: f64,
-    pub altitude_m: f64,
-}
 
 /// A trimmed flight condition and the commands that hold it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,20 +71,7 @@ const MAX_ITERATIONS: usize = 50;
 /// [`TrimError`] saying why: invalid condition, not enough lift inside the data,
 /// elevator or throttle beyond limits, or no convergence.
 pub fn trim(af: &Airframe, cond: &TrimCondition) -> Result<TrimPoint, TrimError> {
-    if !(cond.mach.is_finite() && cond.mach > 0.0) {
-        return Err(TrimError::InvalidCondition(format!(
-            "mach must be positive, got {}",
-            cond.mach
-        )));
-    }
-    if !(cond.altitude_m.is_finite() && (-1000.0..=20_000.0).contains(&cond.altitude_m)) {
-        return Err(TrimError::InvalidCondition(format!(
-            "altitude_m must be within -1000..20000 m, got {}",
-            cond.altitude_m
-        )));
-    }
-    let atm = isa(cond.altitude_m);
-    let vt = cond.mach * atm.speed_of_sound_mps;
+    let (atm, vt) = cond.air().map_err(TrimError::InvalidCondition)?;
     let qbar_s = 0.5 * atm.density_kgm3 * vt * vt * af.geometry.s_ref_m2;
     let weight_n = af.mass.mass_kg * af.mass.g_mps2;
     let cl_required = weight_n / qbar_s;

@@ -186,14 +186,6 @@ pub fn controller_model(af: &Airframe) -> anyhow::Result<ControllerModel> {
     Ok(ControllerModel::from_airframe(af)?)
 }
 
-/// The controller's name for a trim condition.
-pub fn model_trim_condition(c: &TrimCondition) -> crate::control::TrimCondition {
-    crate::control::TrimCondition {
-        mach: c.mach,
-        altitude_m: c.altitude_m,
-    }
-}
-
 /// The seam's sensor frame for a plant reading; `vane_time_s` is when the
 /// vanes were last fresh (a dropout holds the frame).
 pub fn plant_sample(s: &SensorReadings, vane_time_s: f64) -> PlantSample {

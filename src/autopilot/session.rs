@@ -20,8 +20,7 @@ use crate::link::plant_link::{
 use crate::params::ParamSet;
 
 use super::plant_adapter::{
-    controller_model, load_airframe, model_trim_condition, trace_line, SitlPlant, TracedPlant,
-    DEFAULT_TRIM, TRACE_HEADER,
+    controller_model, load_airframe, trace_line, SitlPlant, TracedPlant, DEFAULT_TRIM, TRACE_HEADER,
 };
 use super::runner::{self, RunConfig, RunStats, RunSummary};
 use super::vehicle::Vehicle;
@@ -54,7 +53,7 @@ pub(crate) fn vehicle_for(
     params: ParamSet,
     cond: &TrimCondition,
 ) -> anyhow::Result<Vehicle> {
-    Vehicle::new(controller_model(af)?, params, &model_trim_condition(cond))
+    Vehicle::new(controller_model(af)?, params, cond)
 }
 
 /// Options shared by `sitl` and `autopilot`.
@@ -333,7 +332,7 @@ mod tests {
 
         let (_, mut vehicle) =
             autopilot_vehicle(&options(&heavy_path, dir.path())).expect("vehicle");
-        let cond = crate::autopilot::plant_adapter::model_trim_condition(&DEFAULT_TRIM);
+        let cond = DEFAULT_TRIM;
         let model_alpha = |af: &backstep_airframe::Airframe| {
             ControllerModel::from_airframe(af)
                 .expect("model")
