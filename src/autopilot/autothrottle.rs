@@ -15,10 +15,17 @@ pub struct Autothrottle {
     max_thrust_n: f64,
     tau_s: f64,
     thrust_n: f64,
-    /// the engine lag's per-step gain 1 − e^(−dt/τ) and the step it is for:
-    /// the step is the same every call, the exponential need not be
-    lag_dt_s: f64,
+    /// the engine lag's gain per control step, 1 − e^(−dt/τ), dt = 1/LOOP_HZ
     lag_gain: f64,
+}
+
+/// The first-order lag's gain over one step of `dt_s` (1 with no lag).
+fn lag_gain(dt_s: f64, tau_s: f64) -> f64 {
+    if tau_s > 0.0 {
+        1.0 - (-dt_s / tau_s).exp()
+    } else {
+        1.0
+    }
 }
 
 impl Autothrottle {
@@ -33,14 +40,14 @@ impl Autothrottle {
             max_thrust_n: trim.max_thrust_n,
             tau_s: trim.engine_tau_s,
             thrust_n: thr * trim.max_thrust_n,
-            lag_dt_s: f64::NAN,
-            lag_gain: 1.0,
+            lag_gain: lag_gain(1.0 / p.num("LOOP_HZ"), trim.engine_tau_s),
         }
     }
 
     pub fn set_gains(&mut self, p: &ParamSet) {
         self.kp = p.num("THR_KP");
         self.ki = p.num("THR_KI");
+        self.lag_gain = lag_gain(1.0 / p.num("LOOP_HZ"), self.tau_s);
     }
 
     pub fn set_target(&mut self, v_mps: f64) {
@@ -70,16 +77,9 @@ impl Autothrottle {
         (self.trim_throttle + self.kp * e + self.integral).clamp(0.0, 1.0)
     }
 
-    /// Advances the thrust estimate by one step of `dt_s` at `throttle`.
-    pub fn track_thrust(&mut self, throttle: f64, dt_s: f64) {
-        if dt_s != self.lag_dt_s {
-            self.lag_dt_s = dt_s;
-            self.lag_gain = if self.tau_s > 0.0 {
-                1.0 - (-dt_s / self.tau_s).exp()
-            } else {
-                1.0
-            };
-        }
+    /// Advances the thrust estimate by one control step (1/LOOP_HZ) at
+    /// `throttle`.
+    pub fn track_thrust(&mut self, throttle: f64) {
         let target = throttle * self.max_thrust_n;
         self.thrust_n += (target - self.thrust_n) * self.lag_gain;
     }

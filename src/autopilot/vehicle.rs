@@ -754,7 +754,7 @@ impl Vehicle {
                 omega_dot_stab_radps2: u_stab,
             }
         };
-        self.autothrottle.track_thrust(commands.throttle, dt);
+        self.autothrottle.track_thrust(commands.throttle);
         self.last.commands = commands;
         self.last.setpoint = sp;
         &self.last
