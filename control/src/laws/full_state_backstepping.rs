@@ -56,18 +56,16 @@ impl FsbGains {
     /// A parameter of the law is not in the table.
     pub fn from_params(p: &dyn ParamSource) -> Result<Self, LawError> {
         let v = |name: &'static str| required(p, NAME, name);
+        let shared = super::SharedGains::from_params(p, NAME)?;
         Ok(Self {
             c_alpha: v("FSB_C_ALPHA")?,
             c_beta: v("FSB_C_BETA")?,
             c_ps: v("FSB_C_PS")?,
             kappa: v("FSB_KAPPA")?,
             ki: v("FSB_KI")?,
-            u_max_radps2: [v("U_MAX_P")?, v("U_MAX_Q")?, v("U_MAX_R")?],
-            prefilter: PrefilterGains {
-                wn_radps: v("REF_WN")?,
-                zeta: v("REF_ZETA")?,
-            },
-            loop_hz: v("LOOP_HZ")?,
+            u_max_radps2: shared.u_max_radps2,
+            prefilter: shared.prefilter,
+            loop_hz: shared.loop_hz,
         })
     }
 }

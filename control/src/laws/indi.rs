@@ -93,6 +93,7 @@ impl IndiGains {
     /// A parameter of the law is not in the table.
     pub fn from_params(p: &dyn ParamSource) -> Result<Self, LawError> {
         let v = |name: &'static str| required(p, NAME, name);
+        let shared = super::SharedGains::from_params(p, NAME)?;
         Ok(Self {
             kp: [v("INDI_KP_ALPHA")?, v("INDI_KP_BETA")?],
             kd: [v("INDI_KD_ALPHA")?, v("INDI_KD_BETA")?],
@@ -104,12 +105,9 @@ impl IndiGains {
             delay_s: v("INDI_DELAY")?,
             gain: v("INDI_G")?,
             aero_sync: v("INDI_AERO_SYNC")?,
-            u_max_radps2: [v("U_MAX_P")?, v("U_MAX_Q")?, v("U_MAX_R")?],
-            prefilter: PrefilterGains {
-                wn_radps: v("REF_WN")?,
-                zeta: v("REF_ZETA")?,
-            },
-            loop_hz: v("LOOP_HZ")?,
+            u_max_radps2: shared.u_max_radps2,
+            prefilter: shared.prefilter,
+            loop_hz: shared.loop_hz,
         })
     }
 }

@@ -10,7 +10,36 @@ pub mod pid;
 #[cfg(test)]
 mod test_support;
 
-use crate::law::{ControlLaw, LawError, ParamSource};
+use crate::law::{required, ControlLaw, LawError, ParamSource};
+use crate::reference::PrefilterGains;
+
+/// The gains every law shares with the shell around it: the |u| limits
+/// (U_MAX_P/Q/R, rad/s²), the reference prefilter (REF_WN, REF_ZETA) and
+/// the loop rate (LOOP_HZ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SharedGains {
+    pub u_max_radps2: [f64; 3],
+    pub prefilter: PrefilterGains,
+    pub loop_hz: f64,
+}
+
+impl SharedGains {
+    /// The shared rows of the parameter table, for the law `law`.
+    ///
+    /// # Errors
+    /// [`LawError::MissingParam`] for a row the table lacks.
+    pub fn from_params(p: &dyn ParamSource, law: &'static str) -> Result<Self, LawError> {
+        let v = |name: &'static str| required(p, law, name);
+        Ok(Self {
+            u_max_radps2: [v("U_MAX_P")?, v("U_MAX_Q")?, v("U_MAX_R")?],
+            prefilter: PrefilterGains {
+                wn_radps: v("REF_WN")?,
+                zeta: v("REF_ZETA")?,
+            },
+            loop_hz: v("LOOP_HZ")?,
+        })
+    }
+}
 
 /// How the registry builds a law from the parameter table.
 pub type BuildLaw = fn(&dyn ParamSource) -> Result<Box<dyn ControlLaw>, LawError>;

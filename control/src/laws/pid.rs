@@ -64,6 +64,7 @@ impl PidGains {
     /// A parameter of the law is not in the table.
     pub fn from_params(p: &dyn ParamSource) -> Result<Self, LawError> {
         let v = |name: &'static str| required(p, NAME, name);
+        let shared = super::SharedGains::from_params(p, NAME)?;
         Ok(Self {
             kp: [v("PID_KP_ALPHA")?, v("PID_KP_BETA")?, v("PID_KP_PS")?],
             ki: [v("PID_KI_ALPHA")?, v("PID_KI_BETA")?, v("PID_KI_PS")?],
@@ -72,12 +73,9 @@ impl PidGains {
             k_ff: v("PID_FF")?,
             qbar_ref_pa: v("PID_QBAR_REF")?,
             sched_exp: v("PID_SCHED_EXP")?,
-            u_max_radps2: [v("U_MAX_P")?, v("U_MAX_Q")?, v("U_MAX_R")?],
-            prefilter: PrefilterGains {
-                wn_radps: v("REF_WN")?,
-                zeta: v("REF_ZETA")?,
-            },
-            loop_hz: v("LOOP_HZ")?,
+            u_max_radps2: shared.u_max_radps2,
+            prefilter: shared.prefilter,
+            loop_hz: shared.loop_hz,
         })
     }
 }
