@@ -152,15 +152,57 @@ impl<P: PlantModel> PlantLink for InProcessLink<P> {
     }
 }
 
-fn write_msg(stream: &mut TcpStream, msg: Msg, seq: &mut u8, component: u8) -> std::io::Result<()> {
-    let bytes = dialect::encode_v2_from(&msg, *seq, dialect::SYSTEM_ID, component);
-    *seq = seq.wrapping_add(1);
+/// Writes `msgs` as consecutive frames in one write, so that a sensor frame
+/// (HIL_STATE_QUATERNION + AOA_SSA) leaves in one segment and wakes the
+/// reader once.
+fn write_msgs(
+    stream: &mut TcpStream,
+    msgs: &[Msg],
+    seq: &mut u8,
+    component: u8,
+) -> std::io::Result<()> {
+    let mut bytes = Vec::with_capacity(msgs.len() * 80);
+    for msg in msgs {
+        bytes.extend(dialect::encode_v2_from(
+            msg,
+            *seq,
+            dialect::SYSTEM_ID,
+            component,
+        ));
+        *seq = seq.wrapping_add(1);
+    }
     stream.write_all(&bytes)
 }
 
-/// Reads frames until `want` accepts one or `timeout` passes.
+/// A blocking read's timeout, re-set only when the deadline needs it: a
+/// read may run past the deadline by at most a tenth of the whole wait, and
+/// a frame read well within its wait costs no `setsockopt`.
+#[derive(Debug, Default)]
+struct ReadTimeout {
+    set: Option<Duration>,
+}
+
+impl ReadTimeout {
+    fn bound(
+        &mut self,
+        stream: &TcpStream,
+        left: Duration,
+        whole: Duration,
+    ) -> std::io::Result<()> {
+        let overshoot_ok = whole / 10;
+        if self.set.is_none_or(|set| set > left + overshoot_ok) {
+            stream.set_read_timeout(Some(left.max(Duration::from_millis(1))))?;
+            self.set = Some(left);
+        }
+        Ok(())
+    }
+}
+
+/// Reads frames until `want` accepts one or `timeout` passes (a tenth
+/// more at most, see [`ReadTimeout`]).
 fn read_until<T>(
     reader: &mut MavlinkReader<TcpStream>,
+    read_timeout: &mut ReadTimeout,
     timeout: Duration,
     what: &str,
     mut want: impl FnMut(Msg) -> Option<T>,
@@ -174,7 +216,7 @@ fn read_until<T>(
                 timeout.as_secs_f64()
             )));
         }
-        reader.get_ref().set_read_timeout(Some(left))?;
+        read_timeout.bound(reader.get_ref(), left, timeout)?;
         match dialect::read_one(reader) {
             Ok(Some(r)) => {
                 if let Some(v) = want(r.msg) {
@@ -195,6 +237,7 @@ fn read_until<T>(
 pub struct TcpPlantClient {
     writer: TcpStream,
     reader: MavlinkReader<TcpStream>,
+    read_timeout: ReadTimeout,
     seq: u8,
     timeout: Duration,
     pending_state: Option<apm::HIL_STATE_QUATERNION_DATA>,
@@ -228,6 +271,7 @@ impl TcpPlantClient {
         Ok(Self {
             writer: stream,
             reader,
+            read_timeout: ReadTimeout::default(),
             seq: 0,
             timeout: frame_timeout,
             pending_state: None,
@@ -238,19 +282,26 @@ impl TcpPlantClient {
 impl PlantLink for TcpPlantClient {
     fn recv_sensors(&mut self) -> Result<SensorFrame, LinkError> {
         let pending = &mut self.pending_state;
-        read_until(&mut self.reader, self.timeout, "sensor frame", |msg| {
-            match msg {
-                Msg::Std(apm::MavMessage::HIL_STATE_QUATERNION(s)) => *pending = Some(s),
-                Msg::Std(apm::MavMessage::AOA_SSA(v)) => {
-                    // The vanes follow the state of the same frame.
-                    if let Some(state) = pending.take() {
-                        return Some(SensorFrame { state, vanes: v });
+        let timeout = self.timeout;
+        read_until(
+            &mut self.reader,
+            &mut self.read_timeout,
+            timeout,
+            "sensor frame",
+            |msg| {
+                match msg {
+                    Msg::Std(apm::MavMessage::HIL_STATE_QUATERNION(s)) => *pending = Some(s),
+                    Msg::Std(apm::MavMessage::AOA_SSA(v)) => {
+                        // The vanes follow the state of the same frame.
+                        if let Some(state) = pending.take() {
+                            return Some(SensorFrame { state, vanes: v });
+                        }
                     }
+                    _ => {}
                 }
-                _ => {}
-            }
-            None
-        })
+                None
+            },
+        )
     }
 
     fn send_actuators(
@@ -258,7 +309,12 @@ impl PlantLink for TcpPlantClient {
         answer: &apm::HIL_ACTUATOR_CONTROLS_DATA,
     ) -> Result<(), LinkError> {
         let msg = Msg::Std(apm::MavMessage::HIL_ACTUATOR_CONTROLS(answer.clone()));
-        write_msg(&mut self.writer, msg, &mut self.seq, dialect::COMPONENT_ID)?;
+        write_msgs(
+            &mut self.writer,
+            &[msg],
+            &mut self.seq,
+            dialect::COMPONENT_ID,
+        )?;
         Ok(())
     }
 
@@ -306,6 +362,7 @@ pub fn serve_plant<P: PlantModel>(
     stream.set_nodelay(true)?;
     let mut writer = stream.try_clone()?;
     let mut reader = MavlinkReader::new(stream);
+    let mut read_timeout = ReadTimeout::default();
     let mut seq = 0u8;
     let mut clock = FrameClock::new(cfg.frame_hz);
     let mut pacer = Pacer::new(cfg.speedup);
@@ -326,20 +383,18 @@ pub fn serve_plant<P: PlantModel>(
         }
         let frame = hil::encode_sensors(&sample);
         let t_usec = frame.state.time_usec;
-        write_msg(
+        write_msgs(
             &mut writer,
-            Msg::Std(apm::MavMessage::HIL_STATE_QUATERNION(frame.state)),
-            &mut seq,
-            PLANT_COMPONENT_ID,
-        )?;
-        write_msg(
-            &mut writer,
-            Msg::Std(apm::MavMessage::AOA_SSA(frame.vanes)),
+            &[
+                Msg::Std(apm::MavMessage::HIL_STATE_QUATERNION(frame.state)),
+                Msg::Std(apm::MavMessage::AOA_SSA(frame.vanes)),
+            ],
             &mut seq,
             PLANT_COMPONENT_ID,
         )?;
         let answer = read_until(
             &mut reader,
+            &mut read_timeout,
             cfg.answer_timeout,
             "actuator answer",
             |msg| match msg {
@@ -524,5 +579,49 @@ mod tests {
         let err = serve_plant(&listener, &mut plant, &cfg, |_| {}).expect_err("must time out");
         assert!(matches!(err, LinkError::Timeout(_)), "{err}");
         assert!(t0.elapsed() < Duration::from_secs(3));
+    }
+
+    #[test]
+    fn a_trickle_of_other_frames_does_not_stretch_the_answer_timeout() {
+        let timeout = Duration::from_millis(200);
+        let cfg = PlantServeConfig {
+            frame_hz: 100.0,
+            speedup: None,
+            duration_s: None,
+            answer_timeout: timeout,
+            accept_timeout: Duration::from_secs(5),
+        };
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        let addr = listener.local_addr().expect("addr");
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let chatter = {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut peer = TcpStream::connect(addr).expect("connect");
+                let mut seq = 0u8;
+                let heartbeat =
+                    Msg::Std(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA::default()));
+                // a frame every 20 ms, never the answer, for at most 5 s
+                for _ in 0..250 {
+                    if stop.load(std::sync::atomic::Ordering::Relaxed)
+                        || write_msgs(&mut peer, &[heartbeat.clone()], &mut seq, 1).is_err()
+                    {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            })
+        };
+        let mut plant = Toy { t: 0.0, alpha: 0.0 };
+        let t0 = Instant::now();
+        let err = serve_plant(&listener, &mut plant, &cfg, |_| {}).expect_err("must time out");
+        let waited = t0.elapsed();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        chatter.join().expect("chatter thread");
+        assert!(matches!(err, LinkError::Timeout(_)), "{err}");
+        // the wait is the timeout plus at most a tenth (and the scheduler's
+        // slack on a busy machine), not the chatter's five seconds
+        assert!(waited >= timeout, "{waited:?}");
+        assert!(waited < Duration::from_secs(2), "{waited:?}");
     }
 }
