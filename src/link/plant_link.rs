@@ -604,7 +604,8 @@ mod tests {
                 // a frame every 20 ms, never the answer, for at most 5 s
                 for _ in 0..250 {
                     if stop.load(std::sync::atomic::Ordering::Relaxed)
-                        || write_msgs(&mut peer, &[heartbeat.clone()], &mut seq, 1).is_err()
+                        || write_msgs(&mut peer, std::slice::from_ref(&heartbeat), &mut seq, 1)
+                            .is_err()
                     {
                         break;
                     }
