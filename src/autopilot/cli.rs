@@ -67,6 +67,13 @@ pub struct VehicleArgs {
     /// are skipped with a warning otherwise).
     #[arg(long)]
     pub strict: bool,
+    /// MAVLink 2 signing key: a file holding the 32-byte secret as 64 hex
+    /// characters (all zeros: signing off). With a key, unsigned or wrongly
+    /// signed commands, parameter and mission messages and setpoints are
+    /// refused and every frame sent is signed; SETUP_SIGNING over a signed
+    /// link replaces the key and rewrites this file.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
 }
 
 impl VehicleArgs {
@@ -79,6 +86,7 @@ impl VehicleArgs {
             udp_out: self.udp_out.clone(),
             tcp_bind: Some(SocketAddr::new(self.tcp_host, self.tcp_port)),
             strict_params: self.strict,
+            signing_key: self.signing_key.clone(),
         }
     }
 }

@@ -67,6 +67,28 @@ pub struct AutopilotOptions {
     pub tcp_bind: Option<SocketAddr>,
     /// refuse a `.parm` file with names the table does not know
     pub strict_params: bool,
+    /// MAVLink 2 signing key file (`--signing-key`): 64 hex characters
+    pub signing_key: Option<PathBuf>,
+}
+
+/// The GCS link's signing: the key from `key_file` (zeros: off), the
+/// timestamp kept beside the `.parm` file.
+///
+/// # Errors
+/// The key file cannot be read or does not hold a key.
+pub fn signing_setup(
+    key_file: Option<&Path>,
+    parm_path: &Path,
+) -> anyhow::Result<gcs::SigningSetup> {
+    let key = match key_file {
+        Some(p) => crate::link::signing::SigningKey::load(p)?,
+        None => None,
+    };
+    Ok(gcs::SigningSetup {
+        key,
+        key_file: key_file.map(Path::to_path_buf),
+        timestamp_file: Some(crate::link::signing::timestamp_path(parm_path)),
+    })
 }
 
 /// A running autopilot (with its GCS link and, for `sitl`, the plant).
@@ -140,12 +162,17 @@ fn start_session(
     mut vehicle: Vehicle,
     make_link: impl FnOnce() -> anyhow::Result<Box<dyn PlantLink>> + Send + 'static,
 ) -> anyhow::Result<Session> {
+    let signing = signing_setup(opts.signing_key.as_deref(), &opts.parm_path)?;
+    if signing.key.is_some() {
+        tracing::info!("MAVLink 2 signing on: unsigned commands, parameters, missions and setpoints are refused");
+    }
     let (link, ports) = gcs::start(
         GcsConfig {
             udp_bind: opts.udp_bind,
             udp_out: opts.udp_out.clone(),
             tcp_bind: opts.tcp_bind,
             parm_path: Some(opts.parm_path.clone()),
+            signing,
         },
         params,
     )
@@ -310,6 +337,7 @@ mod tests {
             udp_out: Vec::new(),
             tcp_bind: None,
             strict_params: false,
+            signing_key: None,
         }
     }
 

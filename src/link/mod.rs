@@ -1,5 +1,5 @@
 //! MAVLink: the project dialect, the GCS link (UDP + TCP), the parameter
-//! server, the mission protocol, MAVLink FTP (read-only), the telemetry streams' table, command handling and the plant
+//! server, the mission protocol, MAVLink FTP (read-only), message signing, the telemetry streams' table, command handling and the plant
 //! link (HIL messages). See DESIGN.md §4.
 
 pub mod dialect;
@@ -10,4 +10,5 @@ pub mod log;
 pub mod mission;
 pub mod param_server;
 pub mod plant_link;
+pub mod signing;
 pub mod streams;

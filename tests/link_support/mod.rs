@@ -176,6 +176,7 @@ pub fn start_sitl(
         udp_out: vec![gcs.addr()],
         tcp_bind: Some("127.0.0.1:0".parse().expect("addr")),
         strict_params: false,
+        signing_key: None,
     };
     let s = session::start_sitl(&opts, Some(7), None).expect("sitl starts");
     gcs.vehicle = s.udp_addr;

@@ -35,6 +35,8 @@ use super::mission::MissionPlan;
 use super::streams::RateRequests;
 use crate::params::ParamSet;
 
+pub use super::signing::SigningSetup;
+
 pub use router::{ack, autopilot_version};
 pub use transport::{start, GcsLink};
 
@@ -50,6 +52,9 @@ pub struct GcsConfig {
     /// The active `.parm` file, written on every accepted change; `None`:
     /// changes are not persisted.
     pub parm_path: Option<PathBuf>,
+    /// MAVLink 2 signing: the key (or none) and where key and timestamp
+    /// are kept.
+    pub signing: SigningSetup,
 }
 
 /// A setpoint as it arrived, stamped with the wall time of arrival (for the
@@ -155,6 +160,9 @@ pub struct LinkStats {
     pub bad_datagrams: AtomicU64,
     /// messages dropped because a queue was full (slow client / burst)
     pub dropped_out: AtomicU64,
+    /// received frames refused by signing (unsigned, wrong signature,
+    /// replayed, too old)
+    pub signing_refused: AtomicU64,
     /// ground stations (UDP peers, TCP clients) heard from within
     /// [`GCS_SEEN_WINDOW`]
     pub gcs_seen: AtomicU64,

@@ -60,6 +60,9 @@ pub enum Routed {
     Storage { action: u8, from: (u8, u8) },
     /// A new mission (possibly empty), for the control loop.
     Mission(MissionPlan),
+    /// SETUP_SIGNING: a new signing key, for the link to take if the frame
+    /// came over a trusted link (see `link::signing`).
+    SetupSigning(apm::SETUP_SIGNING_DATA),
 }
 
 impl From<MissionOut> for Routed {
@@ -206,6 +209,11 @@ impl Router {
                         )))
                     })
                     .collect()
+            }
+            Msg::Std(apm::MavMessage::SETUP_SIGNING(s))
+                if addressed_to_us(s.target_system, s.target_component) =>
+            {
+                vec![Routed::SetupSigning(s)]
             }
             Msg::Bs(backstep::MavMessage::BACKSTEP_SETPOINT(sp))
                 if addressed_to_us(sp.target_system, sp.target_component) =>
@@ -463,6 +471,7 @@ mod tests {
             },
             version: MavlinkVersion::V2,
             msg,
+            signature: None,
         }
     }
 

@@ -19,6 +19,7 @@ use super::router::{ack, Routed, Router, SharedParams};
 use super::{ControlPorts, GcsConfig, Inbox, LinkStats, VehicleRequest, GCS_SEEN_WINDOW};
 use crate::link::dialect::{self, apm, decode_datagram, Msg, Received};
 use crate::link::param_server::{statustext, SetOutcome};
+use crate::link::signing::{self, Check, Episodes, Signing};
 use crate::link::streams::{RateRequests, Stream};
 use crate::params::ParamSet;
 
@@ -111,8 +112,15 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
     let (persist_tx, persist_rx) = mpsc::channel(PERSIST_QUEUE);
     let (stop_tx, stop_rx) = oneshot::channel();
 
+    let signing = Signing::new(
+        cfg.signing,
+        signing::timestamp_at(std::time::SystemTime::now()),
+    )
+    .map_err(std::io::Error::other)?;
     let router = Router::new(params);
     let hub = Hub {
+        signing,
+        signing_refusals: Episodes::default(),
         udp: Arc::new(udp),
         peers: Peers::new(cfg.udp_out.clone()),
         clients: Vec::new(),
@@ -120,6 +128,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         stats: stats.clone(),
         seen: HashMap::new(),
         refusals: crate::link::log::Limiter::default(),
+        timestamp_errors: crate::link::log::Limiter::default(),
         rates: LinkRates::default(),
         fastest: RateRequests::default(),
         params: router.shared_params(),
@@ -143,10 +152,7 @@ pub fn start(cfg: GcsConfig, params: ParamSet) -> std::io::Result<(GcsLink, Cont
         .spawn(move || {
             runtime.block_on(async move {
                 tokio::spawn(persister.run(persist_rx));
-                tokio::select! {
-                    () = run(hub, router, ports, tcp, out_rx, reply_rx) => {}
-                    _ = stop_rx => {}
-                }
+                run(hub, router, ports, tcp, out_rx, reply_rx, stop_rx).await;
             });
             runtime.shutdown_background();
         })?;
@@ -198,7 +204,7 @@ impl RouterPorts {
                 }
                 Routed::Mission(plan) => self.inbox.put_mission(plan),
                 // the link's own (see `dispatch`)
-                Routed::LinkRate { .. } => {}
+                Routed::LinkRate { .. } | Routed::SetupSigning(_) => {}
             }
         }
     }
@@ -261,6 +267,8 @@ impl RouterPorts {
 
 struct Client {
     id: u64,
+    /// on this machine (a trusted link while signing is off)
+    loopback: bool,
     tx: mpsc::Sender<Arc<[u8]>>,
 }
 
@@ -300,6 +308,10 @@ impl Peers {
 }
 
 struct Hub {
+    /// MAVLink 2 signing: the key, the timestamp, each stream's last
+    signing: Signing,
+    /// refusals by signing, one STATUSTEXT per episode and link
+    signing_refusals: Episodes<Source>,
     udp: Arc<UdpSocket>,
     peers: Peers,
     clients: Vec<Client>,
@@ -309,6 +321,8 @@ struct Hub {
     seen: HashMap<Source, Instant>,
     /// refused TCP clients (their log lines are rate-limited)
     refusals: crate::link::log::Limiter,
+    /// signing timestamps that could not be saved (rate-limited lines)
+    timestamp_errors: crate::link::log::Limiter,
     /// each link's own stream rates, and the fastest of them
     rates: LinkRates,
     fastest: RateRequests,
@@ -355,11 +369,83 @@ impl Hub {
         }
     }
 
+    /// The frame for `msg`, signed when signing is on. A frame whose
+    /// timestamp cannot be persisted is not sent (counted as dropped).
     fn encode(&mut self, msg: &Msg) -> Vec<u8> {
-        let bytes = dialect::encode_v2(msg, self.seq);
-        self.seq = self.seq.wrapping_add(1);
-        self.stats.frames_out.fetch_add(1, Ordering::Relaxed);
-        bytes
+        let now = signing::timestamp_at(std::time::SystemTime::now());
+        match dialect::encode_v2_signed(msg, self.seq, &mut self.signing, now) {
+            Ok(bytes) => {
+                self.seq = self.seq.wrapping_add(1);
+                self.stats.frames_out.fetch_add(1, Ordering::Relaxed);
+                bytes
+            }
+            Err(e) => {
+                if let Some(n) = self.timestamp_errors.note_at(Instant::now()) {
+                    tracing::error!(
+                        "signing timestamp not saved ({e}); frame not sent ({n} more not logged)"
+                    );
+                }
+                self.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
+                Vec::new()
+            }
+        }
+    }
+
+    /// Whether `link` is on this machine (a loopback address).
+    fn is_loopback(&self, link: Source) -> bool {
+        match link {
+            Source::Udp(a) => a.ip().is_loopback(),
+            Source::Tcp(id) => self.clients.iter().any(|c| c.id == id && c.loopback),
+        }
+    }
+
+    /// Checks the signature of `frame` from `link`: `Some(check)` when the
+    /// frame may go on to the router. A refused frame is counted; the first
+    /// refusal of an episode gets a STATUSTEXT and a WARN line.
+    fn admit(&mut self, link: Source, frame: &Received) -> Option<Check> {
+        let now = signing::timestamp_at(std::time::SystemTime::now());
+        let check = self.signing.check(frame.signature.as_ref(), now);
+        let id = frame.msg.message_id();
+        if check.admits(id) {
+            if check == Check::Valid {
+                self.signing_refusals.accepted(link);
+            }
+            return Some(check);
+        }
+        self.stats.signing_refused.fetch_add(1, Ordering::Relaxed);
+        if self.signing_refusals.refused(link, Instant::now()) {
+            let text = format!(
+                "refused {} {} from {}/{}",
+                check.reason(),
+                frame.msg.message_name(),
+                frame.header.system_id,
+                frame.header.component_id
+            );
+            tracing::warn!(
+                "{text} (signing on; link {link:?}; the rest of this episode is counted only)"
+            );
+            self.fan_out_answers(statustext(apm::MavSeverity::MAV_SEVERITY_WARNING, &text));
+        }
+        None
+    }
+
+    /// SETUP_SIGNING from `link`, whose frame checked `check`: taken from a
+    /// frame signed with the current key or, signing off, from this machine.
+    fn setup_signing(&mut self, link: Source, check: Check, data: &apm::SETUP_SIGNING_DATA) {
+        let trusted = match check {
+            Check::Valid => true,
+            Check::Off => self.is_loopback(link),
+            _ => false,
+        };
+        let (done, text) = self.signing.setup(data, trusted);
+        let severity = if done {
+            tracing::info!("{text} (SETUP_SIGNING from link {link:?})");
+            apm::MavSeverity::MAV_SEVERITY_NOTICE
+        } else {
+            tracing::warn!("{text} (link {link:?})");
+            apm::MavSeverity::MAV_SEVERITY_WARNING
+        };
+        self.fan_out_answers(statustext(severity, &text));
     }
 
     /// Sends `bytes` to every link for which `wants` says yes.
@@ -460,6 +546,7 @@ async fn run(
     tcp: Option<TcpListener>,
     mut out_rx: mpsc::Receiver<Msg>,
     mut reply_rx: mpsc::Receiver<Msg>,
+    mut stop: oneshot::Receiver<()>,
 ) {
     let (client_in_tx, mut client_in_rx) = mpsc::channel::<(u64, Received)>(1024);
     let mut next_client = 0u64;
@@ -498,22 +585,29 @@ async fn run(
                     let (frames, _) = decode_datagram(&buf[..n]);
                     if frames.is_empty() {
                         hub.stats.bad_datagrams.fetch_add(1, Ordering::Relaxed);
-                    } else {
-                        hub.learn_peer(peer);
-                        hub.heard(Source::Udp(peer));
                     }
+                    let src = Source::Udp(peer);
                     for f in frames {
                         hub.stats.frames_in.fetch_add(1, Ordering::Relaxed);
+                        // a peer is learned from the frames signing admits
+                        let Some(check) = hub.admit(src, &f) else {
+                            continue;
+                        };
+                        hub.learn_peer(peer);
+                        hub.heard(src);
                         let steps = router.handle(f, Instant::now());
-                        dispatch(&mut hub, &ports, Source::Udp(peer), steps);
+                        dispatch(&mut hub, &ports, src, check, steps);
                     }
                 }
             }
             Some((client, r)) = client_in_rx.recv() => {
                 hub.stats.frames_in.fetch_add(1, Ordering::Relaxed);
-                hub.heard(Source::Tcp(client));
-                let steps = router.handle(r, Instant::now());
-                dispatch(&mut hub, &ports, Source::Tcp(client), steps);
+                let src = Source::Tcp(client);
+                if let Some(check) = hub.admit(src, &r) {
+                    hub.heard(src);
+                    let steps = router.handle(r, Instant::now());
+                    dispatch(&mut hub, &ports, src, check, steps);
+                }
             }
             a = accept(tcp.as_ref(), &mut backoff) => {
                 if let Some(stream) = a {
@@ -525,7 +619,8 @@ async fn run(
                     let (tx, rx) = mpsc::channel(CLIENT_QUEUE);
                     let id = next_client;
                     next_client += 1;
-                    hub.clients.push(Client { id, tx });
+                    let loopback = stream.peer_addr().is_ok_and(|a| a.ip().is_loopback());
+                    hub.clients.push(Client { id, loopback, tx });
                     tokio::spawn(serve_client(stream, id, rx, client_in_tx.clone()));
                 }
             }
@@ -533,6 +628,13 @@ async fn run(
                 hub.refresh_seen();
                 ports.carry_out(router.tick(Instant::now()));
             }
+            _ = &mut stop => break,
+        }
+    }
+    // a clean stop: the next start goes on from the last timestamp used
+    if hub.signing.is_on() {
+        if let Err(e) = hub.signing.save_timestamp() {
+            tracing::error!("signing timestamp not saved at stop: {e}");
         }
     }
 }
@@ -549,13 +651,15 @@ fn with_queued(first: Msg, rx: &mut mpsc::Receiver<Msg>) -> Vec<Msg> {
     all
 }
 
-/// Carries out the router's steps for a message from `from`: a stream
-/// rate request is that link's, the rest go to [`RouterPorts`].
-fn dispatch(hub: &mut Hub, ports: &RouterPorts, from: Source, steps: Vec<Routed>) {
+/// Carries out the router's steps for a message from `from` that signing
+/// checked `check`: a stream rate request is that link's, SETUP_SIGNING
+/// the link's, the rest go to [`RouterPorts`].
+fn dispatch(hub: &mut Hub, ports: &RouterPorts, from: Source, check: Check, steps: Vec<Routed>) {
     let mut rest = Vec::with_capacity(steps.len());
     for step in steps {
         match step {
             Routed::LinkRate { stream, hz } => hub.request_rate(from, stream, hz),
+            Routed::SetupSigning(data) => hub.setup_signing(from, check, &data),
             other => rest.push(other),
         }
     }
@@ -807,6 +911,7 @@ mod tests {
             },
             version: mavlink::MavlinkVersion::V2,
             msg: Msg::Std(msg),
+            signature: None,
         }
     }
 
@@ -987,6 +1092,7 @@ mod tests {
             udp_out: Vec::new(),
             tcp_bind: Some(addr(0)),
             parm_path: None,
+            signing: crate::link::signing::SigningSetup::default(),
         };
         let (link, _control) = start(cfg, ParamSet::defaults()).expect("link starts");
         let tcp = link.tcp_addr.expect("a TCP server");
@@ -1034,6 +1140,7 @@ mod tests {
             udp_out: Vec::new(),
             tcp_bind: None,
             parm_path: Some(path),
+            signing: crate::link::signing::SigningSetup::default(),
         };
         let (link, _control) = start(cfg, ParamSet::defaults()).expect("link starts");
         for f in &stale {
