@@ -142,6 +142,86 @@ fn stream_rates_recover_and_message_intervals_are_the_requesting_links_alone() {
     assert_eq!(saved.get("SR_ATTITUDE"), Some(20.0));
 }
 
+/// The MESSAGE_INTERVAL answer for message `id` that `g` receives.
+fn interval_answer(g: &Gcs, id: u32) -> Option<i32> {
+    g.wait_for(WAIT, |r| match &r.msg {
+        Msg::Std(apm::MavMessage::MESSAGE_INTERVAL(m)) if u32::from(m.message_id) == id => {
+            Some(m.interval_us)
+        }
+        _ => None,
+    })
+}
+
+#[test]
+#[allow(deprecated)] // GET_MESSAGE_INTERVAL: superseded by REQUEST_MESSAGE, still sent
+fn a_message_interval_query_answers_the_asking_links_own_rate_to_it_alone() {
+    let dir = temp_dir("interval-query");
+    let mut gcs = Gcs::bind();
+    let _sitl = start_sitl(&mut gcs, &dir.join("p.parm"), Some(1.0), None);
+    let attitude = apm::ATTITUDE_DATA::ID;
+    let get = |id: u32| {
+        command(
+            apm::MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL,
+            [id as f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+    };
+    let mut stopped = second_gcs(&gcs);
+    let mut fresh = second_gcs(&gcs);
+    gcs.send(interval(attitude, 25_000.0)); // 40 Hz, for the first station
+    stopped.send(interval(attitude, -1.0));
+    std::thread::sleep(Duration::from_millis(300));
+    drain(&gcs);
+    drain(&stopped);
+    drain(&fresh);
+
+    gcs.send(get(attitude));
+    assert_eq!(interval_answer(&gcs, attitude), Some(25_000));
+    stopped.send(get(attitude));
+    assert_eq!(interval_answer(&stopped, attitude), Some(-1));
+    // no request: SR_ATTITUDE's 20 Hz
+    let sr_us = (1e6 / f64::from(ParamSet::defaults().req("SR_ATTITUDE"))).round() as i32;
+    fresh.send(get(attitude));
+    assert_eq!(interval_answer(&fresh, attitude), Some(sr_us));
+    // HEARTBEAT's fixed 1 Hz; PARAM_VALUE is no stream
+    let heartbeat = apm::HEARTBEAT_DATA::ID;
+    fresh.send(get(heartbeat));
+    assert_eq!(interval_answer(&fresh, heartbeat), Some(1_000_000));
+    let param_value = apm::PARAM_VALUE_DATA::ID;
+    fresh.send(get(param_value));
+    assert_eq!(interval_answer(&fresh, param_value), Some(0));
+    // REQUEST_MESSAGE of MESSAGE_INTERVAL, which supersedes the query
+    fresh.send(command(
+        apm::MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        [
+            apm::MESSAGE_INTERVAL_DATA::ID as f32,
+            attitude as f32,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+    ));
+    assert_eq!(interval_answer(&fresh, attitude), Some(sr_us));
+    let acked = fresh.wait_for(WAIT, |r| match &r.msg {
+        Msg::Std(apm::MavMessage::COMMAND_ACK(a))
+            if a.command == apm::MavCmd::MAV_CMD_REQUEST_MESSAGE =>
+        {
+            Some(a.result)
+        }
+        _ => None,
+    });
+    assert_eq!(acked, Some(apm::MavResult::MAV_RESULT_ACCEPTED));
+    // the first station saw none of the others' answers
+    let mut foreign = Vec::new();
+    gcs.collect_for(Duration::from_millis(300), |r| {
+        if let Msg::Std(apm::MavMessage::MESSAGE_INTERVAL(m)) = &r.msg {
+            foreign.push(m.interval_us);
+        }
+    });
+    assert!(foreign.is_empty(), "answers to other links: {foreign:?}");
+}
+
 #[test]
 fn a_burst_of_param_sets_is_all_answered_and_the_file_agrees() {
     let dir = temp_dir("burst");

@@ -2,7 +2,7 @@
 //! simulated time) and how each is built from one control step.
 
 use crate::link::dialect::{apm, backstep, Msg};
-use crate::link::streams::{self, rate_param, Stream};
+use crate::link::streams::{self, Stream};
 use crate::params::ParamSet;
 
 use super::vehicle::{Mode, StepResult, Vehicle};
@@ -52,10 +52,7 @@ impl Scheduler {
     /// New SR_* rates; each stream keeps its next-due time.
     pub fn set_rates(&mut self, params: &ParamSet) {
         for (hz, id) in self.rates_hz.iter_mut().zip(STREAMS) {
-            *hz = match rate_param(id) {
-                Some(name) => params.num(name),
-                None => 1.0, // HEARTBEAT
-            };
+            *hz = Stream::from_id(id).map_or(0.0, |s| s.configured_hz(params));
         }
     }
 

@@ -35,10 +35,13 @@ pub struct StreamSpec {
     pub id: u32,
     /// MAVLink message name
     pub name: &'static str,
-    /// the parameter that sets the rate (Hz); `None`: always 1 Hz
-    /// (HEARTBEAT, MISSION_CURRENT, HOME_POSITION)
+    /// the parameter that sets the rate (Hz); `None`: always
+    /// [`FIXED_RATE_HZ`] (HEARTBEAT, MISSION_CURRENT, HOME_POSITION)
     pub rate_param: Option<&'static str>,
 }
+
+/// The rate of the streams no parameter sets.
+pub const FIXED_RATE_HZ: f64 = 1.0;
 
 const fn row<D: MessageData>(rate_param: Option<&'static str>) -> StreamSpec {
     StreamSpec {
@@ -93,6 +96,13 @@ impl Stream {
 
     pub const fn rate_param(self) -> Option<&'static str> {
         self.spec().rate_param
+    }
+
+    /// The rate `params` gives the stream: its SR_* parameter, or
+    /// [`FIXED_RATE_HZ`].
+    pub fn configured_hz(self, params: &crate::params::ParamSet) -> f64 {
+        self.rate_param()
+            .map_or(FIXED_RATE_HZ, |name| params.num(name))
     }
 
     /// The stream that sends message `id`.

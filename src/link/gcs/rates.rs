@@ -49,6 +49,11 @@ impl LinkRates {
         self.requests.remove(&link).map(|_| self.fastest())
     }
 
+    /// The rate `link` asked for `stream`, if it asked.
+    pub(super) fn requested(&self, link: Source, stream: Stream) -> Option<f64> {
+        self.requests.get(&link).and_then(|r| r.get(stream))
+    }
+
     /// Per stream, the fastest rate any link asks.
     pub(super) fn fastest(&self) -> RateRequests {
         RateRequests::fastest(self.requests.values())
@@ -64,11 +69,7 @@ impl LinkRates {
         sr_hz: f64,
         produced_hz: f64,
     ) -> bool {
-        let wanted = self
-            .requests
-            .get(&link)
-            .and_then(|r| r.get(stream))
-            .unwrap_or(sr_hz);
+        let wanted = self.requested(link, stream).unwrap_or(sr_hz);
         if wanted >= produced_hz {
             return true;
         }

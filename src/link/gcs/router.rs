@@ -55,6 +55,16 @@ pub enum Routed {
     /// `stream` (`None`: back to its SR_* parameter). Not a parameter
     /// change and not saved.
     LinkRate { stream: Stream, hz: Option<f64> },
+    /// MAV_CMD_GET_MESSAGE_INTERVAL for `message_id`, or
+    /// MAV_CMD_REQUEST_MESSAGE of MESSAGE_INTERVAL (param2 the id), which
+    /// supersedes it: answered by the link with the requesting link's own
+    /// rate (MESSAGE_INTERVAL, then the COMMAND_ACK of `command` to
+    /// `from`), to that link only.
+    LinkRateQuery {
+        command: apm::MavCmd,
+        message_id: u16,
+        from: (u8, u8),
+    },
     /// MAV_CMD_PREFLIGHT_STORAGE param1 (0 load, 1 save, 2 reset), done by
     /// the `.parm` writer in the same order; its COMMAND_ACK goes to `from`.
     Storage { action: u8, from: (u8, u8) },
@@ -314,6 +324,8 @@ impl Router {
                 let id = p[0];
                 if id == apm::AUTOPILOT_VERSION_DATA::ID as f32 {
                     version()
+                } else if id == apm::MESSAGE_INTERVAL_DATA::ID as f32 {
+                    interval_query(command, p[1], from)
                 } else if id == apm::COMPONENT_METADATA_DATA::ID as f32
                     || id == apm::COMPONENT_INFORMATION_DATA::ID as f32
                 {
@@ -338,6 +350,7 @@ impl Router {
                 }
             }
             C::MAV_CMD_SET_MESSAGE_INTERVAL => self.set_interval(p, from),
+            C::MAV_CMD_GET_MESSAGE_INTERVAL => interval_query(command, p[0], from),
             _ => vec![Routed::Reply(ack(command, R::MAV_RESULT_UNSUPPORTED, from))],
         }
     }
@@ -387,6 +400,23 @@ impl Router {
             Routed::Reply(ack(command, R::MAV_RESULT_ACCEPTED, from)),
             Routed::LinkRate { stream, hz },
         ]
+    }
+}
+
+/// The rate query of `command` for message id `id` (a u16), or DENIED.
+fn interval_query(command: apm::MavCmd, id: f32, from: (u8, u8)) -> Vec<Routed> {
+    if id.fract() == 0.0 && (0.0..=f32::from(u16::MAX)).contains(&id) {
+        vec![Routed::LinkRateQuery {
+            command,
+            message_id: id as u16,
+            from,
+        }]
+    } else {
+        vec![Routed::Reply(ack(
+            command,
+            apm::MavResult::MAV_RESULT_DENIED,
+            from,
+        ))]
     }
 }
 
@@ -778,6 +808,38 @@ mod tests {
             matches!(steps.as_slice(), [Routed::Vehicle(_)]),
             "{steps:?}"
         );
+    }
+
+    #[test]
+    #[allow(deprecated)] // GET_MESSAGE_INTERVAL: superseded, still sent
+    fn message_interval_queries_go_to_the_link_and_bad_ids_are_denied() {
+        let mut r = router();
+        let attitude = apm::ATTITUDE_DATA::ID as f32;
+        let get = apm::MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL;
+        let request = apm::MavCmd::MAV_CMD_REQUEST_MESSAGE;
+        let interval = apm::MESSAGE_INTERVAL_DATA::ID as f32;
+        for (command, p) in [
+            (get, [attitude, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            (request, [interval, attitude, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        ] {
+            let steps = handle(&mut r, command_long(command, p));
+            assert!(
+                matches!(steps.as_slice(), [Routed::LinkRateQuery { command: c, message_id, from }]
+                    if *c == command && u32::from(*message_id) == apm::ATTITUDE_DATA::ID && *from == GCS),
+                "{command:?}: {steps:?}"
+            );
+        }
+        for bad in [-1.0, 0.5, 70_000.0, f32::NAN] {
+            let replies = only_replies(handle(
+                &mut r,
+                command_long(get, [bad, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            ));
+            assert_eq!(
+                the_ack(&replies[0]).result,
+                apm::MavResult::MAV_RESULT_DENIED,
+                "{bad}"
+            );
+        }
     }
 
     #[test]

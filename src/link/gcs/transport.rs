@@ -204,7 +204,9 @@ impl RouterPorts {
                 }
                 Routed::Mission(plan) => self.inbox.put_mission(plan),
                 // the link's own (see `dispatch`)
-                Routed::LinkRate { .. } | Routed::SetupSigning(_) => {}
+                Routed::LinkRate { .. }
+                | Routed::LinkRateQuery { .. }
+                | Routed::SetupSigning(_) => {}
             }
         }
     }
@@ -503,6 +505,48 @@ impl Hub {
         self.set_fastest(fastest);
     }
 
+    /// A rate query (`command`: GET_MESSAGE_INTERVAL, or REQUEST_MESSAGE of
+    /// MESSAGE_INTERVAL) from `link`, sent by `sender`: the rate that link
+    /// gets — its own request, or the stream's configured rate — as
+    /// MESSAGE_INTERVAL (µs; -1 stopped, 0 not a stream), then the
+    /// COMMAND_ACK, to that link only.
+    fn answer_interval(
+        &mut self,
+        link: Source,
+        command: apm::MavCmd,
+        message_id: u16,
+        sender: (u8, u8),
+    ) {
+        let interval_us = match Stream::from_id(u32::from(message_id)) {
+            None => 0,
+            Some(s) => {
+                let hz = self
+                    .rates
+                    .requested(link, s)
+                    .unwrap_or_else(|| s.configured_hz(&self.params.current()));
+                if hz > 0.0 {
+                    // at least 1 µs; i32::MAX µs (36 min) for slower ones
+                    (1e6 / hz).round().clamp(1.0, f64::from(i32::MAX)) as i32
+                } else {
+                    -1
+                }
+            }
+        };
+        let answers = [
+            Msg::Std(apm::MavMessage::MESSAGE_INTERVAL(
+                apm::MESSAGE_INTERVAL_DATA {
+                    interval_us,
+                    message_id,
+                },
+            )),
+            ack(command, apm::MavResult::MAV_RESULT_ACCEPTED, sender),
+        ];
+        for m in &answers {
+            let bytes: Arc<[u8]> = self.encode(m).into();
+            self.send_to(bytes, |_, l| l == link);
+        }
+    }
+
     /// A link that is gone takes its rate requests with it.
     fn forget(&mut self, link: Source) {
         if let Some(fastest) = self.rates.forget(link) {
@@ -660,6 +704,11 @@ fn dispatch(hub: &mut Hub, ports: &RouterPorts, from: Source, check: Check, step
         match step {
             Routed::LinkRate { stream, hz } => hub.request_rate(from, stream, hz),
             Routed::SetupSigning(data) => hub.setup_signing(from, check, &data),
+            Routed::LinkRateQuery {
+                command,
+                message_id,
+                from: sender,
+            } => hub.answer_interval(from, command, message_id, sender),
             other => rest.push(other),
         }
     }
