@@ -190,7 +190,7 @@ fn print_connect_help(s: &Session, args: &VehicleArgs) {
 /// in/out, drops).
 pub fn status_line(s: &StatusSnapshot, link: &LinkStats) -> String {
     format!(
-        " t {:8.2} s  {:8}{}  α {:6.2}°  β {:6.2}°  p_s {:7.2}°/s  V {:6.1} m/s  h {:7.1} m  link {} GCS ({} in/{} out, {} dropped)  overruns {}",
+        " t {:8.2} s  {:8}{}  α {:6.2}°  β {:6.2}°  p_s {:7.2}°/s  V {:6.1} m/s  h {:7.1} m  link {} GCS ({} in/{} out, {} dropped, {} refused by signing)  overruns {}",
         s.time_s,
         s.mode.unwrap_or("-"),
         if s.armed { "" } else { " (disarmed)" },
@@ -203,6 +203,7 @@ pub fn status_line(s: &StatusSnapshot, link: &LinkStats) -> String {
         link.frames_in.load(Ordering::Relaxed),
         link.frames_out.load(Ordering::Relaxed),
         link.dropped_out.load(Ordering::Relaxed),
+        link.signing_refused.load(Ordering::Relaxed),
         s.overruns
     )
 }
@@ -326,6 +327,7 @@ mod status_tests {
         let link = LinkStats::default();
         link.gcs_seen.store(2, Ordering::Relaxed);
         link.frames_in.store(17, Ordering::Relaxed);
+        link.signing_refused.store(3, Ordering::Relaxed);
         let line = status_line(&s, &link);
         for part in [
             "AERO",
@@ -334,6 +336,7 @@ mod status_tests {
             "p_s   12.00°/s",
             "link 2 GCS",
             "17 in",
+            "3 refused by signing",
         ] {
             assert!(line.contains(part), "{part:?} missing from {line:?}");
         }

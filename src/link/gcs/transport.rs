@@ -657,7 +657,13 @@ async fn run(
                 if let Some(stream) = a {
                     hub.drop_closed_clients();
                     if hub.clients.len() >= MAX_TCP_CLIENTS {
-                        tokio::spawn(refuse_client(stream, hub.refusals.note()));
+                        // encoded here: signed like every other frame
+                        let text = format!("refused: {MAX_TCP_CLIENTS} TCP clients at most");
+                        let bytes: Vec<u8> = statustext(apm::MavSeverity::MAV_SEVERITY_ERROR, &text)
+                            .iter()
+                            .flat_map(|m| hub.encode(m))
+                            .collect();
+                        tokio::spawn(refuse_client(stream, text, bytes, hub.refusals.note()));
                         continue;
                     }
                     let (tx, rx) = mpsc::channel(CLIENT_QUEUE);
@@ -782,20 +788,17 @@ where
     }
 }
 
-/// Tells a client past [`MAX_TCP_CLIENTS`] why, then closes it.
-async fn refuse_client(mut stream: tokio::net::TcpStream, log: bool) {
+/// Tells a client past [`MAX_TCP_CLIENTS`] why (`text`, as the frames
+/// `bytes`), then closes it.
+async fn refuse_client(mut stream: tokio::net::TcpStream, text: String, bytes: Vec<u8>, log: bool) {
     let peer = stream
         .peer_addr()
         .map_or_else(|_| "?".to_string(), |a| a.to_string());
-    let text = format!("refused: {MAX_TCP_CLIENTS} TCP clients at most");
     if log {
         tracing::warn!("TCP client {peer} {text}");
     }
-    for m in statustext(apm::MavSeverity::MAV_SEVERITY_ERROR, &text) {
-        let bytes = dialect::encode_v2(&m, 0);
-        if stream.write_all(&bytes).await.is_err() {
-            return;
-        }
+    if stream.write_all(&bytes).await.is_err() {
+        return;
     }
     let _ = stream.shutdown().await;
 }
