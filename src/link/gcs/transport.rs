@@ -444,6 +444,11 @@ impl Hub {
             tracing::info!("{text} (SETUP_SIGNING from link {link:?})");
             apm::MavSeverity::MAV_SEVERITY_NOTICE
         } else {
+            // counted; one line and one STATUSTEXT per episode, as any refusal
+            self.stats.signing_refused.fetch_add(1, Ordering::Relaxed);
+            if !self.signing_refusals.refused(link, Instant::now()) {
+                return;
+            }
             tracing::warn!("{text} (link {link:?})");
             apm::MavSeverity::MAV_SEVERITY_WARNING
         };
