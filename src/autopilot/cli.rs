@@ -67,6 +67,13 @@ pub struct VehicleArgs {
     /// are skipped with a warning otherwise).
     #[arg(long)]
     pub strict: bool,
+    /// MAVLink 2 signing key: a file holding the 32-byte secret as 64 hex
+    /// characters (all zeros: signing off). With a key, unsigned or wrongly
+    /// signed commands, parameter and mission messages and setpoints are
+    /// refused and every frame sent is signed; SETUP_SIGNING over a signed
+    /// link replaces the key and rewrites this file.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
 }
 
 impl VehicleArgs {
@@ -79,6 +86,7 @@ impl VehicleArgs {
             udp_out: self.udp_out.clone(),
             tcp_bind: Some(SocketAddr::new(self.tcp_host, self.tcp_port)),
             strict_params: self.strict,
+            signing_key: self.signing_key.clone(),
         }
     }
 }
@@ -182,7 +190,7 @@ fn print_connect_help(s: &Session, args: &VehicleArgs) {
 /// in/out, drops).
 pub fn status_line(s: &StatusSnapshot, link: &LinkStats) -> String {
     format!(
-        " t {:8.2} s  {:8}{}  α {:6.2}°  β {:6.2}°  p_s {:7.2}°/s  V {:6.1} m/s  h {:7.1} m  link {} GCS ({} in/{} out, {} dropped)  overruns {}",
+        " t {:8.2} s  {:8}{}  α {:6.2}°  β {:6.2}°  p_s {:7.2}°/s  V {:6.1} m/s  h {:7.1} m  link {} GCS ({} in/{} out, {} dropped, {} refused by signing)  overruns {}",
         s.time_s,
         s.mode.unwrap_or("-"),
         if s.armed { "" } else { " (disarmed)" },
@@ -195,6 +203,7 @@ pub fn status_line(s: &StatusSnapshot, link: &LinkStats) -> String {
         link.frames_in.load(Ordering::Relaxed),
         link.frames_out.load(Ordering::Relaxed),
         link.dropped_out.load(Ordering::Relaxed),
+        link.signing_refused.load(Ordering::Relaxed),
         s.overruns
     )
 }
@@ -318,6 +327,7 @@ mod status_tests {
         let link = LinkStats::default();
         link.gcs_seen.store(2, Ordering::Relaxed);
         link.frames_in.store(17, Ordering::Relaxed);
+        link.signing_refused.store(3, Ordering::Relaxed);
         let line = status_line(&s, &link);
         for part in [
             "AERO",
@@ -326,6 +336,7 @@ mod status_tests {
             "p_s   12.00°/s",
             "link 2 GCS",
             "17 in",
+            "3 refused by signing",
         ] {
             assert!(line.contains(part), "{part:?} missing from {line:?}");
         }
