@@ -244,6 +244,7 @@ impl Ideal {
             effectors: EffectorPositions::default(),
             thrust_n: c.thrust_n,
             wind_ned_mps,
+            disturbance: Default::default(),
         }
     }
 

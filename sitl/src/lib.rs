@@ -31,6 +31,7 @@ pub mod sensors;
 pub mod six_dof;
 pub mod state;
 pub mod trim;
+pub mod turbulence;
 
 pub use aero::{coefficients, AeroCoefficients, AeroInput};
 /// The shared crate's airframe module (file types and validation), as `backstep_sitl::airframe`.
@@ -41,10 +42,11 @@ pub use backstep_airframe::{
 };
 pub use ideal::IdealState;
 pub use options::{
-    apply_sim_option, sim_option_value, FaultKind, FaultSpec, NoiseOptions, PlantOptions,
-    SensorChannel, SimOptionError, SimOptionSpec, SimParamSet, SIM_OPTIONS,
+    apply_sim_option, sim_option_value, FaultKind, FaultSpec, GustAxis, GustSpec, NoiseOptions,
+    PlantOptions, SensorChannel, SimOptionError, SimOptionSpec, SimParamSet, TurbulenceLevel,
+    TurbulenceSpec, SIM_OPTIONS,
 };
 pub use plant::{Plant, PlantError, SensorReadings, StateDerivative};
 pub use six_dof::PhysicsSwitches;
-pub use state::{AirData, AircraftState, EffectorPositions};
+pub use state::{AirData, AirDisturbance, AircraftState, EffectorPositions};
 pub use trim::{trim, TrimCondition, TrimError, TrimPoint};

@@ -1,4 +1,5 @@
-//! Plant options a user tunes (noise, seed, faults, delay, wind, rates) and their
+//! Plant options a user tunes (noise, seed, faults, delay, wind, turbulence, gusts,
+//! rates) and their
 //! one declarative table [`SIM_OPTIONS`], from which the autopilot publishes SIM_*
 //! MAVLink parameters without keeping a second list.
 
@@ -120,7 +121,10 @@ pub struct FaultSpec {
     pub magnitude: f64,
 }
 
-/// Plant configuration. `Default` = noiseless, 20 ms delay, sensor dynamics on, 1 kHz.
+pub use crate::turbulence::{GustAxis, GustSpec, TurbulenceLevel, TurbulenceSpec};
+
+/// Plant configuration. `Default` = noiseless, 20 ms delay, sensor dynamics on, 1 kHz,
+/// still air.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantOptions {
     /// RK4 rate (Hz); ≥ 10 kHz for the paper runs on the ideal model.
@@ -134,6 +138,10 @@ pub struct PlantOptions {
     /// Constant wind (NED, m/s, the velocity of the air mass).
     pub wind_ned_mps: [f64; 3],
     pub fault: Option<FaultSpec>,
+    /// Dryden turbulence (6-DOF only), seeded from `seed` on its own stream.
+    pub turbulence: Option<TurbulenceSpec>,
+    /// A discrete 1 − cos gust (6-DOF only).
+    pub gust: Option<GustSpec>,
 }
 
 impl Default for PlantOptions {
@@ -146,6 +154,8 @@ impl Default for PlantOptions {
             computer_delay_s: 0.02,
             wind_ned_mps: [0.0; 3],
             fault: None,
+            turbulence: None,
+            gust: None,
         }
     }
 }
@@ -330,6 +340,54 @@ pub const SIM_OPTIONS: &[SimOptionSpec] = &[
         "deg|deg/s|m/s|m",
         "Spike size in the sensor's display units",
     ),
+    opt(
+        "SIM_TURB",
+        0.0,
+        0.0,
+        3.0,
+        "",
+        "Dryden turbulence (MIL-F-8785C) at the flight's altitude: 0 off, 1 light, 2 moderate, 3 severe",
+    ),
+    opt(
+        "SIM_TURB_SCALE",
+        1.0,
+        0.0,
+        10.0,
+        "",
+        "Multiplier on the turbulence intensities (1 = the spec's)",
+    ),
+    opt(
+        "SIM_GUST_AXIS",
+        0.0,
+        0.0,
+        6.0,
+        "",
+        "1-cos gust axis: 0 none, 1 body x, 2 body y, 3 body z, 4 north, 5 east, 6 down",
+    ),
+    opt(
+        "SIM_GUST_START",
+        0.0,
+        0.0,
+        1.0e6,
+        "s",
+        "Gust start (sim time)",
+    ),
+    opt(
+        "SIM_GUST_LEN",
+        100.0,
+        1.0,
+        1.0e4,
+        "m",
+        "Gust length d_m: distance flown to the peak (the pulse lasts 2 d_m)",
+    ),
+    opt(
+        "SIM_GUST_MAG",
+        0.0,
+        -100.0,
+        100.0,
+        "m/s",
+        "Gust peak V_m: air velocity along the axis (+z body lowers alpha)",
+    ),
 ];
 
 /// Why a SIM_* value was refused.
@@ -356,8 +414,8 @@ pub fn sim_option_index(name: &str) -> Option<usize> {
 }
 
 /// Values of every SIM_* option, aligned with [`SIM_OPTIONS`]. Unlike [`PlantOptions`]
-/// it keeps the fault fields while no fault is selected, so a user can set up a fault's
-/// start, duration and magnitude first and arm it last.
+/// it keeps the fault, turbulence and gust fields while none is selected, so a user can
+/// set up a fault's (or a gust's) start, duration and magnitude first and arm it last.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimParamSet {
     values: Vec<f64>,
@@ -409,6 +467,16 @@ impl SimParamSet {
             put("SIM_FAULT_DUR", f.duration_s);
             put("SIM_FAULT_MAG", f.magnitude);
         }
+        if let Some(t) = &opts.turbulence {
+            put("SIM_TURB", t.level.code() as f64);
+            put("SIM_TURB_SCALE", t.intensity_scale);
+        }
+        if let Some(g) = &opts.gust {
+            put("SIM_GUST_AXIS", g.axis.code() as f64);
+            put("SIM_GUST_START", g.start_s);
+            put("SIM_GUST_LEN", g.length_m);
+            put("SIM_GUST_MAG", g.magnitude_mps);
+        }
         s
     }
 
@@ -445,7 +513,12 @@ impl SimParamSet {
         }
         let integer = matches!(
             name,
-            "SIM_SEED" | "SIM_SENS_DYN" | "SIM_FAULT_SENS" | "SIM_FAULT_TYPE"
+            "SIM_SEED"
+                | "SIM_SENS_DYN"
+                | "SIM_FAULT_SENS"
+                | "SIM_FAULT_TYPE"
+                | "SIM_TURB"
+                | "SIM_GUST_AXIS"
         );
         if integer && value.fract() != 0.0 {
             return Err(SimOptionError::NotInteger {
@@ -498,6 +571,18 @@ impl SimParamSet {
             computer_delay_s: v("SIM_DELAY"),
             wind_ned_mps: [v("SIM_WIND_N"), v("SIM_WIND_E"), v("SIM_WIND_D")],
             fault,
+            turbulence: TurbulenceLevel::from_code(v("SIM_TURB") as u32).map(|level| {
+                TurbulenceSpec {
+                    level,
+                    intensity_scale: v("SIM_TURB_SCALE"),
+                }
+            }),
+            gust: GustAxis::from_code(v("SIM_GUST_AXIS") as u32).map(|axis| GustSpec {
+                axis,
+                start_s: v("SIM_GUST_START"),
+                length_m: v("SIM_GUST_LEN"),
+                magnitude_mps: v("SIM_GUST_MAG"),
+            }),
         }
     }
 }

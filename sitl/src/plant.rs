@@ -9,6 +9,7 @@ use crate::sensors::{
 use crate::six_dof::{BodyState, PhysicsSwitches, SixDof};
 use crate::state::{AirData, AircraftState};
 use crate::trim::{trim, TrimCondition, TrimError, TrimPoint};
+use crate::turbulence::{Disturbances, TurbulenceError};
 use backstep_airframe::{isa, speed_of_sound_mps, ActuatorCommands, Airframe, AirframeKind};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -56,6 +57,8 @@ pub enum PlantError {
         kind: AirframeKind,
         what: &'static str,
     },
+    #[error("turbulence: {0}")]
+    Turbulence(#[from] TurbulenceError),
 }
 
 /// Time derivative of every state at the current instant (for fixed-point checks).
@@ -139,6 +142,8 @@ pub struct Plant {
     fault_held: Option<[f64; 3]>,
     /// `af.aero.alpha_valid_range_rad()`.
     alpha_valid_range_rad: (f64, f64),
+    /// Turbulence and gusts (6-DOF only); `None` when both are off.
+    disturbances: Option<Box<Disturbances>>,
 }
 
 fn validate_options(o: &PlantOptions) -> Result<(), PlantError> {
@@ -189,6 +194,26 @@ fn validate_options(o: &PlantOptions) -> Result<(), PlantError> {
             return bad(field, "must be finite".to_string());
         }
     }
+    if let Some(t) = &o.turbulence {
+        if !(t.intensity_scale.is_finite() && t.intensity_scale >= 0.0) {
+            return bad(
+                "turbulence.intensity_scale",
+                format!("must be finite and >= 0, got {}", t.intensity_scale),
+            );
+        }
+    }
+    if let Some(g) = &o.gust {
+        if !(g.start_s.is_finite()
+            && g.length_m.is_finite()
+            && g.length_m > 0.0
+            && g.magnitude_mps.is_finite())
+        {
+            return bad(
+                "gust",
+                format!("start, length (> 0) and magnitude must be finite, got {g:?}"),
+            );
+        }
+    }
     if let Some(f) = &o.fault {
         if !(f.start_s.is_finite()
             && f.duration_s.is_finite()
@@ -202,6 +227,36 @@ fn validate_options(o: &PlantOptions) -> Result<(), PlantError> {
         }
     }
     Ok(())
+}
+
+/// The reduced model flies at a frozen airspeed and flow angles that are its states:
+/// it has no air-relative velocity for turbulence to perturb, so it refuses it rather
+/// than ignoring it.
+fn refuse_disturbances_on_ideal(af: &Airframe, o: &PlantOptions) -> Result<(), PlantError> {
+    if af.kind == AirframeKind::Ideal && (o.turbulence.is_some() || o.gust.is_some()) {
+        return Err(PlantError::Unsupported {
+            kind: AirframeKind::Ideal,
+            what: "turbulence and gusts (SIM_TURB, SIM_GUST_AXIS): the reduced model has no \
+                   air-relative velocity to perturb; fly a 6-DOF airframe",
+        });
+    }
+    Ok(())
+}
+
+/// The disturbance model `o` asks for, at `altitude_m`.
+fn build_disturbances(
+    af: &Airframe,
+    o: &PlantOptions,
+    altitude_m: f64,
+) -> Result<Option<Box<Disturbances>>, PlantError> {
+    Ok(Disturbances::new(
+        o.turbulence,
+        o.gust,
+        altitude_m,
+        af.geometry.b_ref_m,
+        o.seed,
+    )?
+    .map(Box::new))
 }
 
 fn delay_steps(opts: &PlantOptions) -> usize {
@@ -221,10 +276,12 @@ impl Plant {
         cond: &TrimCondition,
     ) -> Result<Plant, PlantError> {
         validate_options(&opts)?;
+        refuse_disturbances_on_ideal(&af, &opts)?;
         let trim = trim(&af, cond)?;
+        let disturbances = build_disturbances(&af, &opts, trim.altitude_m)?;
         let dt_s = 1.0 / opts.physics_hz;
         let wind = Vector3::from(opts.wind_ned_mps);
-        let model = match af.kind {
+        let mut model = match af.kind {
             AirframeKind::SixDof => Model::SixDof(Box::new(SixDof::new(
                 &af,
                 &trim,
@@ -248,7 +305,12 @@ impl Plant {
                 Model::Ideal(Box::new(Ideal::new(&af, condition, state)))
             }
         };
+        if let (Model::SixDof(m), Some(d)) = (&mut model, &disturbances) {
+            m.disturbance = d.now();
+            m.refresh(&af, wind);
+        }
         let mut plant = Plant {
+            disturbances,
             sensors: SensorDynamics::new(&af.sensors, dt_s, &SensorSignals::default()),
             alpha_valid_range_rad: af.aero.alpha_valid_range_rad(),
             bias: SensorBias::new(&opts.noise),
@@ -273,7 +335,18 @@ impl Plant {
     pub fn step(&mut self, cmd: &ActuatorCommands) {
         let wind = self.truth.wind_ned_mps;
         match &mut self.model {
-            Model::SixDof(m) => m.step(&self.af, cmd, wind, self.dt_s),
+            Model::SixDof(m) => {
+                let disturbance_end = match &mut self.disturbances {
+                    None => Default::default(),
+                    Some(d) => d.advance(
+                        m.derivative_now.air.airspeed_mps,
+                        self.dt_s,
+                        self.time_base_s + (self.steps_since_base + 1) as f64 * self.dt_s,
+                        &UnitQuaternion::new_unchecked(m.state.attitude),
+                    ),
+                };
+                m.step(&self.af, cmd, wind, disturbance_end, self.dt_s);
+            }
             Model::Ideal(m) => m.step(&self.af, &cmd.omega_dot_stab_radps2, self.dt_s),
         }
         self.steps_since_base += 1;
@@ -445,6 +518,23 @@ impl Plant {
     /// [`PlantError::InvalidOption`]; the plant is unchanged on error.
     pub fn set_options(&mut self, opts: PlantOptions) -> Result<(), PlantError> {
         validate_options(&opts)?;
+        refuse_disturbances_on_ideal(&self.af, &opts)?;
+        let disturbances_changed = opts.turbulence != self.opts.turbulence
+            || opts.gust != self.opts.gust
+            || opts.seed != self.opts.seed;
+        if disturbances_changed {
+            // Rebuilt at the current altitude, the turbulence restarting in its
+            // stationary distribution (a jump, like a new wind) and the gust waiting for
+            // its start time again.
+            self.disturbances = build_disturbances(&self.af, &opts, self.truth.altitude_m())?;
+            if let Model::SixDof(m) = &mut self.model {
+                m.disturbance = self
+                    .disturbances
+                    .as_ref()
+                    .map(|d| d.now())
+                    .unwrap_or_default();
+            }
+        }
         if opts.physics_hz != self.opts.physics_hz {
             self.time_base_s = self.time_s();
             self.steps_since_base = 0;
@@ -473,6 +563,16 @@ impl Plant {
         self.fault_held = None;
         self.update_fault_hold();
         Ok(())
+    }
+
+    /// Turbulence and gusts acting now (zero when off).
+    pub fn disturbance(&self) -> crate::state::AirDisturbance {
+        self.truth.disturbance
+    }
+
+    /// The turbulence generator, when turbulence is on.
+    pub fn turbulence(&self) -> Option<&crate::turbulence::Dryden> {
+        self.disturbances.as_ref().and_then(|d| d.turbulence())
     }
 
     /// True when α is outside the airframe's real data (e.g. above 30° for gam).

@@ -10,7 +10,7 @@
 
 use crate::actuators::{DelayLine, Engine, SurfaceActuator};
 use crate::aero::{body_force_coefficients, AeroInput, TablesAt};
-use crate::state::{AirData, AircraftState, EffectorPositions};
+use crate::state::{AirData, AirDisturbance, AircraftState, EffectorPositions};
 use crate::trim::TrimPoint;
 use backstep_airframe::{density_gradient_kgm4, isa, ActuatorCommands, Airframe};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
@@ -110,6 +110,8 @@ pub struct Forcing {
     pub effectors: EffectorPositions,
     pub thrust_n: f64,
     pub wind_ned_mps: Vector3<f64>,
+    /// Turbulence and gusts on top of the wind (zero when off).
+    pub disturbance: AirDisturbance,
     pub air: LocalDensity,
 }
 
@@ -150,7 +152,7 @@ impl RigidBody {
         let r = rotation.matrix();
         let (v, omega) = (s.velocity_body_mps, s.omega_body_radps);
         let wind_body = r.tr_mul(&f.wind_ned_mps);
-        let v_air = v - wind_body;
+        let v_air = v - wind_body - f.disturbance.velocity_body_mps;
         let air = AirData::of(&v_air);
         let m = self.mass_kg;
 
@@ -177,12 +179,14 @@ impl RigidBody {
             let half_b_over_v = g.b_ref_m / (2.0 * vt);
             let half_c_over_v = g.c_ref_m / (2.0 * vt);
             let e = &f.effectors;
+            // The rate terms see the rates relative to the air, ω − ω_g.
+            let omega_air = omega - f.disturbance.omega_body_radps;
             let mut input = AeroInput {
                 alpha_rad: air.alpha_rad,
                 beta_rad: air.beta_rad,
-                p_hat: omega.x * half_b_over_v,
-                q_hat: omega.y * half_c_over_v,
-                r_hat: omega.z * half_b_over_v,
+                p_hat: omega_air.x * half_b_over_v,
+                q_hat: omega_air.y * half_c_over_v,
+                r_hat: omega_air.z * half_b_over_v,
                 alphadot_hat: 0.0,
                 betadot_hat: 0.0,
                 elevator_rad: e.elevator_rad,
@@ -198,7 +202,10 @@ impl RigidBody {
             };
 
             // α̇ and β̇ from the air-relative acceleration without their own terms
-            // (constant NED wind seen from rotating axes: + ω × w_body). With
+            // (constant NED wind seen from rotating axes: + ω × w_body). The
+            // disturbance's own rate of change is left out: its gradient along the
+            // airframe enters as ω_g (MIL-F-8785C), and the derivative of a Dryden
+            // velocity holds white noise that would make α̇ depend on the step. With
             // ∂α/∂v_air = (−w, 0, u)/(u² + w²), ∂β/∂v_air = (−u v, u² + w², −w v)/(V² √(u² + w²))
             // and the accelerations per unit α̇ and β̇ along (sin α, 0, −cos α) and e_y,
             // the two linear equations decouple.
@@ -278,6 +285,8 @@ pub struct SixDof {
     pub delay: DelayLine,
     /// The ISA linearised around the current altitude.
     air_now: LocalDensity,
+    /// Turbulence and gusts now (zero when off).
+    pub disturbance: AirDisturbance,
     /// The derivative at the current state, effectors, thrust and wind: the next step's
     /// first RK4 stage, the accelerometer's reading and the truth's air data.
     pub derivative_now: BodyDerivative,
@@ -311,6 +320,7 @@ impl SixDof {
             engine: Engine::new(af.engine, c.throttle * af.engine.max_thrust_n, dt_s),
             delay: DelayLine::new(delay_steps, *c),
             air_now: LocalDensity::isa_at(trim.altitude_m),
+            disturbance: AirDisturbance::default(),
             derivative_now: BodyDerivative::default(),
             euler_rad: (0.0, 0.0, 0.0),
         };
@@ -334,18 +344,21 @@ impl SixDof {
             effectors: self.effectors(),
             thrust_n: self.engine.thrust_n,
             wind_ned_mps,
+            disturbance: self.disturbance,
             air: self.air_now,
         };
         self.derivative_now = self.body.derivative(af, &self.state, &forcing);
         self.euler_rad = UnitQuaternion::new_unchecked(self.state.attitude).euler_angles();
     }
 
-    /// One physics step with `cmd` arriving at its start.
+    /// One physics step with `cmd` arriving at its start; the disturbance goes from
+    /// `self.disturbance` to `disturbance_end` linearly over the step.
     pub fn step(
         &mut self,
         af: &Airframe,
         cmd: &ActuatorCommands,
         wind_ned_mps: Vector3<f64>,
+        disturbance_end: AirDisturbance,
         dt_s: f64,
     ) {
         let applied = self.delay.push(*cmd);
@@ -353,7 +366,8 @@ impl SixDof {
         let (aileron_mid, aileron_end) = self.aileron.step_normalised(applied.aileron_norm);
         let (rudder_mid, rudder_end) = self.rudder.step_normalised(applied.rudder_norm);
         let (thrust_mid, thrust_end) = self.engine.step(applied.throttle);
-        let forcing = |elevator_rad, aileron_rad, rudder_rad, thrust_n| Forcing {
+        let disturbance_mid = self.disturbance.midway(&disturbance_end);
+        let forcing = |elevator_rad, aileron_rad, rudder_rad, thrust_n, disturbance| Forcing {
             effectors: EffectorPositions {
                 elevator_rad,
                 aileron_rad,
@@ -361,16 +375,30 @@ impl SixDof {
             },
             thrust_n,
             wind_ned_mps,
+            disturbance,
             air: self.air_now,
         };
         self.state = self.body.rk4_step(
             af,
             &self.state,
             &self.derivative_now,
-            &forcing(elevator_mid, aileron_mid, rudder_mid, thrust_mid),
-            &forcing(elevator_end, aileron_end, rudder_end, thrust_end),
+            &forcing(
+                elevator_mid,
+                aileron_mid,
+                rudder_mid,
+                thrust_mid,
+                disturbance_mid,
+            ),
+            &forcing(
+                elevator_end,
+                aileron_end,
+                rudder_end,
+                thrust_end,
+                disturbance_end,
+            ),
             dt_s,
         );
+        self.disturbance = disturbance_end;
         self.refresh(af, wind_ned_mps);
     }
 
@@ -384,6 +412,7 @@ impl SixDof {
             effectors: self.effectors(),
             thrust_n: self.engine.thrust_n,
             wind_ned_mps,
+            disturbance: self.disturbance,
         }
     }
 

@@ -61,6 +61,26 @@ impl AirData {
     }
 }
 
+/// The air's motion relative to the mean wind at the c.g., as the aerodynamics sees it
+/// (turbulence and gusts, `turbulence.rs`): a velocity in body axes, subtracted from
+/// the aircraft's air-relative velocity, and angular rates subtracted from the body
+/// rates in the aerodynamic rate terms. Zero in still or constant wind.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AirDisturbance {
+    pub velocity_body_mps: Vector3<f64>,
+    pub omega_body_radps: Vector3<f64>,
+}
+
+impl AirDisturbance {
+    /// The mean of two disturbances (the middle of a physics step).
+    pub fn midway(&self, other: &AirDisturbance) -> AirDisturbance {
+        AirDisturbance {
+            velocity_body_mps: (self.velocity_body_mps + other.velocity_body_mps) * 0.5,
+            omega_body_radps: (self.omega_body_radps + other.omega_body_radps) * 0.5,
+        }
+    }
+}
+
 /// True state. Flat earth, NED navigation frame, body axes x forward, y right, z down.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AircraftState {
@@ -77,6 +97,8 @@ pub struct AircraftState {
     pub thrust_n: f64,
     /// The (constant) wind the air-relative accessors subtract.
     pub wind_ned_mps: Vector3<f64>,
+    /// Turbulence and gusts on top of the wind, also subtracted.
+    pub disturbance: AirDisturbance,
 }
 
 impl AircraftState {
@@ -90,12 +112,15 @@ impl AircraftState {
             effectors: EffectorPositions::default(),
             thrust_n: 0.0,
             wind_ned_mps,
+            disturbance: AirDisturbance::default(),
         }
     }
 
-    /// Air-relative velocity in body axes (ground velocity minus wind).
+    /// Air-relative velocity in body axes (ground velocity minus wind, turbulence and gusts).
     pub fn air_velocity_body_mps(&self) -> Vector3<f64> {
-        self.velocity_body_mps - self.attitude.inverse_transform_vector(&self.wind_ned_mps)
+        self.velocity_body_mps
+            - self.attitude.inverse_transform_vector(&self.wind_ned_mps)
+            - self.disturbance.velocity_body_mps
     }
     pub fn air_data(&self) -> AirData {
         AirData::of(&self.air_velocity_body_mps())
