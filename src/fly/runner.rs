@@ -11,13 +11,13 @@ use std::path::{Path, PathBuf};
 
 use backstep_airframe::ActuatorCommands;
 use backstep_sitl::{
-    Airframe, FaultKind, FaultSpec, NoiseOptions, Plant, PlantOptions, SensorChannel,
-    SensorReadings, TrimCondition, TrimPoint,
+    Airframe, FaultKind, FaultSpec, GustAxis, GustSpec, NoiseOptions, Plant, PlantOptions,
+    SensorChannel, SensorReadings, TrimCondition, TrimPoint, TurbulenceLevel, TurbulenceSpec,
 };
 
 use super::metrics::{columns_of_all, TrimValues};
 use super::record::Record;
-use super::script::{FaultSensor, FaultType, Script};
+use super::script::{FaultSensor, FaultType, GustAxisToml, Script, TurbulenceLevelToml};
 use super::trace::{Signal, Trace, TraceRecorder, SIGNALS};
 use crate::autopilot::vehicle::Mode;
 use crate::control::{ControlOutput, ControlStatus, Setpoint};
@@ -166,6 +166,31 @@ pub fn setup(script: Script, cli: &[(String, f32)]) -> Result<Setup, SetupError>
             start_s: f.start_s,
             duration_s: f.duration_s,
             magnitude: f.magnitude,
+        });
+    }
+    if let Some(t) = p.turbulence {
+        o.turbulence = Some(TurbulenceSpec {
+            level: match t.level {
+                TurbulenceLevelToml::Light => TurbulenceLevel::Light,
+                TurbulenceLevelToml::Moderate => TurbulenceLevel::Moderate,
+                TurbulenceLevelToml::Severe => TurbulenceLevel::Severe,
+            },
+            intensity_scale: t.intensity_scale,
+        });
+    }
+    if let Some(g) = p.gust {
+        o.gust = Some(GustSpec {
+            axis: match g.axis {
+                GustAxisToml::BodyX => GustAxis::BodyX,
+                GustAxisToml::BodyY => GustAxis::BodyY,
+                GustAxisToml::BodyZ => GustAxis::BodyZ,
+                GustAxisToml::North => GustAxis::North,
+                GustAxisToml::East => GustAxis::East,
+                GustAxisToml::Down => GustAxis::Down,
+            },
+            start_s: g.start_s,
+            length_m: g.length_m,
+            magnitude_mps: g.magnitude_mps,
         });
     }
     // the plant options are parameters too (SIM_*): keep the set in step so

@@ -30,6 +30,8 @@ const SIM_INTEGER_OPTIONS: &[&str] = &[
     "SIM_SENS_DYN",
     "SIM_FAULT_SENS",
     "SIM_FAULT_TYPE",
+    "SIM_TURB",
+    "SIM_GUST_AXIS",
 ];
 
 /// The plant's tunable options (`backstep_sitl::SIM_OPTIONS`) as parameters.

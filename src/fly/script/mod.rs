@@ -109,6 +109,54 @@ pub struct FaultSpecToml {
     pub magnitude: f64,
 }
 
+/// MIL-F-8785C's turbulence intensities (SIM_TURB 1..3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TurbulenceLevelToml {
+    Light,
+    Moderate,
+    Severe,
+}
+
+/// `[plant.turbulence]`: Dryden turbulence at the trim altitude (SIM_TURB,
+/// SIM_TURB_SCALE).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TurbulenceSpecToml {
+    pub level: TurbulenceLevelToml,
+    /// multiplies the spec's intensities
+    #[serde(default = "unit_scale")]
+    pub intensity_scale: f64,
+}
+
+fn unit_scale() -> f64 {
+    1.0
+}
+
+/// The axis of a 1 − cos gust (SIM_GUST_AXIS 1..6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GustAxisToml {
+    BodyX,
+    BodyY,
+    BodyZ,
+    North,
+    East,
+    Down,
+}
+
+/// `[plant.gust]`: a discrete 1 − cos gust (SIM_GUST_*): the air's velocity
+/// along `axis` rises to `magnitude_mps` over `length_m` flown after
+/// `start_s` and falls back over as much again.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GustSpecToml {
+    pub axis: GustAxisToml,
+    pub start_s: f64,
+    pub length_m: f64,
+    pub magnitude_mps: f64,
+}
+
 /// Plant options (SIM_* in the parameter table); unset fields keep the
 /// plant's defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -119,6 +167,8 @@ pub struct PlantSpec {
     pub wind_ned_mps: Option<[f64; 3]>,
     pub noise: Option<NoiseSpec>,
     pub fault: Option<FaultSpecToml>,
+    pub turbulence: Option<TurbulenceSpecToml>,
+    pub gust: Option<GustSpecToml>,
 }
 
 /// The kind of a pass criterion; every criterion is an upper bound `max`.
@@ -283,6 +333,13 @@ physics_hz = 1000
 seed = 3
 [plant.noise]
 alpha_deg = 0.05
+[plant.turbulence]
+level = "moderate"
+[plant.gust]
+axis = "body_z"
+start_s = 2
+length_m = 30
+magnitude_mps = -4
 
 [[segment]]
 signal = "alpha_deg"
@@ -314,8 +371,16 @@ max = 0.5
         assert_eq!(s.loop_hz, Some(400.0));
         assert_eq!(s.plant.seed, Some(3));
         assert_eq!(s.plant.noise.map(|n| n.alpha_deg), Some(0.05));
+        assert_eq!(
+            s.plant.turbulence,
+            Some(TurbulenceSpecToml {
+                level: TurbulenceLevelToml::Moderate,
+                intensity_scale: 1.0
+            })
+        );
+        assert_eq!(s.plant.gust.map(|g| g.axis), Some(GustAxisToml::BodyZ));
         assert_eq!(s.criteria.len(), 1);
-        assert_eq!(s.criteria[0].line, 37);
+        assert_eq!(s.criteria[0].line, 44);
     }
 
     fn err(text: &str) -> ScriptError {
@@ -332,7 +397,7 @@ max = 0.5
     #[test]
     fn an_unknown_field_names_line_and_field() {
         let e = err(&GOOD.replace("amplitude = 30", "amplitud = 30"));
-        assert_eq!(e.line, 34, "{e}");
+        assert_eq!(e.line, 41, "{e}");
         assert_eq!(e.field, "segment[1].amplitud", "{e}");
         assert!(e.message.contains("unknown field"), "{e}");
     }
@@ -348,7 +413,7 @@ max = 0.5
     fn a_bad_value_names_its_segment() {
         let e = err(&GOOD.replace("to = 10\nduration_s = 1", "to = 10\nduration_s = -1"));
         assert_eq!(e.field, "segment[0].duration_s", "{e}");
-        assert_eq!(e.line, 28, "{e}");
+        assert_eq!(e.line, 35, "{e}");
     }
 
     #[test]
@@ -376,6 +441,26 @@ max = 0.5
             .replace("ps_dps", "alpha_deg"));
         assert_eq!(e.field, "segment[1].at_s", "{e}");
         assert!(e.message.contains("before"), "{e}");
+    }
+
+    #[test]
+    fn bad_turbulence_and_gust_fields_are_refused_with_their_line() {
+        let e = err(&GOOD.replace("level = \"moderate\"", "level = \"extreme\""));
+        assert_eq!(e.line, 23, "{e}");
+        assert!(e.message.contains("unknown variant"), "{e}");
+        let e = err(&GOOD.replace("length_m = 30", "length_m = 0"));
+        assert_eq!(
+            (e.line, e.field.as_str()),
+            (27, "plant.gust.length_m"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace(
+            "level = \"moderate\"",
+            "level = \"moderate\"\nintensity_scale = -1",
+        ));
+        assert_eq!(e.field, "plant.turbulence.intensity_scale", "{e}");
+        let e = err(&GOOD.replace("axis = \"body_z\"", "axis = \"up\""));
+        assert!(e.message.contains("unknown variant"), "{e}");
     }
 
     #[test]

@@ -10,8 +10,8 @@ use toml::Spanned;
 use super::build::build_timeline;
 use super::locate::{field_at, line_of, missing_field, Ctx};
 use super::{
-    About, CriterionKind, CriterionSpec, Expect, FaultSpecToml, NoiseSpec, PlantSpec, Quantity,
-    Script, ScriptError, TrimSpec, DEFAULT_SETPOINT_RATE_HZ,
+    About, CriterionKind, CriterionSpec, Expect, FaultSpecToml, GustSpecToml, NoiseSpec, PlantSpec,
+    Quantity, Script, ScriptError, TrimSpec, TurbulenceSpecToml, DEFAULT_SETPOINT_RATE_HZ,
 };
 use crate::fly::timeline::Signal;
 
@@ -69,6 +69,8 @@ struct RawPlant {
     wind_ned_mps: Option<[f64; 3]>,
     noise: Option<Spanned<NoiseSpec>>,
     fault: Option<FaultSpecToml>,
+    turbulence: Option<Spanned<TurbulenceSpecToml>>,
+    gust: Option<Spanned<GustSpecToml>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -207,6 +209,48 @@ pub fn parse(text: &str, file: &str) -> Result<Script, ScriptError> {
             return Err(cx.at(n.span(), "plant.noise", "standard deviations must be ≥ 0"));
         }
     }
+    if let Some(t) = &raw.plant.turbulence {
+        let s = t.get_ref().intensity_scale;
+        if !(s.is_finite() && s >= 0.0) {
+            return Err(cx.at(
+                t.span(),
+                "plant.turbulence.intensity_scale",
+                format!("must be finite and ≥ 0, got {s}"),
+            ));
+        }
+    }
+    if let Some(g) = &raw.plant.gust {
+        let r = g.get_ref();
+        let checks = [
+            (
+                "start_s",
+                r.start_s,
+                r.start_s.is_finite() && r.start_s >= 0.0,
+                "≥ 0",
+            ),
+            (
+                "length_m",
+                r.length_m,
+                r.length_m.is_finite() && r.length_m > 0.0,
+                "> 0",
+            ),
+            (
+                "magnitude_mps",
+                r.magnitude_mps,
+                r.magnitude_mps.is_finite(),
+                "finite",
+            ),
+        ];
+        for (name, v, ok, what) in checks {
+            if !ok {
+                return Err(cx.at(
+                    g.span(),
+                    format!("plant.gust.{name}"),
+                    format!("must be {what}, got {v}"),
+                ));
+            }
+        }
+    }
     let plant = PlantSpec {
         seed: raw.plant.seed,
         sensor_dynamics: raw.plant.sensor_dynamics,
@@ -214,6 +258,8 @@ pub fn parse(text: &str, file: &str) -> Result<Script, ScriptError> {
         wind_ned_mps: raw.plant.wind_ned_mps,
         noise: raw.plant.noise.map(|n| n.into_inner()),
         fault: raw.plant.fault,
+        turbulence: raw.plant.turbulence.map(|t| t.into_inner()),
+        gust: raw.plant.gust.map(|g| g.into_inner()),
     };
     let setpoints_stop_s = raw
         .setpoint_stream
