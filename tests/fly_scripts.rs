@@ -209,3 +209,21 @@ fn a_bad_script_names_file_line_and_field() {
         .to_string();
     assert!(err.contains("bad.toml:11: segment[0].duration_s"), "{err}");
 }
+
+/// Moderate turbulence and a gust: the criteria hold, and the turbulence acts —
+/// holding 12° the error is far above the calm flight's 0.03°, so the plant
+/// options cannot have been dropped on the way.
+#[test]
+fn turbulence() {
+    let o = flies_as_expected("turbulence.toml");
+    let holding = o
+        .results
+        .iter()
+        .find(|r| r.name.contains("holding 12"))
+        .expect("the 12° hold criterion");
+    assert!(
+        holding.measured > 0.2,
+        "α error holding 12° in moderate turbulence: {} deg",
+        holding.measured
+    );
+}

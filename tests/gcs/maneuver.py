@@ -89,6 +89,17 @@ class Script:
             p["SIM_FAULT_START"] = float(f["start_s"])
             p["SIM_FAULT_DUR"] = float(f["duration_s"])
             p["SIM_FAULT_MAG"] = float(f.get("magnitude", 0.0))
+        if "turbulence" in plant:
+            t = plant["turbulence"]
+            p["SIM_TURB"] = float(["light", "moderate", "severe"].index(t["level"]) + 1)
+            p["SIM_TURB_SCALE"] = float(t.get("intensity_scale", 1.0))
+        if "gust" in plant:
+            g = plant["gust"]
+            axes = ["body_x", "body_y", "body_z", "north", "east", "down"]
+            p["SIM_GUST_AXIS"] = float(axes.index(g["axis"]) + 1)
+            p["SIM_GUST_START"] = float(g["start_s"])
+            p["SIM_GUST_LEN"] = float(g["length_m"])
+            p["SIM_GUST_MAG"] = float(g["magnitude_mps"])
         return p
 
 
