@@ -1,12 +1,16 @@
 //! A fixed workload for instruction-count profiling of the plant (valgrind/callgrind):
 //! `cargo build --release --example plant_profile -p backstep-sitl`, then
-//! `valgrind --tool=callgrind target/release/examples/plant_profile [STEPS] [gam|quiet|ideal]`.
+//! `valgrind --tool=callgrind target/release/examples/plant_profile [STEPS] [gam|quiet|turbulent|ideal]`.
 //! gam (the default): one simulated second is 1000 steps and 400 noisy `sensors()` reads
 //! (the autopilot's 400 Hz frame), as `backstep fly` runs it. quiet: the same without
-//! noise (as the maneuver scripts fly gam). ideal: the reduced model at 10 kHz with a
+//! noise (as the maneuver scripts fly gam). turbulent: quiet in moderate Dryden
+//! turbulence (SIM_TURB = 2). ideal: the reduced model at 10 kHz with a
 //! (noise-free) read every step, as the paper script runs it.
 
-use backstep_sitl::{ActuatorCommands, Airframe, NoiseOptions, Plant, PlantOptions, TrimCondition};
+use backstep_sitl::{
+    ActuatorCommands, Airframe, NoiseOptions, Plant, PlantOptions, TrimCondition, TurbulenceLevel,
+    TurbulenceSpec,
+};
 use std::hint::black_box;
 
 const CONTROL_HZ: u64 = 400;
@@ -23,6 +27,15 @@ fn main() {
             ..Default::default()
         };
         ("ideal", opts)
+    } else if mode == "turbulent" {
+        let opts = PlantOptions {
+            turbulence: Some(TurbulenceSpec {
+                level: TurbulenceLevel::Moderate,
+                intensity_scale: 1.0,
+            }),
+            ..Default::default()
+        };
+        ("gam", opts)
     } else if mode == "quiet" {
         // gam without noise, as the maneuver scripts fly it.
         ("gam", PlantOptions::default())

@@ -7,13 +7,16 @@
 //! ActuatorCommands (normalised) ─► computer delay ─► limits ─► rate limit ─► lag 1/(τs+1) ─┐
 //!                     throttle ─► engine lag ─────────────────────────────────────────────┤
 //!                                                                                          ▼
+//!                  turbulence, gust (air-relative v, ω)
+//!                        ▼
 //!        ISA ρ(h) ─► aero build-up (tables at α) ─► forces & moments ─► 6-DOF rigid body (RK4)
 //!                                                                                          │
 //!  SensorReadings ◄─ faults ◄─ bias + seeded noise ◄─ ADMIRE sensor dynamics ◄─ truth ◄───┘
 //! ```
 //!
 //! Files by concern: [`six_dof`] (rigid body, forces, the 6-DOF model), [`ideal`] (the
-//! seed's reduced model), [`aero`] (the one aerodynamic build-up), [`actuators`],
+//! seed's reduced model), [`aero`] (the one aerodynamic build-up), [`turbulence`]
+//! (Dryden turbulence and 1 − cos gusts), [`actuators`],
 //! [`sensors`], [`options`], [`state`], [`trim`], and [`plant`] (the [`Plant`] front that
 //! steps either model behind one API). The airframe file types, the ISA and the table
 //! interpolation come from the shared crate `backstep-airframe`, re-exported here.
