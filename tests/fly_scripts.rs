@@ -83,6 +83,7 @@ fn every_shipped_script_has_a_test_here() {
         "paper-400hz.toml",
         "paper.toml",
         "roll-doublet.toml",
+        "turbulence.toml",
     ];
     let mut shipped: Vec<String> = std::fs::read_dir(script(""))
         .expect("tests/maneuvers")
