@@ -672,4 +672,47 @@ mod tests {
         ));
         assert_eq!(opts, PlantOptions::default());
     }
+
+    #[test]
+    fn turbulence_and_gust_options_round_trip_and_arm_last() {
+        let mut set = SimParamSet::default();
+        set.set("SIM_GUST_START", 3.0).expect("in range");
+        set.set("SIM_GUST_LEN", 40.0).expect("in range");
+        set.set("SIM_GUST_MAG", -5.0).expect("in range");
+        set.set("SIM_TURB_SCALE", 0.5).expect("in range");
+        let calm = set.to_options();
+        assert_eq!((calm.gust, calm.turbulence), (None, None), "not armed yet");
+        set.set("SIM_GUST_AXIS", 3.0).expect("in range");
+        set.set("SIM_TURB", 2.0).expect("in range");
+        let o = set.to_options();
+        assert_eq!(
+            o.turbulence,
+            Some(TurbulenceSpec {
+                level: TurbulenceLevel::Moderate,
+                intensity_scale: 0.5
+            })
+        );
+        assert_eq!(
+            o.gust,
+            Some(GustSpec {
+                axis: GustAxis::BodyZ,
+                start_s: 3.0,
+                length_m: 40.0,
+                magnitude_mps: -5.0
+            })
+        );
+        assert_eq!(SimParamSet::from_options(&o), set);
+        assert!(matches!(
+            set.set("SIM_TURB", 1.5),
+            Err(SimOptionError::NotInteger { .. })
+        ));
+        assert!(matches!(
+            set.set("SIM_TURB", 4.0),
+            Err(SimOptionError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            set.set("SIM_GUST_LEN", 0.0),
+            Err(SimOptionError::OutOfRange { .. })
+        ));
+    }
 }
