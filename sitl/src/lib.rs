@@ -7,13 +7,16 @@
 //! ActuatorCommands (normalised) ─► computer delay ─► limits ─► rate limit ─► lag 1/(τs+1) ─┐
 //!                     throttle ─► engine lag ─────────────────────────────────────────────┤
 //!                                                                                          ▼
+//!                  turbulence, gust (air-relative v, ω)
+//!                        ▼
 //!        ISA ρ(h) ─► aero build-up (tables at α) ─► forces & moments ─► 6-DOF rigid body (RK4)
 //!                                                                                          │
 //!  SensorReadings ◄─ faults ◄─ bias + seeded noise ◄─ ADMIRE sensor dynamics ◄─ truth ◄───┘
 //! ```
 //!
 //! Files by concern: [`six_dof`] (rigid body, forces, the 6-DOF model), [`ideal`] (the
-//! seed's reduced model), [`aero`] (the one aerodynamic build-up), [`actuators`],
+//! seed's reduced model), [`aero`] (the one aerodynamic build-up), [`turbulence`]
+//! (Dryden turbulence and 1 − cos gusts), [`actuators`],
 //! [`sensors`], [`options`], [`state`], [`trim`], and [`plant`] (the [`Plant`] front that
 //! steps either model behind one API). The airframe file types, the ISA and the table
 //! interpolation come from the shared crate `backstep-airframe`, re-exported here.
@@ -31,6 +34,7 @@ pub mod sensors;
 pub mod six_dof;
 pub mod state;
 pub mod trim;
+pub mod turbulence;
 
 pub use aero::{coefficients, AeroCoefficients, AeroInput};
 /// The shared crate's airframe module (file types and validation), as `backstep_sitl::airframe`.
@@ -41,10 +45,11 @@ pub use backstep_airframe::{
 };
 pub use ideal::IdealState;
 pub use options::{
-    apply_sim_option, sim_option_value, FaultKind, FaultSpec, NoiseOptions, PlantOptions,
-    SensorChannel, SimOptionError, SimOptionSpec, SimParamSet, SIM_OPTIONS,
+    apply_sim_option, sim_option_value, FaultKind, FaultSpec, GustAxis, GustSpec, NoiseOptions,
+    PlantOptions, SensorChannel, SimOptionError, SimOptionSpec, SimParamSet, TurbulenceLevel,
+    TurbulenceSpec, SIM_OPTIONS,
 };
 pub use plant::{Plant, PlantError, SensorReadings, StateDerivative};
 pub use six_dof::PhysicsSwitches;
-pub use state::{AirData, AircraftState, EffectorPositions};
+pub use state::{AirData, AirDisturbance, AircraftState, EffectorPositions};
 pub use trim::{trim, TrimCondition, TrimError, TrimPoint};
