@@ -27,6 +27,9 @@ enum Command {
     Autopilot(cli::AutopilotArgs),
     /// Fly maneuver scripts in lockstep, judge them, write logs and plots.
     Fly(backstep::fly::cli::FlyArgs),
+    /// Fly a Monte Carlo campaign: many dispersed cases of maneuver scripts
+    /// on every core, results as Parquet, a summary and plots.
+    Campaign(backstep::campaign::cli::CampaignArgs),
     /// Fly every script with every law and compare them side by side.
     Compare(backstep::fly::compare::CompareArgs),
     /// Print the parameter table (Markdown) or every default as a .parm file.
@@ -48,6 +51,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Some(Command::Fly(a)) => return backstep::fly::cli::run(a),
         Some(Command::Compare(a)) => return backstep::fly::compare::run(&a),
+        Some(Command::Campaign(a)) => return backstep::campaign::cli::run(&a),
         Some(Command::Sitl(a)) => cli::sitl(&a),
         Some(Command::Plant(a)) => cli::plant(&a),
         Some(Command::Autopilot(a)) => cli::autopilot(&a),

@@ -41,8 +41,8 @@ pub use backstep_airframe::{
 };
 pub use ideal::IdealState;
 pub use options::{
-    apply_sim_option, sim_option_value, FaultKind, FaultSpec, NoiseOptions, PlantOptions,
-    SensorChannel, SimOptionError, SimOptionSpec, SimParamSet, SIM_OPTIONS,
+    apply_sim_option, sim_option_value, AirframeVariation, FaultKind, FaultSpec, NoiseOptions,
+    PlantOptions, SensorChannel, SimOptionError, SimOptionSpec, SimParamSet, SIM_OPTIONS,
 };
 pub use plant::{Plant, PlantError, SensorReadings, StateDerivative};
 pub use six_dof::PhysicsSwitches;

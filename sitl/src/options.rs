@@ -2,6 +2,8 @@
 //! one declarative table [`SIM_OPTIONS`], from which the autopilot publishes SIM_*
 //! MAVLink parameters without keeping a second list.
 
+use backstep_airframe::Airframe;
+
 /// Per-sensor white-noise standard deviations and constant biases (display units).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct NoiseOptions {
@@ -120,6 +122,62 @@ pub struct FaultSpec {
     pub magnitude: f64,
 }
 
+/// How the aircraft flown departs from its airframe file: the physical
+/// dispersions of a robustness campaign. The plant flies the file's airframe
+/// with these applied ([`AirframeVariation::apply`]); the controller's model
+/// keeps the file's (its own errors are the MDL_* parameters). `Default`:
+/// the file's aircraft.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AirframeVariation {
+    /// Scale on the mass (SIM_MASS_SCL).
+    pub mass_scale: f64,
+    /// Scale on the whole inertia tensor (SIM_INER_SCL).
+    pub inertia_scale: f64,
+    /// Added to the pitching-moment coefficient C_m at every α (SIM_CM_OFS):
+    /// a c.g. or trim-change error.
+    pub cm_offset: f64,
+    /// Scale on every surface actuator's time constant (SIM_ACT_TAU_SCL):
+    /// above 1, a slower actuator (bandwidth 1/τ divided by it).
+    pub actuator_tau_scale: f64,
+}
+
+impl Default for AirframeVariation {
+    fn default() -> Self {
+        AirframeVariation {
+            mass_scale: 1.0,
+            inertia_scale: 1.0,
+            cm_offset: 0.0,
+            actuator_tau_scale: 1.0,
+        }
+    }
+}
+
+impl AirframeVariation {
+    /// The airframe with the variation applied.
+    pub fn apply(&self, mut af: Airframe) -> Airframe {
+        let m = &mut af.mass;
+        m.mass_kg *= self.mass_scale;
+        for i in [
+            &mut m.ixx_kgm2,
+            &mut m.iyy_kgm2,
+            &mut m.izz_kgm2,
+            &mut m.ixz_kgm2,
+        ] {
+            *i *= self.inertia_scale;
+        }
+        // a constant added to the node values leaves the Hermite slopes,
+        // so C_m(α) moves by exactly the offset between the nodes too
+        for cm in &mut af.aero.longitudinal.cm {
+            *cm += self.cm_offset;
+        }
+        let a = &mut af.actuators;
+        for act in [&mut a.elevator, &mut a.aileron, &mut a.rudder] {
+            act.tau_s *= self.actuator_tau_scale;
+        }
+        af
+    }
+}
+
 /// Plant configuration. `Default` = noiseless, 20 ms delay, sensor dynamics on, 1 kHz.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantOptions {
@@ -134,6 +192,8 @@ pub struct PlantOptions {
     /// Constant wind (NED, m/s, the velocity of the air mass).
     pub wind_ned_mps: [f64; 3],
     pub fault: Option<FaultSpec>,
+    /// The aircraft flown against its airframe file (mass, inertia, C_m, actuators).
+    pub variation: AirframeVariation,
 }
 
 impl Default for PlantOptions {
@@ -146,6 +206,7 @@ impl Default for PlantOptions {
             computer_delay_s: 0.02,
             wind_ned_mps: [0.0; 3],
             fault: None,
+            variation: AirframeVariation::default(),
         }
     }
 }
@@ -330,6 +391,38 @@ pub const SIM_OPTIONS: &[SimOptionSpec] = &[
         "deg|deg/s|m/s|m",
         "Spike size in the sensor's display units",
     ),
+    opt(
+        "SIM_MASS_SCL",
+        1.0,
+        0.5,
+        2.0,
+        "",
+        "Scale on the flown aircraft's mass (the controller's model keeps the file's)",
+    ),
+    opt(
+        "SIM_INER_SCL",
+        1.0,
+        0.5,
+        2.0,
+        "",
+        "Scale on the flown aircraft's inertia tensor",
+    ),
+    opt(
+        "SIM_CM_OFS",
+        0.0,
+        -0.1,
+        0.1,
+        "",
+        "Offset added to the flown aircraft's pitching-moment coefficient C_m",
+    ),
+    opt(
+        "SIM_ACT_TAU_SCL",
+        1.0,
+        0.2,
+        5.0,
+        "",
+        "Scale on every surface actuator's time constant (above 1: slower)",
+    ),
 ];
 
 /// Why a SIM_* value was refused.
@@ -409,6 +502,11 @@ impl SimParamSet {
             put("SIM_FAULT_DUR", f.duration_s);
             put("SIM_FAULT_MAG", f.magnitude);
         }
+        let a = &opts.variation;
+        put("SIM_MASS_SCL", a.mass_scale);
+        put("SIM_INER_SCL", a.inertia_scale);
+        put("SIM_CM_OFS", a.cm_offset);
+        put("SIM_ACT_TAU_SCL", a.actuator_tau_scale);
         s
     }
 
@@ -498,6 +596,12 @@ impl SimParamSet {
             computer_delay_s: v("SIM_DELAY"),
             wind_ned_mps: [v("SIM_WIND_N"), v("SIM_WIND_E"), v("SIM_WIND_D")],
             fault,
+            variation: AirframeVariation {
+                mass_scale: v("SIM_MASS_SCL"),
+                inertia_scale: v("SIM_INER_SCL"),
+                cm_offset: v("SIM_CM_OFS"),
+                actuator_tau_scale: v("SIM_ACT_TAU_SCL"),
+            },
         }
     }
 }

@@ -189,6 +189,19 @@ fn validate_options(o: &PlantOptions) -> Result<(), PlantError> {
             return bad(field, "must be finite".to_string());
         }
     }
+    let a = &o.variation;
+    for (field, v) in [
+        ("variation.mass_scale", a.mass_scale),
+        ("variation.inertia_scale", a.inertia_scale),
+        ("variation.actuator_tau_scale", a.actuator_tau_scale),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return bad(field, format!("must be finite and > 0, got {v}"));
+        }
+    }
+    if !a.cm_offset.is_finite() {
+        return bad("variation.cm_offset", "must be finite".to_string());
+    }
     if let Some(f) = &o.fault {
         if !(f.start_s.is_finite()
             && f.duration_s.is_finite()
@@ -221,6 +234,8 @@ impl Plant {
         cond: &TrimCondition,
     ) -> Result<Plant, PlantError> {
         validate_options(&opts)?;
+        // the aircraft flown: the file's, departing from it as the options say
+        let af = opts.variation.apply(af);
         let trim = trim(&af, cond)?;
         let dt_s = 1.0 / opts.physics_hz;
         let wind = Vector3::from(opts.wind_ned_mps);

@@ -146,7 +146,9 @@ pub struct CriterionResult {
     pub note: Option<String>,
 }
 
-fn unit_of(kind: CriterionKind, q: Quantity) -> (&'static str, f64) {
+/// The unit a criterion of this kind on this quantity is measured in, and
+/// the factor from SI to it.
+pub fn unit_of(kind: CriterionKind, q: Quantity) -> (&'static str, f64) {
     match kind {
         CriterionKind::Overshoot => ("%", 100.0),
         CriterionKind::RiseTime

@@ -11,7 +11,7 @@ use plotters::prelude::*;
 use super::record::Record;
 use super::report::Outcome;
 
-type PlotResult = Result<(), Box<dyn std::error::Error>>;
+pub(crate) type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
 const SIZE: (u32, u32) = (1200, 900);
 /// Points per series; longer records are thinned by a stride.
@@ -32,10 +32,10 @@ struct Panel<'a> {
     lines: Vec<Line<'a>>,
 }
 
-const BLUE_: RGBColor = RGBColor(31, 119, 180);
-const ORANGE_: RGBColor = RGBColor(255, 127, 14);
-const GREEN_: RGBColor = RGBColor(44, 160, 44);
-const GREY_: RGBColor = RGBColor(120, 120, 120);
+pub(crate) const BLUE_: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const ORANGE_: RGBColor = RGBColor(255, 127, 14);
+pub(crate) const GREEN_: RGBColor = RGBColor(44, 160, 44);
+pub(crate) const GREY_: RGBColor = RGBColor(120, 120, 120);
 
 fn thinned(records: &[Record]) -> Vec<&Record> {
     let stride = records.len().div_ceil(MAX_POINTS).max(1);
@@ -48,7 +48,8 @@ fn thinned(records: &[Record]) -> Vec<&Record> {
     v
 }
 
-fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+/// A padded axis range over the finite values ((-1, 1) when there are none).
+pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {

@@ -9,7 +9,7 @@ use toml::Spanned;
 use super::ScriptError;
 
 /// 1-based line of a byte offset.
-pub(super) fn line_of(text: &str, offset: usize) -> usize {
+pub(crate) fn line_of(text: &str, offset: usize) -> usize {
     text.as_bytes()[..offset.min(text.len())]
         .iter()
         .filter(|&&b| b == b'\n')
@@ -19,7 +19,7 @@ pub(super) fn line_of(text: &str, offset: usize) -> usize {
 
 /// The dotted field path at a byte offset, read from the text: the key on
 /// that line (if any) under the nearest `[table]` / `[[array]]` header.
-pub(super) fn field_at(text: &str, offset: usize) -> String {
+pub(crate) fn field_at(text: &str, offset: usize) -> String {
     let line_no = line_of(text, offset);
     let mut table = String::new();
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
@@ -52,7 +52,7 @@ pub(super) fn field_at(text: &str, offset: usize) -> String {
 }
 
 /// The script being read, for errors that point into it.
-pub(super) struct Ctx<'a> {
+pub(crate) struct Ctx<'a> {
     pub file: &'a str,
     pub text: &'a str,
 }
@@ -60,7 +60,7 @@ pub(super) struct Ctx<'a> {
 impl Ctx<'_> {
     /// An error at the line of `field`'s key inside `span` (a table), or at
     /// the span's start when the key is not written there.
-    pub(super) fn at(
+    pub(crate) fn at(
         &self,
         span: Range<usize>,
         field: impl Into<String>,
@@ -88,7 +88,7 @@ impl Ctx<'_> {
     }
 
     /// A finite value > 0, or an error at its line.
-    pub(super) fn positive(&self, v: &Spanned<f64>, field: &str) -> Result<f64, ScriptError> {
+    pub(crate) fn positive(&self, v: &Spanned<f64>, field: &str) -> Result<f64, ScriptError> {
         let x = *v.get_ref();
         if x.is_finite() && x > 0.0 {
             Ok(x)
@@ -103,7 +103,34 @@ impl Ctx<'_> {
 }
 
 /// The field a serde "missing field" message names.
-pub(super) fn missing_field(message: &str) -> Option<String> {
+pub(crate) fn missing_field(message: &str) -> Option<String> {
     let rest = message.strip_prefix("missing field `")?;
     Some(rest.split('`').next()?.to_string())
+}
+
+/// A TOML syntax or type error as a [`ScriptError`]: the line of its span
+/// and the field there (the missing one, for a "missing field" message).
+pub(crate) fn toml_error(text: &str, file: &str, e: &toml::de::Error) -> ScriptError {
+    let span = e.span().unwrap_or(0..0);
+    let message = e.message().trim().to_string();
+    let field = missing_field(&message)
+        .map(|m| {
+            let table = field_at(text, span.start);
+            if table.is_empty() {
+                m
+            } else {
+                format!("{table}.{m}")
+            }
+        })
+        .unwrap_or_else(|| field_at(text, span.start));
+    ScriptError {
+        file: file.to_string(),
+        line: if span == (0..0) {
+            1
+        } else {
+            line_of(text, span.start)
+        },
+        field,
+        message,
+    }
 }

@@ -15,7 +15,7 @@
 //! (`alpha_deg`, `ps_dps`). Everything past parsing is SI.
 
 mod build;
-mod locate;
+pub(crate) mod locate;
 mod parse;
 
 use std::fmt;

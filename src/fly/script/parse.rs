@@ -8,7 +8,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::build::build_timeline;
-use super::locate::{field_at, line_of, missing_field, Ctx};
+use super::locate::{line_of, toml_error, Ctx};
 use super::{
     About, CriterionKind, CriterionSpec, Expect, FaultSpecToml, NoiseSpec, PlantSpec, Quantity,
     Script, ScriptError, TrimSpec, DEFAULT_SETPOINT_RATE_HZ,
@@ -119,30 +119,7 @@ struct RawCriterion {
 /// # Errors
 /// The first problem found, with its line and field.
 pub fn parse(text: &str, file: &str) -> Result<Script, ScriptError> {
-    let raw: RawScript = toml::from_str(text).map_err(|e| {
-        let span = e.span().unwrap_or(0..0);
-        let message = e.message().trim().to_string();
-        let field = missing_field(&message)
-            .map(|m| {
-                let table = field_at(text, span.start);
-                if table.is_empty() {
-                    m
-                } else {
-                    format!("{table}.{m}")
-                }
-            })
-            .unwrap_or_else(|| field_at(text, span.start));
-        ScriptError {
-            file: file.to_string(),
-            line: if span == (0..0) {
-                1
-            } else {
-                line_of(text, span.start)
-            },
-            field,
-            message,
-        }
-    })?;
+    let raw: RawScript = toml::from_str(text).map_err(|e| toml_error(text, file, &e))?;
     let cx = Ctx { file, text };
 
     let duration_s = cx.positive(&raw.duration_s, "duration_s")?;
