@@ -457,9 +457,18 @@ impl Plant {
     /// flight (padding with the oldest or dropping the oldest); a new wind acts as a step gust.
     ///
     /// # Errors
-    /// [`PlantError::InvalidOption`]; the plant is unchanged on error.
+    /// [`PlantError::InvalidOption`], or a new [`crate::AirframeVariation`] (the aircraft
+    /// flown is fixed when the plant starts and trims); the plant is unchanged on error.
     pub fn set_options(&mut self, opts: PlantOptions) -> Result<(), PlantError> {
         validate_options(&opts)?;
+        if opts.variation != self.opts.variation {
+            return Err(PlantError::InvalidOption {
+                field: "variation",
+                reason: "the aircraft flown (SIM_MASS_SCL, SIM_INER_SCL, SIM_CM_OFS, \
+                         SIM_ACT_TAU_SCL) is set when the plant starts: restart it to change them"
+                    .to_string(),
+            });
+        }
         if opts.physics_hz != self.opts.physics_hz {
             self.time_base_s = self.time_s();
             self.steps_since_base = 0;

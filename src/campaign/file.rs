@@ -395,7 +395,7 @@ values = [1, 2, 3]
         let e = err(&GOOD.replace("\"SIM_DELAY\"", "\"SIM_DELAI\""));
         assert_eq!(
             (e.line, e.field.as_str()),
-            (13, "dispersion[1].param"),
+            (14, "dispersion[1].param"),
             "{e}"
         );
         assert!(e.message.contains("unknown parameter `SIM_DELAI`"), "{e}");
@@ -425,8 +425,11 @@ values = [1, 2, 3]
         assert_eq!(e.field, "dispersion[0].min", "{e}");
         assert!(e.message.contains("takes mean, sd, clamp only"), "{e}");
         let e = err(&GOOD.replace("dist = \"uniform\"", "dist = \"triangular\""));
-        assert_eq!(e.line, 14, "{e}");
-        let e = err(&GOOD.replace("\"MDL_CL_SCL\"", "\"SIM_SEED\""));
+        assert_eq!(e.line, 15, "{e}");
+        let e = err(&GOOD.replace(
+            "\"SIM_SEED\"\ndist = \"choice\"\nvalues = [1, 2, 3]",
+            "\"SIM_DELAY\"\ndist = \"choice\"\nvalues = [0.01, 0.02]",
+        ));
         assert!(e.message.contains("dispersed twice"), "{e}");
         let e = err(&GOOD.replace("\"SIM_SEED\"", "\"LOOP_HZ\"").replace(
             "dist = \"choice\"\nvalues = [1, 2, 3]",
