@@ -259,7 +259,7 @@ fn bad_campaign_files_are_refused_with_their_line() {
         assert!(stderr.contains(message), "{to}: {stderr}");
         let line = text
             .lines()
-            .position(|l| to.lines().any(|t| l == t))
+            .position(|l| to.lines().next().is_some_and(|t| l.contains(t)))
             .map(|i| i + 1)
             .expect("the changed line");
         let shown = format!("bad.toml:{line}:");

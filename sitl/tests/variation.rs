@@ -1,6 +1,6 @@
 //! The aircraft flown departs from its airframe file as the variation
 //! options say (SIM_MASS_SCL, SIM_INER_SCL, SIM_CM_OFS, SIM_ACT_TAU_SCL):
-//! the trim needs the lift of the heavier aircraft, C_m moves by the
+//! the trim carries the heavier aircraft's weight, C_m moves by the
 //! offset at every α, and the actuators lag by the scaled time constant.
 
 use backstep_sitl::{
@@ -28,23 +28,47 @@ fn plant(variation: AirframeVariation) -> Plant {
     .expect("trims")
 }
 
+/// The aerodynamic coefficients of `af` at a trim point (no rates, no sideslip).
+fn at_trim(af: &Airframe, alpha_rad: f64, elevator_rad: f64) -> backstep_sitl::AeroCoefficients {
+    coefficients(
+        af,
+        &AeroInput {
+            alpha_rad,
+            beta_rad: 0.0,
+            p_hat: 0.0,
+            q_hat: 0.0,
+            r_hat: 0.0,
+            alphadot_hat: 0.0,
+            betadot_hat: 0.0,
+            elevator_rad,
+            aileron_rad: 0.0,
+            rudder_rad: 0.0,
+        },
+    )
+}
+
 #[test]
-fn a_heavier_aircraft_trims_with_proportionally_more_lift() {
-    /// The thrust's share of the lift (T sin α over the weight, a few
-    /// tenths of a percent here) is what separates the two.
-    const TOL: f64 = 0.01;
-    let (light, heavy) = (
-        plant(AirframeVariation::default()),
-        plant(AirframeVariation {
-            mass_scale: 1.2,
-            ..AirframeVariation::default()
-        }),
+fn a_heavier_aircraft_trims_with_the_lift_of_its_weight() {
+    /// Level flight: lift plus the thrust's vertical share carry the
+    /// weight; what is left is the trim's residual and the thrust line.
+    const TOL: f64 = 0.005;
+    const SCALE: f64 = 1.2;
+    let heavy = plant(AirframeVariation {
+        mass_scale: SCALE,
+        ..AirframeVariation::default()
+    });
+    let file = gam();
+    let t = heavy.trim_point();
+    let rho = backstep_sitl::isa(t.altitude_m).density_kgm3;
+    let qbar_s = 0.5 * rho * t.airspeed_mps * t.airspeed_mps * file.geometry.s_ref_m2;
+    let lift = qbar_s * at_trim(&file, t.alpha_rad, t.elevator_rad).cl;
+    let carried = lift + t.thrust_n * t.alpha_rad.sin();
+    let weight = SCALE * file.mass.mass_kg * file.mass.g_mps2;
+    assert!(
+        (carried / weight - 1.0).abs() < TOL,
+        "carried {carried} N of {weight} N"
     );
-    let af = gam();
-    let cl = |p: &Plant| af.aero.cl(p.trim_point().alpha_rad);
-    let ratio = cl(&heavy) / cl(&light);
-    assert!((ratio - 1.2).abs() < 1.2 * TOL, "C_L ratio {ratio}");
-    assert!((heavy.airframe().mass.mass_kg / af.mass.mass_kg - 1.2).abs() < 1e-12);
+    assert!((heavy.airframe().mass.mass_kg / file.mass.mass_kg - SCALE).abs() < 1e-12);
     let iyy = plant(AirframeVariation {
         inertia_scale: 0.8,
         ..AirframeVariation::default()
@@ -52,7 +76,7 @@ fn a_heavier_aircraft_trims_with_proportionally_more_lift() {
     .airframe()
     .mass
     .iyy_kgm2;
-    assert!((iyy / af.mass.iyy_kgm2 - 0.8).abs() < 1e-12);
+    assert!((iyy / file.mass.iyy_kgm2 - 0.8).abs() < 1e-12);
 }
 
 #[test]
@@ -67,19 +91,8 @@ fn the_pitching_moment_moves_by_the_offset_at_every_alpha() {
     let file = gam();
     // on the nodes and between them (the Hermite curve keeps its slopes)
     for alpha_deg in [-4.0, 0.0, 1.3, 5.0, 7.77, 12.5, 20.0] {
-        let input = AeroInput {
-            alpha_rad: f64::to_radians(alpha_deg),
-            beta_rad: 0.0,
-            p_hat: 0.0,
-            q_hat: 0.0,
-            r_hat: 0.0,
-            alphadot_hat: 0.0,
-            betadot_hat: 0.0,
-            elevator_rad: 0.02,
-            aileron_rad: 0.0,
-            rudder_rad: 0.0,
-        };
-        let d = coefficients(p.airframe(), &input).cm - coefficients(&file, &input).cm;
+        let a = f64::to_radians(alpha_deg);
+        let d = at_trim(p.airframe(), a, 0.02).cm - at_trim(&file, a, 0.02).cm;
         assert!((d - OFFSET).abs() < TOL, "α {alpha_deg}°: ΔC_m {d}");
     }
     // and the trim balances it with the elevator: a nose-up offset needs
@@ -111,7 +124,10 @@ fn slower_actuators_lag_by_the_scaled_time_constant() {
     let mut cmd = trim_cmd;
     let step_norm = 0.01;
     cmd.elevator_norm += step_norm;
-    let target = gam().actuators.elevator.norm_to_rad(trim_cmd.elevator_norm + step_norm);
+    let target = gam()
+        .actuators
+        .elevator
+        .norm_to_rad(trim_cmd.elevator_norm + step_norm);
     let delay = p.options().computer_delay_s;
     let mut t63 = None;
     while p.time_s() < delay + 5.0 * tau {

@@ -44,8 +44,8 @@ pub fn write_all(dir: &Path, t: &Table) -> Result<Vec<PathBuf>, Box<dyn std::err
         cdfs(&p, t, script)?;
         written.push(p);
     }
-    for k in 0..t.dispersions.len() {
-        let p = dir.join(file_name("dispersion", &t.dispersions[k].param));
+    for (k, d) in t.dispersions.iter().enumerate() {
+        let p = dir.join(file_name("dispersion", &d.param));
         against(&p, t, k)?;
         written.push(p);
     }
