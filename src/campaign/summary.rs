@@ -75,17 +75,30 @@ pub struct Bin {
     pub lo: f64,
     pub hi: f64,
     pub n: usize,
-    /// cases in the bin that did not pass, %
-    pub failure_rate: f64,
+    /// cases in the bin that did not pass
+    pub failed: usize,
 }
 
-/// How the failures follow one dispersed parameter.
+impl Bin {
+    /// Cases in the bin that did not pass, %.
+    pub fn failure_rate(&self) -> f64 {
+        100.0 * self.failed as f64 / self.n as f64
+    }
+}
+
+/// How the failures of one script's cases follow one dispersed parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sensitivity {
+    pub script: String,
     pub param: String,
     pub bins: Vec<Bin>,
     /// the largest minus the smallest failure rate of its bins (points of %)
     pub spread: f64,
+    /// that difference over its standard error (the two-proportion z
+    /// statistic, pooled): how far it stands above chance. The largest of
+    /// several bins' differences is ~2.3 on average from chance alone
+    /// with five bins; 0 where nothing failed or everything did.
+    pub z: f64,
 }
 
 /// At most this many distinct values, each drawn twice or more on average,
@@ -94,55 +107,76 @@ pub struct Sensitivity {
 const DISTINCT_BINS: usize = 8;
 const QUANTILE_BINS: usize = 5;
 
-/// Failure rates in bins of each dispersed parameter, the parameter the
-/// failures follow most first.
-pub fn sensitivities(t: &Table) -> Vec<Sensitivity> {
-    let mut out: Vec<Sensitivity> = t
-        .dispersions
+/// The bins of (value, failed) points sorted by value.
+fn bins(pts: &[(f64, bool)]) -> Vec<Bin> {
+    let mut distinct: Vec<f64> = pts.iter().map(|p| p.0).collect();
+    distinct.dedup();
+    // a bin per value where the values are few and repeat (a choice, a
+    // small whole-number range), else equal-count bins
+    let few = distinct.len() <= DISTINCT_BINS && 2 * distinct.len() <= pts.len();
+    let groups: Vec<&[(f64, bool)]> = if few {
+        pts.chunk_by(|a, b| a.0 == b.0).collect()
+    } else {
+        (0..QUANTILE_BINS)
+            .map(|i| &pts[pts.len() * i / QUANTILE_BINS..pts.len() * (i + 1) / QUANTILE_BINS])
+            .filter(|g| !g.is_empty())
+            .collect()
+    };
+    groups
         .iter()
-        .enumerate()
-        .map(|(k, d)| {
+        .map(|g| Bin {
+            lo: g[0].0,
+            hi: g[g.len() - 1].0,
+            n: g.len(),
+            failed: g.iter().filter(|p| p.1).count(),
+        })
+        .collect()
+}
+
+/// (spread in points of %, z) between the bins of the highest and the
+/// lowest failure rate.
+fn spread_z(bins: &[Bin]) -> (f64, f64) {
+    let by_rate = |a: &&Bin, b: &&Bin| a.failure_rate().total_cmp(&b.failure_rate());
+    let (Some(hi), Some(lo)) = (bins.iter().max_by(by_rate), bins.iter().min_by(by_rate)) else {
+        return (0.0, 0.0);
+    };
+    let spread = hi.failure_rate() - lo.failure_rate();
+    let (n1, n2) = (hi.n as f64, lo.n as f64);
+    let pooled = (hi.failed + lo.failed) as f64 / (n1 + n2);
+    let se = (pooled * (1.0 - pooled) * (1.0 / n1 + 1.0 / n2)).sqrt();
+    let z = if se > 0.0 { spread / 100.0 / se } else { 0.0 };
+    (spread, z)
+}
+
+/// Failure rates in bins of each dispersed parameter, script by script
+/// (the scripts' own failure rates differ too much to mix them), the
+/// strongest dependence (largest z) first.
+pub fn sensitivities(t: &Table) -> Vec<Sensitivity> {
+    let mut scripts: Vec<&str> = t.rows.iter().map(|r| r.script.as_str()).collect();
+    scripts.sort_unstable();
+    scripts.dedup();
+    let mut out = Vec::new();
+    for script in scripts {
+        for (k, d) in t.dispersions.iter().enumerate() {
             let mut pts: Vec<(f64, bool)> = t
                 .rows
                 .iter()
+                .filter(|r| r.script == script)
                 .filter_map(|r| r.values[k].map(|v| (v, r.verdict != Verdict::Pass)))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let mut distinct: Vec<f64> = pts.iter().map(|p| p.0).collect();
-            distinct.dedup();
-            // a bin per value where the values are few and repeat (a choice,
-            // a small whole-number range), else equal-count bins
-            let few = distinct.len() <= DISTINCT_BINS && 2 * distinct.len() <= pts.len();
-            let groups: Vec<&[(f64, bool)]> = if few {
-                pts.chunk_by(|a, b| a.0 == b.0).collect()
-            } else {
-                (0..QUANTILE_BINS)
-                    .map(|i| {
-                        &pts[pts.len() * i / QUANTILE_BINS..pts.len() * (i + 1) / QUANTILE_BINS]
-                    })
-                    .filter(|g| !g.is_empty())
-                    .collect()
-            };
-            let bins: Vec<Bin> = groups
-                .iter()
-                .map(|g| Bin {
-                    lo: g[0].0,
-                    hi: g[g.len() - 1].0,
-                    n: g.len(),
-                    failure_rate: 100.0 * g.iter().filter(|p| p.1).count() as f64 / g.len() as f64,
-                })
-                .collect();
-            let rates = bins.iter().map(|b| b.failure_rate);
-            let spread = rates.clone().fold(f64::NEG_INFINITY, f64::max)
-                - rates.fold(f64::INFINITY, f64::min);
-            Sensitivity {
+            let bins = bins(&pts);
+            let (spread, z) = spread_z(&bins);
+            out.push(Sensitivity {
+                script: script.to_string(),
                 param: d.param.clone(),
                 bins,
-                spread: if spread.is_finite() { spread } else { 0.0 },
-            }
-        })
-        .collect();
-    out.sort_by(|a, b| b.spread.total_cmp(&a.spread));
+                spread,
+                z,
+            });
+        }
+    }
+    out.sort_by(|a, b| b.z.total_cmp(&a.z).then(b.spread.total_cmp(&a.spread)));
     out
 }
 
@@ -350,7 +384,7 @@ pub fn markdown(c: &Campaign, t: &Table, out: &Path, range: &str, speed: Option<
 
     let sens = sensitivities(t);
     if !sens.is_empty() {
-        s.push_str("\n## Failures by dispersion\n\nThe failure rate (fail or error) in bins of each dispersed value (equal-count bins, or one per value where there are few); the spread is the largest minus the smallest bin's rate. The parameter the failures follow most comes first.\n\n| parameter | spread | bins: value range → failure rate (cases) |\n|---|---:|---|\n");
+        s.push_str("\n## Failures by dispersion\n\nScript by script, the failure rate (fail or error) in bins of each dispersed value (five equal-count bins, or one per value where there are few). The spread is the largest minus the smallest bin's rate, z that difference over its standard error: the largest of five bins' differences is about 2.3 from chance alone, so a z well above 3 says the failures follow the parameter. The strongest first.\n\n| script | parameter | z | spread | bins: value range → failure rate (cases) |\n|---|---|---:|---:|---|\n");
         for x in &sens {
             let bins: Vec<String> = x
                 .bins
@@ -361,13 +395,15 @@ pub fn markdown(c: &Campaign, t: &Table, out: &Path, range: &str, speed: Option<
                     } else {
                         format!("{}–{}", num(b.lo), num(b.hi))
                     };
-                    format!("{r} → {:.1} % ({})", b.failure_rate, b.n)
+                    format!("{r} → {:.1} % ({})", b.failure_rate(), b.n)
                 })
                 .collect();
             let _ = writeln!(
                 s,
-                "| `{}` | {:.1} | {} |",
+                "| {} | `{}` | {:.1} | {:.1} | {} |",
+                x.script,
                 x.param,
+                x.z,
                 x.spread,
                 bins.join("; ")
             );
@@ -434,6 +470,9 @@ pub fn markdown(c: &Campaign, t: &Table, out: &Path, range: &str, speed: Option<
     s
 }
 
+/// How many (script, parameter) dependences the console lists.
+const SENSITIVITIES_SHOWN: usize = 5;
+
 /// How many worst cases the tables list.
 pub const WORST_LISTED: usize = 10;
 
@@ -489,20 +528,36 @@ pub fn console(c: &Campaign, t: &Table, out: &Path) -> String {
         );
     }
     let sens = sensitivities(t);
-    if let Some(top) = sens.first().filter(|x| x.spread > 0.0) {
-        let worst_bin = top
+    if !sens.is_empty() {
+        s.push_str("\n  failures against the dispersions (z: the highest minus the lowest bin's failure rate over its standard error; ~2.3 from chance):\n");
+    }
+    for x in sens
+        .iter()
+        .filter(|x| x.spread > 0.0)
+        .take(SENSITIVITIES_SHOWN)
+    {
+        let hi = x
             .bins
             .iter()
-            .max_by(|a, b| a.failure_rate.total_cmp(&b.failure_rate))
+            .max_by(|a, b| a.failure_rate().total_cmp(&b.failure_rate()))
+            .expect("a spread needs bins");
+        let lo = x
+            .bins
+            .iter()
+            .min_by(|a, b| a.failure_rate().total_cmp(&b.failure_rate()))
             .expect("a spread needs bins");
         let _ = writeln!(
             s,
-            "\n  failures follow {} most: {:.1} % fail at {}–{} (spread {:.1} points)",
-            top.param,
-            worst_bin.failure_rate,
-            num(worst_bin.lo),
-            num(worst_bin.hi),
-            top.spread
+            "  {:<16} {:<20} z {:>5.1}: {:.1} % fail at {}–{}, {:.1} % at {}–{}",
+            x.script,
+            x.param,
+            x.z,
+            hi.failure_rate(),
+            num(hi.lo),
+            num(hi.hi),
+            lo.failure_rate(),
+            num(lo.lo),
+            num(lo.hi)
         );
     }
     let worst = worst(t);
@@ -584,11 +639,14 @@ mod tests {
         assert_eq!(s[0].param, "A");
         assert_eq!(s[0].bins.len(), QUANTILE_BINS);
         assert_eq!(s[0].spread, 100.0);
-        assert_eq!(s[0].bins[4].failure_rate, 100.0);
+        assert_eq!(s[0].bins[4].failure_rate(), 100.0);
         assert_eq!((s[0].bins[4].lo, s[0].bins[4].hi), (80.0, 99.0));
+        // 20 of 20 against 0 of 20: pooled p = 1/2, se = sqrt(1/4 · 2/20)
+        let z = 1.0 / (0.25f64 * 0.1).sqrt();
+        assert!((s[0].z - z).abs() < 1e-12, "{}", s[0].z);
         assert_eq!(s[1].param, "B");
         assert_eq!(s[1].bins.len(), 1, "one value, one bin");
-        assert_eq!(s[1].spread, 0.0);
+        assert_eq!((s[1].spread, s[1].z), (0.0, 0.0));
         assert_eq!(worst(&t).len(), 20);
     }
 
