@@ -45,9 +45,9 @@ pub use backstep_airframe::{
 };
 pub use ideal::IdealState;
 pub use options::{
-    apply_sim_option, sim_option_value, FaultKind, FaultSpec, GustAxis, GustSpec, NoiseOptions,
-    PlantOptions, SensorChannel, SimOptionError, SimOptionSpec, SimParamSet, TurbulenceLevel,
-    TurbulenceSpec, SIM_OPTIONS,
+    apply_sim_option, sim_option_value, AirframeVariation, FaultKind, FaultSpec, GustAxis,
+    GustSpec, NoiseOptions, PlantOptions, SensorChannel, SimOptionError, SimOptionSpec,
+    SimParamSet, TurbulenceLevel, TurbulenceSpec, SIM_OPTIONS,
 };
 pub use plant::{Plant, PlantError, SensorReadings, StateDerivative};
 pub use six_dof::PhysicsSwitches;

@@ -214,6 +214,19 @@ fn validate_options(o: &PlantOptions) -> Result<(), PlantError> {
             );
         }
     }
+    let a = &o.variation;
+    for (field, v) in [
+        ("variation.mass_scale", a.mass_scale),
+        ("variation.inertia_scale", a.inertia_scale),
+        ("variation.actuator_tau_scale", a.actuator_tau_scale),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return bad(field, format!("must be finite and > 0, got {v}"));
+        }
+    }
+    if !a.cm_offset.is_finite() {
+        return bad("variation.cm_offset", "must be finite".to_string());
+    }
     if let Some(f) = &o.fault {
         if !(f.start_s.is_finite()
             && f.duration_s.is_finite()
@@ -277,6 +290,8 @@ impl Plant {
     ) -> Result<Plant, PlantError> {
         validate_options(&opts)?;
         refuse_disturbances_on_ideal(&af, &opts)?;
+        // the aircraft flown: the file's, departing from it as the options say
+        let af = opts.variation.apply(af);
         let trim = trim(&af, cond)?;
         let disturbances = build_disturbances(&af, &opts, trim.altitude_m)?;
         let dt_s = 1.0 / opts.physics_hz;
@@ -515,10 +530,19 @@ impl Plant {
     /// flight (padding with the oldest or dropping the oldest); a new wind acts as a step gust.
     ///
     /// # Errors
-    /// [`PlantError::InvalidOption`]; the plant is unchanged on error.
+    /// [`PlantError::InvalidOption`], or a new [`crate::AirframeVariation`] (the aircraft
+    /// flown is fixed when the plant starts and trims); the plant is unchanged on error.
     pub fn set_options(&mut self, opts: PlantOptions) -> Result<(), PlantError> {
         validate_options(&opts)?;
         refuse_disturbances_on_ideal(&self.af, &opts)?;
+        if opts.variation != self.opts.variation {
+            return Err(PlantError::InvalidOption {
+                field: "variation",
+                reason: "the aircraft flown (SIM_MASS_SCL, SIM_INER_SCL, SIM_CM_OFS, \
+                         SIM_ACT_TAU_SCL) is set when the plant starts: restart it to change them"
+                    .to_string(),
+            });
+        }
         let disturbances_changed = opts.turbulence != self.opts.turbulence
             || opts.gust != self.opts.gust
             || opts.seed != self.opts.seed;
