@@ -165,28 +165,29 @@ fn non_finite_inputs_never_reach_the_output() {
 /// other gains leave it untouched.
 #[test]
 fn retuning_recomputes_the_discretisation_only_when_needed() {
-    use backstep::control::observer::Observer;
+    use backstep::control::observer::{Disturbance, Observer};
+    const EST: Disturbance = Disturbance::Estimate;
     let (_, model) = gam();
     let g = gains(&ParamSet::defaults());
     let mut ctl = Controller::new(model, ObserverBackstepping::new(&g));
-    let before = *ctl.law().observers().0.discretisation();
+    let before = *ctl.law().observers().0.discretisation(EST);
 
     let mut g2 = g;
     g2.c_alpha *= 2.0;
     ctl.law_mut().set_gains(&g2);
-    assert_eq!(*ctl.law().observers().0.discretisation(), before);
+    assert_eq!(*ctl.law().observers().0.discretisation(EST), before);
 
     let mut g3 = g2;
     g3.observer.eps_s = 0.01;
     ctl.law_mut().set_gains(&g3);
-    let expected = *Observer::new(g3.observer, g3.dt_s()).discretisation();
+    let expected = *Observer::new(g3.observer, g3.dt_s()).discretisation(EST);
     assert_ne!(expected, before);
-    assert_eq!(*ctl.law().observers().0.discretisation(), expected);
-    assert_eq!(*ctl.law().observers().1.discretisation(), expected);
+    assert_eq!(*ctl.law().observers().0.discretisation(EST), expected);
+    assert_eq!(*ctl.law().observers().1.discretisation(EST), expected);
 
     let mut g4 = g3;
     g4.loop_hz = 1000.0;
     ctl.law_mut().set_gains(&g4);
-    let expected = *Observer::new(g4.observer, 1.0 / 1000.0).discretisation();
-    assert_eq!(*ctl.law().observers().0.discretisation(), expected);
+    let expected = *Observer::new(g4.observer, 1.0 / 1000.0).discretisation(EST);
+    assert_eq!(*ctl.law().observers().0.discretisation(EST), expected);
 }

@@ -12,10 +12,23 @@ use backstep_sitl::{ActuatorCommands, Airframe, IdealState, Plant, PlantOptions,
 const DEG: f64 = std::f64::consts::PI / 180.0;
 const PHYSICS_HZ: f64 = 40_000.0;
 
+/// paper.parm's gains (with the table's disturbance estimate OBS_A3).
 fn paper_gains(loop_hz: f64, u_max: Option<f32>) -> ControlGains {
+    paper_gains_with(loop_hz, u_max, None)
+}
+
+/// The seed's own law: paper.parm without the disturbance estimate.
+fn seed_gains(loop_hz: f64, u_max: Option<f32>) -> ControlGains {
+    paper_gains_with(loop_hz, u_max, Some(0.0))
+}
+
+fn paper_gains_with(loop_hz: f64, u_max: Option<f32>, a3: Option<f32>) -> ControlGains {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/paper.parm");
     let mut p = ParamSet::load_parm(&path).expect("params/paper.parm loads");
     p.set("LOOP_HZ", loop_hz as f32).unwrap();
+    if let Some(a3) = a3 {
+        p.set("OBS_A3", a3).unwrap();
+    }
     if let Some(u) = u_max {
         for n in ["U_MAX_P", "U_MAX_Q", "U_MAX_R"] {
             p.set(n, u).unwrap();
@@ -159,13 +172,10 @@ fn seed_gains_at_10_khz_track_a_smooth_alpha_step() {
     );
 }
 
-/// Once the reference is at rest, V2 = ½ z1² + ½ z2² never increases along
-/// the sampled trajectory, from a 0.5° offset down to the model-mismatch
-/// floor.
-#[test]
-fn lyapunov_function_is_non_increasing_with_a_constant_reference() {
-    let g = paper_gains(10_000.0, Some(1.0e5));
-    let mut sim = Sim::new(&g);
+/// V2 = ½ z1² + ½ z2² along the sampled trajectory from a 0.5° α offset
+/// with the reference at rest, 0.5 s at 10 kHz.
+fn v2_from_an_offset(g: &ControlGains) -> Vec<f64> {
+    let mut sim = Sim::new(g);
     let alpha_ref = 5.0 * DEG;
     let mut s = sim.truth();
     s.alpha_rad = alpha_ref + 0.5 * DEG;
@@ -177,30 +187,70 @@ fn lyapunov_function_is_non_increasing_with_a_constant_reference() {
         alpha_rad: alpha_ref,
         ..Setpoint::default()
     };
+    (0..5_000)
+        .map(|_| {
+            let out = sim.step(&sp);
+            let (z1, z2) = (sig(&out, "alpha_z1_rad"), sig(&out, "alpha_z2_radps"));
+            0.5 * (z1 * z1 + z2 * z2)
+        })
+        .collect()
+}
+
+/// The seed's law: once the reference is at rest, V2 never increases along
+/// the sampled trajectory, from a 0.5° offset down to the model-mismatch
+/// floor.
+#[test]
+fn lyapunov_function_is_non_increasing_with_a_constant_reference() {
+    let v2 = v2_from_an_offset(&seed_gains(10_000.0, Some(1.0e5)));
     // Below this V2 is set by the spline-vs-table mismatch of C_L and
     // round-off, not by the law.
     const V2_FLOOR: f64 = 1e-14;
     const REL_SLACK: f64 = 1e-9;
-    let mut prev = f64::INFINITY;
-    let mut first = None;
-    for k in 0..5_000 {
-        let out = sim.step(&sp);
-        let (z1, z2) = (sig(&out, "alpha_z1_rad"), sig(&out, "alpha_z2_radps"));
-        let v2 = 0.5 * (z1 * z1 + z2 * z2);
-        first.get_or_insert(v2);
-        if prev > V2_FLOOR {
+    for (k, w) in v2.windows(2).enumerate() {
+        if w[0] > V2_FLOOR {
             assert!(
-                v2 <= prev * (1.0 + REL_SLACK),
-                "step {k}: V2 rose {prev} -> {v2}"
+                w[1] <= w[0] * (1.0 + REL_SLACK),
+                "step {}: V2 rose {} -> {}",
+                k + 1,
+                w[0],
+                w[1]
             );
         }
-        prev = v2;
     }
     assert!(
-        first.unwrap() > 1e-5,
+        v2[0] > 1e-5,
         "the offset must start V2 well above the floor"
     );
-    assert!(prev < 1e-10, "V2 at 0.5 s: {prev}");
+    assert!(
+        *v2.last().unwrap() < 1e-10,
+        "V2 at 0.5 s: {}",
+        v2.last().unwrap()
+    );
+}
+
+/// With the disturbance estimate, V2 alone is not a Lyapunov function while
+/// σ̂ settles (the full one adds the observer error, docs/control-law.md):
+/// it may rise, boundedly, and then decays to the same floor.
+#[test]
+fn lyapunov_function_decays_once_the_disturbance_estimate_settles() {
+    let g = paper_gains(10_000.0, Some(1.0e5));
+    assert!(
+        g.observer.a3 > 0.0,
+        "paper.parm flies the disturbance estimate"
+    );
+    let v2 = v2_from_an_offset(&g);
+    let peak = v2.iter().copied().fold(0.0, f64::max);
+    // σ̂ reacts to the sampling's own disturbance (f held over a sample);
+    // its transient must stay of the order of the offset's V2
+    const PEAK_FACTOR: f64 = 1e3;
+    assert!(
+        peak < PEAK_FACTOR * v2[0],
+        "V2 peaked at {peak} from {}",
+        v2[0]
+    );
+    let tail = &v2[4_000..];
+    let tail_max = tail.iter().copied().fold(0.0, f64::max);
+    assert!(tail_max < 1e-10, "V2 over the last 0.1 s up to {tail_max}");
 }
 
 /// The seed's gains sampled at 400 Hz: the fast z2 pole (≈ −5400 rad/s) is far
@@ -214,7 +264,7 @@ fn seed_gains_at_400_hz_are_unstable() {
         ..Setpoint::default()
     };
     // No limits: exponential divergence from round-off.
-    let g = paper_gains(400.0, Some(1.0e5));
+    let g = seed_gains(400.0, Some(1.0e5));
     let mut sim = Sim::new(&g);
     const DIVERGED_DEG: f64 = 1.0;
     let mut diverged_at = None;
@@ -232,7 +282,7 @@ fn seed_gains_at_400_hz_are_unstable() {
     assert!(t < 0.1, "diverged only at {t} s");
 
     // paper.parm's limits: u2 saturated in most steps, alternating sign.
-    let g = paper_gains(400.0, None);
+    let g = seed_gains(400.0, None);
     let mut sim = Sim::new(&g);
     let (mut saturated, mut sign_flips, mut last_u) = (0, 0, 0.0);
     let n = 400;

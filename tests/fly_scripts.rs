@@ -73,12 +73,81 @@ fn failsafe() {
     flies_as_expected("failsafe.toml");
 }
 
+/// The controller's model wrong, the plant gam: each script's criteria (no
+/// steady α error after 2 s, today's rise and overshoot) pass.
+fn mismatch(name: &str) -> backstep::fly::report::Outcome {
+    let o = flies_as_expected(name);
+    assert_eq!(o.expect, Expect::Pass);
+    o
+}
+
+/// The largest steady α error of a script flown with `overrides` (deg).
+fn steady_error_deg(name: &str, overrides: &[(String, f32)]) -> f64 {
+    let setup = backstep::fly::cli::load(&script(name), overrides).expect("script loads");
+    let flight =
+        backstep::fly::runner::fly(&setup, Outputs::NONE.keep(), &mut |_| {}).expect("flies");
+    let o = backstep::fly::report::Outcome::judge(&setup, &flight);
+    o.results
+        .iter()
+        .filter(|r| r.name.starts_with("steady α error"))
+        .map(|r| r.measured)
+        .fold(0.0, f64::max)
+}
+
+/// It is the disturbance estimate that removes the steady error: without
+/// it (OBS_A3 0) a pitching-moment offset and an effectiveness error leave
+/// several times the 0.1° bound.
+#[test]
+fn without_the_disturbance_estimate_the_model_error_stays() {
+    const BOUND_DEG: f64 = 0.1;
+    let off = [("OBS_A3".to_string(), 0.0_f32)];
+    for name in ["mismatch-cm.toml", "mismatch-control.toml"] {
+        let without = steady_error_deg(name, &off);
+        let with = steady_error_deg(name, &[]);
+        assert!(with <= BOUND_DEG, "{name}: {with}° with the estimate");
+        assert!(
+            without > 3.0 * BOUND_DEG,
+            "{name}: only {without}° without it"
+        );
+    }
+}
+
+#[test]
+fn mismatch_lift_low() {
+    mismatch("mismatch-lift-low.toml");
+}
+
+#[test]
+fn mismatch_lift_high() {
+    mismatch("mismatch-lift-high.toml");
+}
+
+#[test]
+fn mismatch_inertia() {
+    mismatch("mismatch-inertia.toml");
+}
+
+#[test]
+fn mismatch_control() {
+    mismatch("mismatch-control.toml");
+}
+
+#[test]
+fn mismatch_cm() {
+    mismatch("mismatch-cm.toml");
+}
+
 #[test]
 fn every_shipped_script_has_a_test_here() {
     let tested = [
         "alpha-steps.toml",
         "failsafe.toml",
         "high-alpha.toml",
+        "mismatch-cm.toml",
+        "mismatch-control.toml",
+        "mismatch-inertia.toml",
+        "mismatch-lift-high.toml",
+        "mismatch-lift-low.toml",
         "noise-and-delay.toml",
         "paper-400hz.toml",
         "paper.toml",

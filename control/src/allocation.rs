@@ -245,6 +245,66 @@ impl Inertia {
     }
 }
 
+impl Inertia {
+    /// ω̇ from Euler's equations, I ω̇ = M − ω × I ω: the inverse of
+    /// [`Self::required_moment`] (zero for a singular tensor, which a
+    /// validated airframe does not have).
+    #[inline]
+    pub fn angular_accel(
+        &self,
+        omega_body: &Vector3<f64>,
+        moment_nm: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let rhs = moment_nm - omega_body.cross(&self.mul(omega_body));
+        let matrix = match *self {
+            Self::PlaneSymmetric {
+                xx_kgm2,
+                xz_kgm2,
+                yy_kgm2,
+                zx_kgm2,
+                zz_kgm2,
+            } => Matrix3::new(
+                xx_kgm2, 0.0, xz_kgm2, 0.0, yy_kgm2, 0.0, zx_kgm2, 0.0, zz_kgm2,
+            ),
+            Self::General(i) => i,
+        };
+        solve3(&matrix, &rhs).unwrap_or_else(Vector3::zeros)
+    }
+}
+
+/// The inverse of the allocation at one sample: the ω̇_s that given
+/// surface positions produce, by the controller's model (its moment at zero
+/// deflection, its effectiveness, its inertia, the rotation of the
+/// stability axes at the law's α̇).
+#[derive(Debug, Clone, Copy)]
+pub struct SurfaceEffect {
+    pub aero_nm: Vector3<f64>,
+    pub effectiveness: ControlEffectiveness,
+    pub inertia: Inertia,
+    pub omega_body_radps: Vector3<f64>,
+    pub omega_stab_radps: Vector3<f64>,
+    pub sin_alpha: f64,
+    pub cos_alpha: f64,
+    pub alpha_dot_radps: f64,
+}
+
+impl SurfaceEffect {
+    /// ω̇_s (rad/s²) with the surfaces at `surfaces_rad`.
+    #[inline]
+    pub fn stab_accel(&self, surfaces_rad: &[f64; 3]) -> [f64; 3] {
+        let moment = self.aero_nm + self.effectiveness.matrix() * Vector3::from(*surfaces_rad);
+        let omega_dot_body = self.inertia.angular_accel(&self.omega_body_radps, &moment);
+        crate::frames::stab_accel_from_body_sc(
+            self.sin_alpha,
+            self.cos_alpha,
+            self.alpha_dot_radps,
+            &self.omega_stab_radps,
+            &omega_dot_body,
+        )
+        .into()
+    }
+}
+
 /// M = I ω̇ + ω × I ω (Euler's equations, body axes).
 #[inline]
 pub fn required_moment(
@@ -366,6 +426,22 @@ mod tests {
                     required_moment(&i, &w, &wd)
                 );
             }
+        }
+    }
+
+    /// ω̇ from a moment is the ω̇ that moment was required for.
+    #[test]
+    fn angular_accel_inverts_the_required_moment() {
+        let symmetric = Matrix3::new(2.1e4, 0.0, -1.3e3, 0.0, 8.1e4, 0.0, -1.3e3, 0.0, 9.9e4);
+        let general = Matrix3::new(2.1e4, 5.0, -1.3e3, 5.0, 8.1e4, -7.0, -1.3e3, -7.0, 9.9e4);
+        let w = Vector3::new(0.8, -0.3, 0.5);
+        let wd = Vector3::new(4.0, -2.5, 1.25);
+        const REL_TOL: f64 = 1e-12;
+        for i in [symmetric, general] {
+            let inertia = Inertia::new(&i);
+            let m = required_moment(&i, &w, &wd);
+            let back = inertia.angular_accel(&w, &m);
+            assert!((back - wd).norm() < REL_TOL * wd.norm(), "{back} vs {wd}");
         }
     }
 

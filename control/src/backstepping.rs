@@ -1,5 +1,6 @@
 //! Observer-backstepping law for one second-order channel η̇1 = f(η1) + η2,
-//! η̇2 = u, with only y = η1 measured (DESIGN.md §2, seed eqs. 14–22):
+//! η̇2 = u + σ, with only y = η1 measured (DESIGN.md §2, seed eqs. 14–22,
+//! and §9 for the disturbance σ the extended observer estimates as σ̂):
 //!
 //! ```text
 //! z1  = η1 − r
@@ -7,11 +8,11 @@
 //! z2  = η̂2 − λ1
 //! ∂λ1/∂η1 = −f'(η1) − c
 //! μ2  = K02 (y − η̂1) − (∂λ1/∂η1)(η̂2 + f(η1)) − c ṙ − r̈
-//! u   = −μ2 − [1 + κ (∂λ1/∂η1)²] z2 − z1
+//! u   = −μ2 − σ̂ − [1 + κ (∂λ1/∂η1)²] z2 − z1
 //! ```
 //!
-//! With the observer error gone, V2 = ½ z1² + ½ z2² has
-//! V̇2 = −c z1² − [1 + κ (∂λ1/∂η1)²] z2² ≤ 0.
+//! With the observer error gone (σ̂ = σ), V2 = ½ z1² + ½ z2² has
+//! V̇2 = −c z1² − [1 + κ (∂λ1/∂η1)²] z2² ≤ 0 (docs/control-law.md).
 
 use crate::reference::Reference;
 
@@ -34,12 +35,15 @@ pub struct ChannelInput {
     /// f(y) and f'(y) from the controller's model
     pub f: f64,
     pub f_prime: f64,
+    /// the observer's disturbance estimate σ̂ (0 without one)
+    pub sigma_hat: f64,
     /// K02 of the observer
     pub k02: f64,
     pub reference: Reference,
 }
 
-/// The law's intermediate signals and its (unsaturated) command.
+/// The law's intermediate signals and its (unsaturated) command, σ̂
+/// already subtracted.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ChannelLawOutput {
     pub z1: f64,
@@ -66,7 +70,7 @@ pub fn channel_law(g: &ChannelGains, i: &ChannelInput) -> ChannelLawOutput {
     let z2 = i.eta2_hat - lambda1;
     let dl = -i.f_prime - g.c;
     let mu2 = i.k02 * (i.y - i.eta1_hat) - dl * (i.eta2_hat + i.f) - g.c * r.r_dot - r.r_ddot;
-    let u = -mu2 - (1.0 + g.kappa * dl * dl) * z2 - z1;
+    let u = -mu2 - i.sigma_hat - (1.0 + g.kappa * dl * dl) * z2 - z1;
     ChannelLawOutput {
         z1,
         z2,
@@ -87,10 +91,12 @@ pub fn roll_rate_law(c_ps: f64, ps_ref: f64, ps: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// With a perfect observer and constant reference, z1 and z2 obey the
-    /// linear closed loop ż1 = −c z1 + z2, ż2 = −z1 − k z2 whatever f is.
+    /// With a perfect observer (σ̂ = σ) and constant reference, z1 and z2
+    /// obey the linear closed loop ż1 = −c z1 + z2, ż2 = −z1 − k z2 whatever
+    /// f and the disturbance σ on η̇2 are.
     #[test]
     fn closed_loop_error_dynamics_are_the_designed_ones() {
+        const SIGMA: f64 = 3.0;
         let g = ChannelGains { c: 3.0, kappa: 0.5 };
         let f = |x: f64| -2.0 * x + 0.5 * x * x;
         let fp = |x: f64| -2.0 + x;
@@ -110,6 +116,7 @@ mod tests {
                     eta2_hat: x2,
                     f: f(x1),
                     f_prime: fp(x1),
+                    sigma_hat: SIGMA,
                     k02: 1e6,
                     reference: r,
                 },
@@ -119,7 +126,7 @@ mod tests {
             let z2_dot_expected = -out.z1 - k * out.z2;
             // step the plant and compare the measured error rates
             let nx1 = x1 + dt * (x2 + f(x1));
-            let nx2 = x2 + dt * out.u;
+            let nx2 = x2 + dt * (out.u + SIGMA);
             let next = channel_law(
                 &g,
                 &ChannelInput {
@@ -128,6 +135,7 @@ mod tests {
                     eta2_hat: nx2,
                     f: f(nx1),
                     f_prime: fp(nx1),
+                    sigma_hat: SIGMA,
                     k02: 1e6,
                     reference: r,
                 },

@@ -7,9 +7,9 @@
 use nalgebra::Vector3;
 
 use crate::air::AirDensity;
-use crate::allocation::{Allocator, DirectInverse, Inertia};
+use crate::allocation::{Allocator, DirectInverse, Inertia, SurfaceEffect};
 use crate::frames;
-use crate::law::{ControlLaw, LawCommand, LawInput, MAX_SIGNALS};
+use crate::law::{Applied, ControlLaw, LawCommand, LawInput, MAX_SIGNALS};
 use crate::model::{ControllerModel, FlightCondition, FlightData, ModelScales, SinCos};
 use crate::{ControlStatus, Measurements, Setpoint, MAX_BETA_RAD, MIN_AIRSPEED_MPS};
 
@@ -266,6 +266,22 @@ impl<L: ControlLaw, A: Allocator> Controller<L, A> {
                     &effectiveness,
                     surfaces,
                 );
+                let effect = SurfaceEffect {
+                    aero_nm: aero,
+                    effectiveness,
+                    inertia: self.inertia,
+                    omega_body_radps: omega_body,
+                    omega_stab_radps: omega_stab,
+                    sin_alpha: alpha.sin,
+                    cos_alpha: alpha.cos,
+                    alpha_dot_radps,
+                };
+                self.law.applied(&Applied {
+                    surfaces_rad: allocated.0,
+                    surfaces_clamped: allocated.1,
+                    effect: &effect,
+                    model: &self.model,
+                });
                 (allocated, u_radps2, saturated)
             }
             LawCommand::Surfaces { surfaces_rad } => (

@@ -74,9 +74,40 @@ pub fn body_accel_from_stab_sc(
     )
 }
 
+/// The inverse of [`body_accel_from_stab_sc`]: ω̇_s = R_bsᵀ (ω̇_body − Ṙ_bs ω_s).
+#[inline]
+pub fn stab_accel_from_body_sc(
+    sin_alpha: f64,
+    cos_alpha: f64,
+    alpha_dot_radps: f64,
+    omega_stab: &Vector3<f64>,
+    omega_dot_body: &Vector3<f64>,
+) -> Vector3<f64> {
+    let rotation_rate = body_accel_from_stab_sc(
+        sin_alpha,
+        cos_alpha,
+        alpha_dot_radps,
+        omega_stab,
+        &Vector3::zeros(),
+    );
+    body_to_stab_rates_sc(sin_alpha, cos_alpha, &(omega_dot_body - rotation_rate))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stab_accel_from_body_inverts_body_accel_from_stab() {
+        let (alpha, alpha_dot) = (0.3_f64, -0.7);
+        let (s, c) = alpha.sin_cos();
+        let w = Vector3::new(0.4, -0.2, 0.9);
+        let u = Vector3::new(3.0, -1.5, 0.25);
+        let body = body_accel_from_stab_sc(s, c, alpha_dot, &w, &u);
+        let back = stab_accel_from_body_sc(s, c, alpha_dot, &w, &body);
+        const TOL: f64 = 1e-12;
+        assert!((back - u).norm() < TOL, "{back} vs {u}");
+    }
 
     #[test]
     fn rates_round_trip_and_match_the_scalar_formulas() {

@@ -4,6 +4,7 @@
 
 use backstep_airframe::{ActuatorSpec, Airframe, TableError};
 
+use crate::actuator::ActuatorDynamics;
 use crate::model::{ControllerModel, EngineModel, LateralModel, LongitudinalModel, SurfaceLimits};
 
 /// Why an airframe cannot serve as the controller's model.
@@ -46,6 +47,10 @@ impl ControllerModel {
             min_rad: a.min_rad(),
             max_rad: a.max_rad(),
             norm_scale_rad: a.full_scale_rad(),
+        };
+        let dynamics = |a: &ActuatorSpec| ActuatorDynamics {
+            tau_s: a.tau_s,
+            rate_limit_radps: a.rate_limit_radps(),
         };
         let m = &af.mass;
         Ok(ControllerModel {
@@ -92,6 +97,15 @@ impl ControllerModel {
                 limits(&af.actuators.aileron),
                 limits(&af.actuators.rudder),
             ],
+            actuators: match &af.ideal {
+                // the ideal plant takes u = ω̇_s itself
+                Some(_) => None,
+                None => Some([
+                    dynamics(&af.actuators.elevator),
+                    dynamics(&af.actuators.aileron),
+                    dynamics(&af.actuators.rudder),
+                ]),
+            },
         })
     }
 }

@@ -15,6 +15,7 @@
 
 use nalgebra::Vector3;
 
+use crate::allocation::SurfaceEffect;
 use crate::model::{AeroCoefficients, ControllerModel, FlightCondition};
 use crate::{Measurements, Setpoint};
 
@@ -41,6 +42,8 @@ pub enum LawError {
         law: &'static str,
         name: &'static str,
     },
+    #[error("control law {law}: {why}")]
+    BadGains { law: &'static str, why: String },
 }
 
 /// A parameter the law cannot do without.
@@ -84,6 +87,21 @@ pub enum LawCommand {
     Surfaces { surfaces_rad: [f64; 3] },
 }
 
+/// What became of a [`LawCommand::StabAccel`] command: the surfaces the
+/// shell commands for it (clamped to their limits) and the model's means to
+/// say what ω̇_s any surface positions produce at this sample.
+#[derive(Debug, Clone, Copy)]
+pub struct Applied<'a> {
+    /// elevator, aileron, rudder as commanded (rad, within the limits)
+    pub surfaces_rad: [f64; 3],
+    /// whether the allocation clamped one of them
+    pub surfaces_clamped: bool,
+    /// ω̇_s from surface positions, by the controller's model
+    pub effect: &'a SurfaceEffect,
+    /// the model (its surface limits and actuators)
+    pub model: &'a ControllerModel,
+}
+
 /// A control law behind the vehicle.
 pub trait ControlLaw: Send {
     /// The name the registry knows it by ([`crate::laws::LAWS`]).
@@ -107,6 +125,12 @@ pub trait ControlLaw: Send {
     /// many as [`Self::signals`] names); the law's state is not advanced.
     fn compute(&mut self, x: &LawInput, sp: &Setpoint, signals: &mut [f64]) -> LawCommand;
 
+    /// What the surfaces make of the last [`Self::compute`]'s
+    /// [`LawCommand::StabAccel`] (told before [`Self::commit`], not for a
+    /// refused step): a law whose state follows its input (an observer)
+    /// advances with this rather than with what it asked for.
+    fn applied(&mut self, _applied: &Applied<'_>) {}
+
     /// Advance the law's state past the sample of the last
     /// [`Self::compute`], whose command is the one applied.
     fn commit(&mut self, sp: &Setpoint);
@@ -128,6 +152,10 @@ impl<L: ControlLaw + ?Sized> ControlLaw for Box<L> {
     #[inline]
     fn compute(&mut self, x: &LawInput, sp: &Setpoint, signals: &mut [f64]) -> LawCommand {
         (**self).compute(x, sp, signals)
+    }
+    #[inline]
+    fn applied(&mut self, applied: &Applied<'_>) {
+        (**self).applied(applied);
     }
     #[inline]
     fn commit(&mut self, sp: &Setpoint) {

@@ -13,6 +13,7 @@
 //!                 └──► named signals (run.csv, telemetry, plots, criteria)
 //! ```
 
+pub mod actuator;
 pub mod air;
 pub mod allocation;
 pub mod backstepping;
@@ -31,14 +32,14 @@ pub use allocation::{Allocator, ControlEffectiveness, DirectInverse, Inertia};
 pub use backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput, ChannelLawOutput};
 pub use controller::{ControlOutput, Controller};
 pub use from_airframe::ModelError;
-pub use law::{ControlLaw, LawCommand, LawError, LawInput, ParamSource, MAX_SIGNALS};
+pub use law::{Applied, ControlLaw, LawCommand, LawError, LawInput, ParamSource, MAX_SIGNALS};
 pub use laws::observer_backstepping::{ControlGains, ObserverBackstepping};
 pub use laws::{LawSpec, LAWS};
 pub use model::{
     AeroCoefficients, ControllerModel, EngineModel, FlightCondition, FlightData, ModelScales,
     SinCos, SurfaceLimits,
 };
-pub use observer::{Observer, ObserverGains};
+pub use observer::{Disturbance, Observer, ObserverGains};
 pub use reference::{Prefilter, PrefilterGains, Reference};
 pub use trim::{ModelTrim, TrimCondition, TrimError};
 

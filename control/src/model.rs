@@ -11,6 +11,7 @@
 use backstep_airframe::{hermite, interp, Grid, GridPoint};
 use nalgebra::{Matrix3, Vector3};
 
+use crate::actuator::ActuatorDynamics;
 use crate::allocation::ControlEffectiveness;
 
 /// Multipliers on the model for mismatch studies (1 = the airframe file).
@@ -21,6 +22,8 @@ pub struct ModelScales {
     pub side_force: f64,
     pub inertia: f64,
     pub control: f64,
+    /// added to C_m(α) (a CG shift seen as a pitching-moment offset)
+    pub cm_offset: f64,
 }
 
 impl Default for ModelScales {
@@ -31,6 +34,7 @@ impl Default for ModelScales {
             side_force: 1.0,
             inertia: 1.0,
             control: 1.0,
+            cm_offset: 0.0,
         }
     }
 }
@@ -183,6 +187,9 @@ pub struct ControllerModel {
     pub lateral: LateralModel,
     /// elevator, aileron, rudder
     pub surfaces: [SurfaceLimits; 3],
+    /// their actuators (none where u reaches the plant directly: the ideal
+    /// model)
+    pub actuators: Option<[ActuatorDynamics; 3]>,
 }
 
 fn scaled(v: &[f64], k: f64) -> Vec<f64> {
@@ -228,6 +235,12 @@ impl ControllerModel {
         lon.cl = scaled(&self.longitudinal.cl, k.lift);
         lon.cl_alpha_per_rad = scaled(&self.longitudinal.cl_alpha_per_rad, k.lift);
         lon.cm_de_per_rad = scaled(&self.longitudinal.cm_de_per_rad, k.control);
+        lon.cm = self
+            .longitudinal
+            .cm
+            .iter()
+            .map(|c| c + k.cm_offset)
+            .collect();
         let lat = &mut m.lateral;
         lat.cy_beta_per_rad = scaled(&self.lateral.cy_beta_per_rad, k.side_force);
         lat.cl_da_per_rad = scaled(&self.lateral.cl_da_per_rad, k.control);

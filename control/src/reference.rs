@@ -7,7 +7,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::zoh::Zoh2;
+use crate::zoh::Zoh;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PrefilterGains {
@@ -27,7 +27,7 @@ pub struct Reference {
 pub struct Prefilter {
     gains: PrefilterGains,
     dt_s: f64,
-    zoh: Zoh2<1>,
+    zoh: Zoh<2, 1>,
     /// ω_n² (1/s²) and 2 ζ ω_n (1/s), for r̈
     wn2_rps2: f64,
     two_zeta_wn_rps: f64,
@@ -43,7 +43,7 @@ impl Prefilter {
         Self {
             gains,
             dt_s,
-            zoh: Zoh2::exact(&a, &b, dt_s),
+            zoh: Zoh::exact(&a, &b, dt_s),
             wn2_rps2: wn * wn,
             two_zeta_wn_rps: 2.0 * z * wn,
             x: SVector::zeros(),

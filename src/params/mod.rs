@@ -241,6 +241,7 @@ pub fn model_scales(p: &ParamSet) -> crate::control::ModelScales {
         side_force: p.num("MDL_CY_SCL"),
         inertia: p.num("MDL_INER_SCL"),
         control: p.num("MDL_CTRL_SCL"),
+        cm_offset: p.num("MDL_CM_OFS"),
     }
 }
 

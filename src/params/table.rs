@@ -66,7 +66,7 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     real("BS_C_PS", 4.0, 0.1, 500.0, "1/s", "stability-axis roll-rate gain c_ps"),
     real("BS_KAPPA", 0.1, 0.0, 10.0, "-", "nonlinear-damping weight kappa (seed: 1)"),
     // --- high-gain observer
-    real("OBS_EPS", 0.06, 1.0e-4, 1.0, "s", "observer epsilon: poles at -sqrt(gamma)/eps"),
+    real("OBS_EPS", 0.05, 1.0e-4, 1.0, "s", "observer epsilon: poles at -sqrt(gamma)/eps"),
     real("OBS_GAMMA", 1.0, 0.01, 100.0, "-", "observer gamma: K02 = gamma/eps^2"),
     real("OBS_A1", 2.0, 0.1, 20.0, "-", "observer a1: K01 = a1/eps (2 = critically damped)"),
     // --- anti-peaking limits on u = d(omega_stab)/dt
@@ -137,4 +137,8 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     real("INDI_DELAY", 0.02, 0.0, 0.15, "s", "INDI model of the computer delay before the actuators"),
     real("INDI_G", 1.0, 0.0, 2.0, "-", "INDI increment gain (1 = full inversion)"),
     real("INDI_AERO_SYNC", 1.0, 0.0, 1.0, "-", "INDI weight of the model's moment change over the filter lag (0 = textbook)"),
+    // --- disturbance estimate of the observer-backstepping law (docs/control-law.md)
+    real("OBS_A3", 0.3, 0.0, 20.0, "-", "observer a3: disturbance estimate K03 = a3/eps^3 (0 = none; needs a1*gamma > a3)"),
+    // --- model mismatch (with MDL_*_SCL above)
+    real("MDL_CM_OFS", 0.0, -0.5, 0.5, "-", "offset added to the model's pitching-moment coefficient C_m(alpha)"),
 ];

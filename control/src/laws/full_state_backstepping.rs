@@ -171,6 +171,7 @@ fn channel(
             eta2_hat: eta2,
             f,
             f_prime,
+            sigma_hat: 0.0,
             k02: 0.0,
             reference: r,
         },

@@ -1,14 +1,24 @@
-//! The observer-backstepping law (DESIGN.md §2): two high-gain observers,
-//! two reference prefilters, the α and β backstepping laws and the p_s law.
+//! The observer-backstepping law (DESIGN.md §2 and §9): two extended
+//! high-gain observers (each also estimating the lumped disturbance σ of
+//! its channel), two reference prefilters, the α and β backstepping laws
+//! (u = u_bs − σ̂) and the p_s law.
 //!
 //! ```text
 //! setpoints ─► prefilters ─► r, ṙ, r̈ ─┐
-//! α, β ──────► observers ──► α̂, q̂_s, β̂, r̂_s ─► α / β laws ─► u2, u3 ─┐
+//! α, β ──────► observers ──► α̂, q̂_s, σ̂_α, β̂, r̂_s, σ̂_β ─► α / β laws ─► u2, u3 ─┐
 //! gyros ─────► p_s ────────────────────────────► p_s law ───► u1 ──┴─► (saturate) u = ω̇_s
 //! ```
+//!
+//! The observers advance with the input the channels received: the ω̇_s
+//! that the surfaces produce by the controller's model — where its
+//! actuator model ([`crate::actuator`]) puts them, a clamped surface at its
+//! stop ([`Applied`]). While a limit (U_MAX_*, a surface's stop) keeps the
+//! channel from what the law asked for, σ̂ is held whenever it would ask
+//! for more (anti-windup).
 
+use crate::actuator::ActuatorModel;
 use crate::backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput};
-use crate::law::{required, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
+use crate::law::{required, Applied, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
 use crate::observer::{Observer, ObserverGains};
 use crate::reference::{Prefilter, PrefilterGains};
 use crate::{frames, Measurements, Setpoint};
@@ -32,7 +42,7 @@ pub struct ControlGains {
 
 impl ControlGains {
     /// The seed's gains (c_α 75, c_β 50, c_ps 25, γ 1, ε 0.001, κ 1) at
-    /// 10 kHz, with generous u limits.
+    /// 10 kHz, with generous u limits and no disturbance estimate (a3 0).
     pub fn seed() -> Self {
         Self {
             c_alpha: 75.0,
@@ -43,6 +53,7 @@ impl ControlGains {
                 eps_s: 0.001,
                 gamma: 1.0,
                 a1: 2.0,
+                a3: 0.0,
             },
             u_max_radps2: [100.0, 100.0, 100.0],
             prefilter: PrefilterGains {
@@ -57,20 +68,26 @@ impl ControlGains {
     /// LOOP_HZ).
     ///
     /// # Errors
-    /// A parameter of the law is not in the table.
+    /// A parameter of the law is not in the table, or the observer gains
+    /// do not give a stable observer.
     pub fn from_params(p: &dyn ParamSource) -> Result<Self, LawError> {
         let v = |name: &'static str| required(p, NAME, name);
         let shared = super::SharedGains::from_params(p, NAME)?;
+        let observer = ObserverGains {
+            eps_s: v("OBS_EPS")?,
+            gamma: v("OBS_GAMMA")?,
+            a1: v("OBS_A1")?,
+            a3: v("OBS_A3")?,
+        };
+        if let Some(why) = observer.unstable_because() {
+            return Err(LawError::BadGains { law: NAME, why });
+        }
         Ok(Self {
             c_alpha: v("BS_C_ALPHA")?,
             c_beta: v("BS_C_BETA")?,
             c_ps: v("BS_C_PS")?,
             kappa: v("BS_KAPPA")?,
-            observer: ObserverGains {
-                eps_s: v("OBS_EPS")?,
-                gamma: v("OBS_GAMMA")?,
-                a1: v("OBS_A1")?,
-            },
+            observer,
             u_max_radps2: shared.u_max_radps2,
             prefilter: shared.prefilter,
             loop_hz: shared.loop_hz,
@@ -85,7 +102,8 @@ impl ControlGains {
 /// The signals the law publishes, in the order it fills them (run.csv's
 /// columns): for α and β the prefiltered r, ṙ, r̈, the measurement y the
 /// observer was fed, ŷ, η̂2 (q̂_s for α, −r̂_s for β), f and f′ as the law
-/// evaluated them, z1, z2; then p_s from the gyros.
+/// evaluated them, z1, z2, σ̂ (the disturbance estimate the law subtracted,
+/// in the channel's u: u2 for α, −u3 for β); then p_s from the gyros.
 pub const SIGNALS: &[&str] = &[
     "alpha_r_rad",
     "alpha_rdot_radps",
@@ -97,6 +115,7 @@ pub const SIGNALS: &[&str] = &[
     "alpha_fprime_1ps",
     "alpha_z1_rad",
     "alpha_z2_radps",
+    "alpha_sigma_hat_radps2",
     "beta_r_rad",
     "beta_rdot_radps",
     "beta_rddot_radps2",
@@ -107,18 +126,22 @@ pub const SIGNALS: &[&str] = &[
     "beta_fprime_1ps",
     "beta_z1_rad",
     "beta_z2_radps",
+    "beta_sigma_hat_radps2",
     "ps_radps",
 ];
 
 /// Signals per channel in [`SIGNALS`].
-const CHANNEL_SIGNALS: usize = 10;
+const CHANNEL_SIGNALS: usize = 11;
 
-/// One channel's observer input of the computed step: (y, f(y), applied u).
+/// One channel's observer input of the computed step: (y, f(y), the u the
+/// channel receives) and what the law asked for beyond it (σ̂'s
+/// anti-windup).
 #[derive(Debug, Clone, Copy, Default)]
 struct ObserverInput {
     y: f64,
     f: f64,
     u: f64,
+    unmet: f64,
 }
 
 /// The observer-backstepping law.
@@ -131,6 +154,11 @@ pub struct ObserverBackstepping {
     ref_beta: Prefilter,
     /// the α and β observers' inputs of the last computed step
     pending: [ObserverInput; 2],
+    /// where the controller's model puts the surfaces (none before the
+    /// first step after a reset, or on a plant without actuators)
+    actuators: Option<ActuatorModel>,
+    /// the same one step on, for the computed step
+    pending_actuators: Option<ActuatorModel>,
 }
 
 /// The registry's constructor.
@@ -159,6 +187,8 @@ impl ObserverBackstepping {
             ref_alpha: Prefilter::new(gains.prefilter, dt),
             ref_beta: Prefilter::new(gains.prefilter, dt),
             pending: [ObserverInput::default(); 2],
+            actuators: None,
+            pending_actuators: None,
         }
     }
 
@@ -202,7 +232,7 @@ impl ObserverBackstepping {
 }
 
 /// One channel: observer, prefilter and backstepping law on η̇1 = f + η2,
-/// η̇2 = u; fills the channel's signals and returns (u unsaturated, u
+/// η̇2 = u + σ; fills the channel's signals and returns (u unsaturated, u
 /// saturated).
 #[inline]
 #[allow(clippy::too_many_arguments)]
@@ -226,6 +256,7 @@ fn channel(
             eta2_hat: obs.eta2_hat(),
             f,
             f_prime,
+            sigma_hat: obs.sigma_hat(),
             k02: obs.k02(),
             reference: r,
         },
@@ -241,6 +272,7 @@ fn channel(
         f_prime,
         law.z1,
         law.z2,
+        obs.sigma_hat(),
     ]);
     (law.u, sat(law.u, u_max))
 }
@@ -268,6 +300,8 @@ impl ControlLaw for ObserverBackstepping {
         self.obs_beta.reset(finite(m.beta_rad), finite(-ws.z));
         self.ref_alpha.reset(finite(m.alpha_rad));
         self.ref_beta.reset(finite(m.beta_rad));
+        self.actuators = None;
+        self.pending_actuators = None;
     }
 
     #[inline]
@@ -314,11 +348,13 @@ impl ControlLaw for ObserverBackstepping {
                 y: m.alpha_rad,
                 f: fa.0,
                 u: u2,
+                unmet: u2_raw - u2,
             },
             ObserverInput {
                 y: m.beta_rad,
                 f: fb.0,
                 u: v_beta,
+                unmet: v_raw - v_beta,
             },
         ];
         LawCommand::StabAccel {
@@ -329,12 +365,47 @@ impl ControlLaw for ObserverBackstepping {
         }
     }
 
-    /// The observers advance with the applied (saturated) inputs, the
+    /// The channels receive what the surfaces produce: the ω̇_s of the
+    /// positions the actuator model reaches over the sample (a surface
+    /// still moving, one at its rate or position limit). What a clamped
+    /// surface does not deliver counts against σ̂'s windup as a u limit
+    /// does. A plant that takes u itself (no actuators in the model: the
+    /// ideal one) receives what the law asked for.
+    fn applied(&mut self, applied: &Applied<'_>) {
+        let Some(dynamics) = &applied.model.actuators else {
+            return;
+        };
+        let [a, b] = &mut self.pending;
+        if applied.surfaces_clamped {
+            let commanded = applied.effect.stab_accel(&applied.surfaces_rad);
+            a.unmet += a.u - commanded[1];
+            b.unmet += b.u + commanded[2];
+        }
+        let now = self
+            .actuators
+            .unwrap_or_else(|| ActuatorModel::at_rest(applied.surfaces_rad));
+        let next = now.next(
+            &applied.surfaces_rad,
+            &applied.model.surfaces,
+            dynamics,
+            self.gains.dt_s(),
+        );
+        self.pending_actuators = Some(next);
+        let received = applied.effect.stab_accel(&next.position_rad());
+        a.u = received[1];
+        b.u = -received[2];
+    }
+
+    /// The observers advance with the inputs the channels received
+    /// (saturated, or back-computed from clamped surfaces), the
     /// prefilters with the held commands.
     fn commit(&mut self, sp: &Setpoint) {
         let [a, b] = self.pending;
-        self.obs_alpha.update(a.y, a.f, a.u);
-        self.obs_beta.update(b.y, b.f, b.u);
+        self.obs_alpha.update(a.y, a.f, a.u, a.unmet);
+        self.obs_beta.update(b.y, b.f, b.u, b.unmet);
+        if let Some(next) = self.pending_actuators.take() {
+            self.actuators = Some(next);
+        }
         self.ref_alpha.advance(sp.alpha_rad);
         self.ref_beta.advance(sp.beta_rad);
     }
