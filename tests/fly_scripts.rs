@@ -73,6 +73,26 @@ fn failsafe() {
     flies_as_expected("failsafe.toml");
 }
 
+/// The speed bleeds at α 20° in a 90°/s roll: the β loop still
+/// limit-cycles after the roll (the script says why), and the verdict says
+/// so rather than a divergence.
+#[test]
+fn speed_bleed_still_limit_cycles() {
+    let o = flies_as_expected("speed-bleed.toml");
+    assert_eq!(o.expect, Expect::Fail);
+    assert!(o.divergence.is_none(), "{:?}", o.divergence);
+    let beta = o
+        .results
+        .iter()
+        .find(|r| r.name.starts_with("|β| settled"))
+        .expect("the β criterion");
+    assert!(
+        !beta.pass,
+        "|β| settled ({}°): update the script",
+        beta.measured
+    );
+}
+
 /// The controller's model wrong, the plant gam: each script's criteria (no
 /// steady α error after 2 s, today's rise and overshoot) pass.
 fn mismatch(name: &str) -> backstep::fly::report::Outcome {
@@ -152,6 +172,7 @@ fn every_shipped_script_has_a_test_here() {
         "paper-400hz.toml",
         "paper.toml",
         "roll-doublet.toml",
+        "speed-bleed.toml",
     ];
     let mut shipped: Vec<String> = std::fs::read_dir(script(""))
         .expect("tests/maneuvers")
