@@ -203,6 +203,26 @@ mod tests {
         assert!((t.thrust_n - 10.3e3).abs() < 0.3e3, "{t:?}");
     }
 
+    /// The F-16 file (written from JSBSim's f16.xml) trims near where
+    /// JSBSim trims its own aircraft with the FCS bypassed at Mach 0.5 /
+    /// 1000 m (docs/jsbsim.md: α 1.66°, δh −1.17°). The model leaves out the
+    /// leading-edge flap and puts C_m about the c.g. only through the thrust
+    /// line, so the match is to a few tenths of a degree, not exact.
+    #[test]
+    fn f16_trims_near_jsbsims_own_trim() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../airframe/airframes/f16.toml");
+        let af = backstep_airframe::Airframe::load(&path).expect("f16.toml validates");
+        let m = ControllerModel::from_airframe(&af).expect("model");
+        let t = m.trim(&AT).expect("trim");
+        const ALPHA_TOL_DEG: f64 = 0.3;
+        assert!(
+            (t.alpha_rad.to_degrees() - 1.66).abs() < ALPHA_TOL_DEG,
+            "{t:?}"
+        );
+        assert!(t.elevator_rad.to_degrees().abs() < 5.0, "{t:?}");
+    }
+
     /// More mass needs more lift: a heavier model trims at a larger α.
     #[test]
     fn a_heavier_model_trims_at_a_larger_alpha() {

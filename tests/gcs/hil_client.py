@@ -81,11 +81,13 @@ def start_builtin_plant(tmp_path, *args):
     return Plant(proc, port, None)
 
 
-def start_autopilot(tmp_path, plant_port, gcs_port):
+def start_autopilot(tmp_path, plant_port, gcs_port, airframe=None):
     cmd = [conftest.backstep_bin(), "autopilot", "--plant", f"127.0.0.1:{plant_port}",
            "--params", str(tmp_path / "autopilot.parm"),
            "--udp-bind", "127.0.0.1:0", "--udp-out", f"127.0.0.1:{gcs_port}",
            "--tcp-port", "0", "--tcp-host", "127.0.0.1"]
+    if airframe is not None:
+        cmd += ["--airframe", str(airframe)]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

@@ -3,11 +3,11 @@
 1. its own facts, driven from Python as an autopilot would: the trim is a
    fixed point, and each surface moves the aircraft the same way as in the
    built-in plant (`backstep plant`);
-2. `backstep autopilot` (airframe gam: the controller's model is the GAM,
-   not the F-16) flying JSBSim's F-16 through the bridge, with a pymavlink
-   ground station: it stays controlled; the steady α error that the model
-   mismatch leaves is recorded, and the ≤ 0.5° target is the known gap
-   (DESIGN.md §9: the law has no integral action yet);
+2. `backstep autopilot` flying JSBSim's F-16 through the bridge, with a
+   pymavlink ground station: with the GAM's model (the default airframe) it
+   stays controlled; with the F-16's own model (`--airframe
+   airframe/airframes/f16.toml`) it meets the targets — α within 0.5° after
+   1.5 s of settling, p_s within 10 %, |β| ≤ 2°, no departure;
 3. the bridge's speed in lockstep beside the built-in plant's.
 """
 
@@ -194,7 +194,7 @@ PS_PULSE_S = (6.5, 7.5)
 # what is true today (the aircraft stays controlled)
 MAX_ABS_BETA_DEG = 2.0
 ALPHA_ENVELOPE_DEG = (-2.0, 15.0)
-# the targets (issue: law extension for model mismatch); the known gap
+# the targets with the F-16's own model
 TARGET_ALPHA_ERROR_DEG = 0.5
 TARGET_PS_FRACTION = 0.9
 
@@ -203,15 +203,19 @@ def _mean(xs):
     return sum(xs) / len(xs)
 
 
-@pytest.fixture(scope="module")
-def f16_flight(tmp_path_factory, dialect):
+# the controller's model of the F-16 (airframe/airframes/f16.toml, written
+# from JSBSim's own file by backstep_jsbsim.airframe_file)
+F16_AIRFRAME = conftest.ROOT / "airframe" / "airframes" / "f16.toml"
+
+
+def _fly_f16(tmp_path_factory, airframe):
     tmp = tmp_path_factory.mktemp("f16")
     path = tmp / "f16.toml"
     path.write_text(FLIGHT)
     script = maneuver.Script(path)
     bridge = hc.start_bridge("--speedup", FLIGHT_SPEEDUP)
     gcs_port = conftest.free_udp_port()
-    autopilot = hc.start_autopilot(tmp, bridge.port, gcs_port)
+    autopilot = hc.start_autopilot(tmp, bridge.port, gcs_port, airframe)
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
     try:
         rec, trim_alpha, _, timeline = maneuver.fly(conn, script, settle_s=0.5)
@@ -240,9 +244,22 @@ def f16_flight(tmp_path_factory, dialect):
         "failsafe": any(m == maneuver.FAILSAFE_MODE for m in tr.mode),
         "samples": len(tr.t),
     }
-    print("f16 through the bridge, gam model:", json.dumps(figures, indent=1))
+    model = "gam" if airframe is None else pathlib.Path(airframe).name
+    print(f"f16 through the bridge, controller model {model}:", json.dumps(figures, indent=1))
     (pathlib.Path(tmp) / "figures.json").write_text(json.dumps(figures, indent=1))
     return figures
+
+
+@pytest.fixture(scope="module")
+def f16_flight(tmp_path_factory, dialect):
+    """The F-16 flown with the GAM's model (the default airframe)."""
+    return _fly_f16(tmp_path_factory, None)
+
+
+@pytest.fixture(scope="module")
+def f16_model_flight(tmp_path_factory, dialect):
+    """The F-16 flown with its own model (`--airframe` f16.toml)."""
+    return _fly_f16(tmp_path_factory, F16_AIRFRAME)
 
 
 def test_gam_autopilot_keeps_jsbsim_f16_controlled(f16_flight):
@@ -259,12 +276,16 @@ def test_gam_autopilot_keeps_jsbsim_f16_controlled(f16_flight):
     assert f["ps_peak_dps"] > 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the law has no integral action, so the GAM model's "
-                   "mismatch with the F-16 is a steady α error (~2.6° at 8°) and p_s reaches a fraction "
-                   "of 45°/s (DESIGN.md §9; docs/jsbsim.md)")
-def test_f16_tracks_within_the_targets(f16_flight):
-    f = f16_flight
+def test_f16_tracks_within_the_targets(f16_model_flight):
+    """With its own model (f16.toml) and the disturbance estimate the F-16
+    tracks: α within 0.5° after 1.5 s of settling, p_s within 10 %."""
+    f = f16_model_flight
+    assert not f["failsafe"], "the vehicle entered FAILSAFE"
+    lo, hi = f["alpha_range_deg"]
+    assert ALPHA_ENVELOPE_DEG[0] < lo and hi < ALPHA_ENVELOPE_DEG[1], "departure in α"
+    assert f["max_abs_beta_deg"] < MAX_ABS_BETA_DEG
     assert f["alpha_error_at_8_deg_max_abs"] <= TARGET_ALPHA_ERROR_DEG
+    assert abs(f["alpha_error_at_3_deg_mean"]) <= TARGET_ALPHA_ERROR_DEG
     assert f["ps_peak_dps"] >= TARGET_PS_FRACTION * f["ps_command_dps"]
 
 
