@@ -22,8 +22,10 @@ pub mod from_airframe;
 pub mod law;
 pub mod laws;
 pub mod model;
+pub mod monitor;
 pub mod observer;
 pub mod reference;
+pub mod reversion;
 pub mod trim;
 pub mod zoh;
 

@@ -3,6 +3,7 @@
 //! `controller` field its name. Adding a law is its file here, its
 //! parameter rows in the parameter table and one line in [`LAWS`].
 
+pub mod direct;
 pub mod full_state_backstepping;
 pub mod indi;
 pub mod observer_backstepping;
@@ -53,7 +54,9 @@ pub struct LawSpec {
     pub build: BuildLaw,
 }
 
-/// Every law the vehicle can fly.
+/// Every law CTRL_LAW can select: the laws that track α, β and p_s.
+/// [`direct`] is not among them: it tracks no air data, and the vehicle
+/// reverts to it when no air data can be trusted ([`crate::reversion`]).
 #[rustfmt::skip]
 pub const LAWS: &[LawSpec] = &[
     LawSpec { name: observer_backstepping::NAME, code: 0, build: observer_backstepping::build },

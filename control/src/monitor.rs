@@ -1,0 +1,682 @@
+//! Sensor monitors: for every sensor a law uses, whether it can be
+//! trusted at this sample, and the residuals that say so (docs/faults.md).
+//!
+//! Each sensor has its own checks, each with its own threshold and
+//! persistence time (the FD_* rows of the parameter table):
+//!
+//! - **non-finite** (at once), **out of range** (a reading beyond the
+//!   sensor's travel), **stale** (no fresh vane reading for FS_SENS_TIMEOUT);
+//! - **analytical redundancy for the vanes**: α and β synthesised from the
+//!   attitude, the NED inertial velocity and the wind estimate
+//!   ([`AirSynthesis`]); a stuck, drifting, biased or spiking vane parts
+//!   from its synthesised twin;
+//! - **gyro against attitude**: the pitch attitude propagated from the
+//!   gyros (washed out toward the measured attitude) parts from the
+//!   measured pitch when a gyro sticks or spikes; the observer's q̂_s,
+//!   which the vanes drive and the gyros do not, says which of the two is
+//!   wrong.
+//!
+//! The wind estimate is the inertial velocity minus the air velocity the
+//! vanes and the airspeed sensor measure, low-passed over FD_WIND_TAU while
+//! all air data is healthy and frozen the moment any of it is not.
+//!
+//! Pure arithmetic on the sample: no allocation, no clock.
+
+use crate::law::{required, LawError, ParamSource};
+use crate::MIN_AIRSPEED_MPS;
+
+const NAME: &str = "sensor monitors";
+
+/// Why a sensor is not trusted at this sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    NonFinite,
+    OutOfRange,
+    Stale,
+    /// its residual against the analytical redundancy stayed beyond its
+    /// threshold for its persistence time
+    Residual,
+}
+
+impl Fault {
+    pub fn name(self) -> &'static str {
+        match self {
+            Fault::NonFinite => "not finite",
+            Fault::OutOfRange => "out of range",
+            Fault::Stale => "stale",
+            Fault::Residual => "disagrees with its analytical redundancy",
+        }
+    }
+}
+
+/// The sensors the monitors watch, in one order (reports, latches).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sensor {
+    AlphaVane,
+    BetaVane,
+    Airspeed,
+    Gyro,
+    Attitude,
+}
+
+impl Sensor {
+    pub const ALL: [Sensor; 5] = [
+        Sensor::AlphaVane,
+        Sensor::BetaVane,
+        Sensor::Airspeed,
+        Sensor::Gyro,
+        Sensor::Attitude,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Sensor::AlphaVane => "alpha vane",
+            Sensor::BetaVane => "beta vane",
+            Sensor::Airspeed => "airspeed",
+            Sensor::Gyro => "gyro",
+            Sensor::Attitude => "attitude",
+        }
+    }
+
+    #[inline]
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// One threshold and how long it must be exceeded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Threshold {
+    pub limit: f64,
+    pub persist_s: f64,
+}
+
+/// The monitors' parameters (FD_* rows, FS_SENS_TIMEOUT, LOOP_HZ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonitorGains {
+    /// vane α residual |α − α_syn| (rad)
+    pub alpha: Threshold,
+    /// vane β residual |β − β_syn| (rad)
+    pub beta: Threshold,
+    /// airspeed residual |V − V_syn| (m/s)
+    pub airspeed: Threshold,
+    /// pitch from the gyros against the measured pitch (rad)
+    pub gyro: Threshold,
+    /// |q − q̂_s| that blames the gyro rather than the attitude (rad/s)
+    pub gyro_observer_radps: f64,
+    /// largest |α|, |β| a vane reads (rad)
+    pub vane_max_rad: f64,
+    /// largest |p|, |q|, |r| a gyro reads (rad/s)
+    pub gyro_max_radps: f64,
+    /// no fresh vane reading for this long: stale (s)
+    pub stale_s: f64,
+    /// time constant of the residual filters (s)
+    pub residual_tau_s: f64,
+    /// washout of the gyro-propagated pitch toward the measured one (s)
+    pub gyro_washout_s: f64,
+    /// time constant of the wind estimate (s)
+    pub wind_tau_s: f64,
+    pub loop_hz: f64,
+}
+
+impl MonitorGains {
+    /// The monitors' rows of the parameter table.
+    ///
+    /// # Errors
+    /// A parameter is not in the table.
+    pub fn from_params(p: &dyn ParamSource) -> Result<Self, LawError> {
+        let v = |name: &'static str| required(p, NAME, name);
+        let deg = |name: &'static str| v(name).map(f64::to_radians);
+        let t = |limit: f64, persist: &'static str| -> Result<Threshold, LawError> {
+            Ok(Threshold {
+                limit,
+                persist_s: v(persist)?,
+            })
+        };
+        Ok(Self {
+            alpha: t(deg("FD_A_RES")?, "FD_A_PERSIST")?,
+            beta: t(deg("FD_B_RES")?, "FD_B_PERSIST")?,
+            airspeed: t(v("FD_V_RES")?, "FD_V_PERSIST")?,
+            gyro: t(deg("FD_G_RES")?, "FD_G_PERSIST")?,
+            gyro_observer_radps: deg("FD_GQ_RES")?,
+            vane_max_rad: deg("FD_VANE_MAX")?,
+            gyro_max_radps: deg("FD_GYRO_MAX")?,
+            stale_s: v("FS_SENS_TIMEOUT")?,
+            residual_tau_s: v("FD_RES_TAU")?,
+            gyro_washout_s: v("FD_G_WASHOUT")?,
+            wind_tau_s: v("FD_WIND_TAU")?,
+            loop_hz: v("LOOP_HZ")?,
+        })
+    }
+}
+
+/// What the monitors read at one sample (SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonitorInput {
+    /// time since the vanes' last fresh reading
+    pub vane_age_s: f64,
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub airspeed_mps: f64,
+    /// gyros [p, q, r], body axes
+    pub omega_body_radps: [f64; 3],
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    /// attitude quaternion [w, x, y, z], body to NED
+    pub quaternion: [f64; 4],
+    /// inertial velocity, NED
+    pub velocity_ned_mps: [f64; 3],
+    /// the observer's q̂_s of the last step (NaN where the law has none)
+    pub qs_hat_radps: f64,
+}
+
+/// α, β and V_T synthesised from the attitude, the inertial velocity and
+/// the wind estimate (NaN where an input is not finite).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AirSynthesis {
+    pub alpha_rad: f64,
+    pub beta_rad: f64,
+    pub airspeed_mps: f64,
+}
+
+/// The monitors' residuals at this sample, filtered as they are judged.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Residuals {
+    /// α vane − α synthesised (rad)
+    pub alpha_rad: f64,
+    /// β vane − β synthesised (rad)
+    pub beta_rad: f64,
+    /// airspeed − airspeed synthesised (m/s)
+    pub airspeed_mps: f64,
+    /// measured pitch − pitch propagated from the gyros (rad)
+    pub gyro_rad: f64,
+    /// gyro q − the observer's q̂_s (rad/s)
+    pub gyro_observer_radps: f64,
+}
+
+/// This sample's verdicts: per sensor, the fault if it is not trusted.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Verdicts {
+    pub faults: [Option<Fault>; Sensor::ALL.len()],
+}
+
+impl Verdicts {
+    pub fn of(&self, s: Sensor) -> Option<Fault> {
+        self.faults[s.index()]
+    }
+
+    /// Whether α, β and the airspeed are all trusted.
+    pub fn air_data_ok(&self) -> bool {
+        [Sensor::AlphaVane, Sensor::BetaVane, Sensor::Airspeed]
+            .iter()
+            .all(|s| self.of(*s).is_none())
+    }
+}
+
+/// The monitors' result at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MonitorOutput {
+    pub verdicts: Verdicts,
+    pub residuals: Residuals,
+    pub synthesis: AirSynthesis,
+}
+
+/// A first-order low-pass at the loop rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LowPass {
+    /// 1 − e^(−dt/τ)
+    k: f64,
+    y: f64,
+    started: bool,
+}
+
+impl LowPass {
+    fn new(tau_s: f64, dt_s: f64) -> Self {
+        Self {
+            k: if tau_s > 0.0 {
+                1.0 - (-dt_s / tau_s).exp()
+            } else {
+                1.0
+            },
+            y: 0.0,
+            started: false,
+        }
+    }
+
+    /// Filtered `x`; a non-finite `x` leaves the state as it was (and
+    /// answers NaN), so a NaN sample does not poison the filter.
+    #[inline]
+    fn step(&mut self, x: f64) -> f64 {
+        if !x.is_finite() {
+            return f64::NAN;
+        }
+        if self.started {
+            self.y += self.k * (x - self.y);
+        } else {
+            self.y = x;
+            self.started = true;
+        }
+        self.y
+    }
+
+    fn reset(&mut self) {
+        self.started = false;
+        self.y = 0.0;
+    }
+}
+
+/// Time a condition has held, against its persistence.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Persistence {
+    held_s: f64,
+}
+
+impl Persistence {
+    /// Whether `exceeded` has now held for `t.persist_s`.
+    #[inline]
+    fn step(&mut self, exceeded: bool, dt_s: f64, persist_s: f64) -> bool {
+        self.held_s = if exceeded { self.held_s + dt_s } else { 0.0 };
+        exceeded && self.held_s >= persist_s - 0.5 * dt_s
+    }
+}
+
+/// The body-to-NED rotation of a quaternion [w, x, y, z], by rows.
+#[inline]
+fn rotation(q: [f64; 4]) -> [[f64; 3]; 3] {
+    let [w, x, y, z] = q;
+    [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ]
+}
+
+/// The air velocity in body axes of airspeed `v` at α, β.
+#[inline]
+fn air_velocity_body(v: f64, alpha: f64, beta: f64) -> [f64; 3] {
+    let (sa, ca) = alpha.sin_cos();
+    let (sb, cb) = beta.sin_cos();
+    [v * ca * cb, v * sb, v * sa * cb]
+}
+
+/// α, β, V_T of an air velocity in body axes.
+#[inline]
+fn air_data_of(vb: [f64; 3]) -> AirSynthesis {
+    let v = (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]).sqrt();
+    AirSynthesis {
+        alpha_rad: vb[2].atan2(vb[0]),
+        beta_rad: (vb[1] / v).clamp(-1.0, 1.0).asin(),
+        airspeed_mps: v,
+    }
+}
+
+/// Every sensor monitor, with the wind estimate and the filters they share.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Monitors {
+    gains: MonitorGains,
+    dt_s: f64,
+    /// the wind estimate (NED, m/s); `None` before the first sample with
+    /// healthy air data
+    wind_ned_mps: Option<[f64; 3]>,
+    wind: [LowPass; 3],
+    res_alpha: LowPass,
+    res_beta: LowPass,
+    res_airspeed: LowPass,
+    res_gyro_observer: LowPass,
+    /// pitch propagated from the gyros, washed out toward the measured one
+    theta_gyro_rad: Option<f64>,
+    persist: [Persistence; Sensor::ALL.len()],
+    /// the air data was healthy at the last sample (the wind estimate
+    /// follows only then)
+    air_data_ok: bool,
+}
+
+impl Monitors {
+    pub fn new(gains: MonitorGains) -> Self {
+        let dt_s = 1.0 / gains.loop_hz;
+        let res = LowPass::new(gains.residual_tau_s, dt_s);
+        let wind = LowPass::new(gains.wind_tau_s, dt_s);
+        Self {
+            gains,
+            dt_s,
+            wind_ned_mps: None,
+            wind: [wind; 3],
+            res_alpha: res,
+            res_beta: res,
+            res_airspeed: res,
+            res_gyro_observer: res,
+            theta_gyro_rad: None,
+            persist: [Persistence::default(); Sensor::ALL.len()],
+            air_data_ok: true,
+        }
+    }
+
+    /// New parameters between two steps; the wind estimate and the
+    /// propagated pitch are kept, the filters restart at the next sample.
+    pub fn set_gains(&mut self, gains: MonitorGains) {
+        if gains != self.gains {
+            let wind = self.wind_ned_mps;
+            let theta = self.theta_gyro_rad;
+            *self = Self::new(gains);
+            self.wind_ned_mps = wind;
+            self.theta_gyro_rad = theta;
+        }
+    }
+
+    /// The wind estimate (NED, m/s), frozen while the air data is not
+    /// trusted.
+    pub fn wind_ned_mps(&self) -> Option<[f64; 3]> {
+        self.wind_ned_mps
+    }
+
+    /// α, β, V_T from the attitude, the inertial velocity and the wind
+    /// estimate.
+    #[inline]
+    pub fn synthesise(&self, x: &MonitorInput) -> AirSynthesis {
+        let w = self.wind_ned_mps.unwrap_or([f64::NAN; 3]);
+        let r = rotation(x.quaternion);
+        let v = x.velocity_ned_mps;
+        let air = [v[0] - w[0], v[1] - w[1], v[2] - w[2]];
+        // body = Rᵀ · NED
+        let vb = [0, 1, 2].map(|j| r[0][j] * air[0] + r[1][j] * air[1] + r[2][j] * air[2]);
+        air_data_of(vb)
+    }
+
+    /// One sample's verdicts. `air_data_trusted` says whether the air
+    /// data is flown on (the vehicle's latched view): the wind estimate
+    /// follows the vanes only while it is, and freezes the moment it is
+    /// not.
+    pub fn step(&mut self, x: &MonitorInput, air_data_trusted: bool) -> MonitorOutput {
+        let g = self.gains;
+        let dt = self.dt_s;
+        let syn = self.synthesise(x);
+        let mut faults = [None; Sensor::ALL.len()];
+        let mut residuals = Residuals::default();
+
+        // --- the vanes and the airspeed against the synthesis
+        let vane = |angle: f64, stale: bool| {
+            if !angle.is_finite() {
+                Some(Fault::NonFinite)
+            } else if stale {
+                Some(Fault::Stale)
+            } else if angle.abs() > g.vane_max_rad {
+                Some(Fault::OutOfRange)
+            } else {
+                None
+            }
+        };
+        let stale = x.vane_age_s > g.stale_s;
+        faults[Sensor::AlphaVane.index()] = vane(x.alpha_rad, stale);
+        faults[Sensor::BetaVane.index()] = vane(x.beta_rad, stale);
+        faults[Sensor::Airspeed.index()] = if !x.airspeed_mps.is_finite() {
+            Some(Fault::NonFinite)
+        } else if x.airspeed_mps < MIN_AIRSPEED_MPS {
+            Some(Fault::OutOfRange)
+        } else {
+            None
+        };
+        residuals.alpha_rad = self.res_alpha.step(x.alpha_rad - syn.alpha_rad);
+        residuals.beta_rad = self.res_beta.step(x.beta_rad - syn.beta_rad);
+        residuals.airspeed_mps = self.res_airspeed.step(x.airspeed_mps - syn.airspeed_mps);
+        for (sensor, r, t) in [
+            (Sensor::AlphaVane, residuals.alpha_rad, g.alpha),
+            (Sensor::BetaVane, residuals.beta_rad, g.beta),
+            (Sensor::Airspeed, residuals.airspeed_mps, g.airspeed),
+        ] {
+            // a NaN residual (no synthesis) is no evidence either way
+            let exceeded = r.abs() > t.limit;
+            let persisted = self.persist[sensor.index()].step(exceeded, dt, t.persist_s);
+            if persisted && faults[sensor.index()].is_none() {
+                faults[sensor.index()] = Some(Fault::Residual);
+            }
+        }
+
+        // --- the attitude and the gyros
+        let q = x.quaternion;
+        let norm2 = q.iter().map(|v| v * v).sum::<f64>();
+        let attitude_finite = norm2.is_finite() && x.roll_rad.is_finite() && x.pitch_rad.is_finite();
+        faults[Sensor::Attitude.index()] = if !attitude_finite {
+            Some(Fault::NonFinite)
+        } else if (norm2 - 1.0).abs() > 1e-3 {
+            Some(Fault::OutOfRange)
+        } else {
+            None
+        };
+        let [p, qb, r] = x.omega_body_radps;
+        let gyro_finite = (p + qb + r).is_finite();
+        faults[Sensor::Gyro.index()] = if !gyro_finite {
+            Some(Fault::NonFinite)
+        } else if [p, qb, r].iter().any(|w| w.abs() > g.gyro_max_radps) {
+            Some(Fault::OutOfRange)
+        } else {
+            None
+        };
+        residuals.gyro_observer_radps = self.res_gyro_observer.step(qb - x.qs_hat_radps);
+        residuals.gyro_rad = match (gyro_finite && attitude_finite, self.theta_gyro_rad) {
+            (true, Some(theta_g)) => {
+                let (s_phi, c_phi) = x.roll_rad.sin_cos();
+                let theta_dot = qb * c_phi - r * s_phi;
+                let next = theta_g
+                    + dt * (theta_dot + (x.pitch_rad - theta_g) / g.gyro_washout_s.max(dt));
+                self.theta_gyro_rad = Some(next);
+                x.pitch_rad - next
+            }
+            (true, None) => {
+                self.theta_gyro_rad = Some(x.pitch_rad);
+                0.0
+            }
+            (false, _) => f64::NAN,
+        };
+        let exceeded = residuals.gyro_rad.abs() > g.gyro.limit;
+        if self.persist[Sensor::Gyro.index()].step(exceeded, dt, g.gyro.persist_s) {
+            // the observer, driven by the vanes and not by the gyros,
+            // arbitrates: q far from q̂_s blames the gyro, else the attitude
+            let blame = if residuals.gyro_observer_radps.abs() > g.gyro_observer_radps {
+                Sensor::Gyro
+            } else {
+                Sensor::Attitude
+            };
+            faults[blame.index()].get_or_insert(Fault::Residual);
+        }
+
+        let verdicts = Verdicts { faults };
+        self.follow_wind(x, air_data_trusted && verdicts.air_data_ok());
+        MonitorOutput {
+            verdicts,
+            residuals,
+            synthesis: syn,
+        }
+    }
+
+    /// The wind estimate follows the inertial velocity minus the measured
+    /// air velocity while the air data is trusted.
+    fn follow_wind(&mut self, x: &MonitorInput, trusted: bool) {
+        if trusted {
+            let r = rotation(x.quaternion);
+            let vb = air_velocity_body(x.airspeed_mps, x.alpha_rad, x.beta_rad);
+            let v = x.velocity_ned_mps;
+            let w = [0, 1, 2].map(|i| {
+                let air_ned = r[i][0] * vb[0] + r[i][1] * vb[1] + r[i][2] * vb[2];
+                self.wind[i].step(v[i] - air_ned)
+            });
+            if w.iter().all(|c| c.is_finite()) {
+                self.wind_ned_mps = Some(w);
+            }
+        } else if self.air_data_ok {
+            // frozen: the filters restart from the estimate when trusted again
+            for f in &mut self.wind {
+                f.reset();
+            }
+            if let Some(w) = self.wind_ned_mps {
+                for (f, c) in self.wind.iter_mut().zip(w) {
+                    f.step(c);
+                }
+            }
+        }
+        self.air_data_ok = trusted;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DEG: f64 = std::f64::consts::PI / 180.0;
+
+    fn gains() -> MonitorGains {
+        let t = |limit: f64, persist_s: f64| Threshold { limit, persist_s };
+        MonitorGains {
+            alpha: t(0.4 * DEG, 0.05),
+            beta: t(0.4 * DEG, 0.05),
+            airspeed: t(5.0, 0.2),
+            gyro: t(0.3 * DEG, 0.02),
+            gyro_observer_radps: 2.0 * DEG,
+            vane_max_rad: 60.0 * DEG,
+            gyro_max_radps: 400.0 * DEG,
+            stale_s: 0.05,
+            residual_tau_s: 0.05,
+            gyro_washout_s: 2.0,
+            wind_tau_s: 60.0,
+            loop_hz: 400.0,
+        }
+    }
+
+    /// Steady flight at α, β, pitch θ, heading ψ, in a wind: the sample the
+    /// sensors would read, the inertial velocity built from the definitions
+    /// (body air velocity rotated by the ZYX attitude, plus the wind).
+    fn flight(alpha: f64, beta: f64, theta: f64, psi: f64, wind: [f64; 3]) -> MonitorInput {
+        let (half_t, half_p) = (theta / 2.0, psi / 2.0);
+        // ψ about z, then θ about y (φ = 0)
+        let q = [
+            half_p.cos() * half_t.cos(),
+            -half_p.sin() * half_t.sin(),
+            half_p.cos() * half_t.sin(),
+            half_p.sin() * half_t.cos(),
+        ];
+        let v = 170.0;
+        let vb = air_velocity_body(v, alpha, beta);
+        let r = rotation(q);
+        let vn = [0, 1, 2].map(|i| r[i][0] * vb[0] + r[i][1] * vb[1] + r[i][2] * vb[2] + wind[i]);
+        MonitorInput {
+            vane_age_s: 0.0,
+            alpha_rad: alpha,
+            beta_rad: beta,
+            airspeed_mps: v,
+            omega_body_radps: [0.0; 3],
+            roll_rad: 0.0,
+            pitch_rad: theta,
+            quaternion: q,
+            velocity_ned_mps: vn,
+            qs_hat_radps: 0.0,
+        }
+    }
+
+    /// With the wind known, the synthesis returns the α, β, V the flight
+    /// was built with, at any heading.
+    #[test]
+    fn the_synthesis_inverts_the_kinematics() {
+        let wind = [8.0, -5.0, 1.0];
+        let mut m = Monitors::new(gains());
+        let x0 = flight(0.05, 0.0, 0.05, 0.0, wind);
+        m.step(&x0, true);
+        let w = m.wind_ned_mps().expect("estimated");
+        for (a, b) in w.iter().zip(wind) {
+            assert!((a - b).abs() < 1e-9, "{w:?} vs {wind:?}");
+        }
+        for (alpha, beta, theta, psi) in [(0.1, 0.02, 0.3, 1.0), (-0.05, -0.04, -0.2, -2.5)] {
+            let s = m.synthesise(&flight(alpha, beta, theta, psi, wind));
+            assert!((s.alpha_rad - alpha).abs() < 1e-9, "{s:?}");
+            assert!((s.beta_rad - beta).abs() < 1e-9, "{s:?}");
+            assert!((s.airspeed_mps - 170.0).abs() < 1e-9, "{s:?}");
+        }
+    }
+
+    /// A non-finite vane is failed at once; a stale one once its age
+    /// passes the limit; healthy sensors raise nothing.
+    #[test]
+    fn non_finite_and_stale_vanes_are_failed_at_once() {
+        let mut m = Monitors::new(gains());
+        let mut x = flight(0.05, 0.0, 0.05, 0.0, [0.0; 3]);
+        assert_eq!(m.step(&x, true).verdicts, Verdicts::default());
+        x.alpha_rad = f64::NAN;
+        let v = m.step(&x, true).verdicts;
+        assert_eq!(v.of(Sensor::AlphaVane), Some(Fault::NonFinite));
+        assert_eq!(v.of(Sensor::BetaVane), None);
+        x.alpha_rad = 0.05;
+        x.vane_age_s = 0.06;
+        let v = m.step(&x, true).verdicts;
+        assert_eq!(v.of(Sensor::AlphaVane), Some(Fault::Stale));
+        assert_eq!(v.of(Sensor::BetaVane), Some(Fault::Stale));
+    }
+
+    /// A vane stuck while the aircraft pitches: the residual grows with
+    /// the true α's change and fails the vane after the persistence; the
+    /// wind estimate froze when the air data stopped being trusted.
+    #[test]
+    fn a_stuck_vane_parts_from_its_synthesis() {
+        let g = gains();
+        let mut m = Monitors::new(g);
+        let stuck = 0.05;
+        let dt = 1.0 / g.loop_hz;
+        let mut failed_at = None;
+        // true α (and θ) ramp at 4°/s from the stuck value
+        for k in 0..400 {
+            let t = k as f64 * dt;
+            let alpha = stuck + 4.0 * DEG * t;
+            let mut x = flight(alpha, 0.0, alpha, 0.0, [3.0, 0.0, 0.0]);
+            x.alpha_rad = stuck;
+            let v = m.step(&x, failed_at.is_none()).verdicts;
+            if failed_at.is_none() && v.of(Sensor::AlphaVane) == Some(Fault::Residual) {
+                failed_at = Some(t);
+            }
+        }
+        let t = failed_at.expect("the stuck vane is found");
+        // the filtered residual passes 0.4° about τ after the true α has
+        // moved 0.4°, then persists 0.05 s
+        let expect = 0.4 / 4.0 + g.residual_tau_s + g.alpha.persist_s;
+        assert!((t - expect).abs() < 0.03, "found at {t} s, expected ≈ {expect}");
+        // the estimate does not follow the stuck vane (a 4°/s ramp over a
+        // second would pull it by metres per second)
+        let w = m.wind_ned_mps().expect("estimated");
+        assert!((w[0] - 3.0).abs() < 0.05 && w[2].abs() < 0.05, "{w:?}");
+    }
+
+    /// A gyro stuck at zero while the aircraft pitches up at 5°/s: the
+    /// gyro-propagated pitch parts from the measured one, and the observer
+    /// (which follows the true q) blames the gyro, not the attitude.
+    #[test]
+    fn a_stuck_gyro_is_blamed_on_the_gyro() {
+        let g = gains();
+        let mut m = Monitors::new(g);
+        let dt = 1.0 / g.loop_hz;
+        let rate = 5.0 * DEG;
+        let mut blamed = None;
+        for k in 0..200 {
+            let t = k as f64 * dt;
+            let theta = 0.05 + rate * t;
+            let mut x = flight(0.05, 0.0, theta, 0.0, [0.0; 3]);
+            x.omega_body_radps = [0.0, 0.0, 0.0];
+            x.qs_hat_radps = rate;
+            let v = m.step(&x, true).verdicts;
+            if blamed.is_none() && v.of(Sensor::Gyro).is_some() {
+                blamed = Some((t, v.of(Sensor::Attitude)));
+            }
+        }
+        let (t, attitude) = blamed.expect("found");
+        assert_eq!(attitude, None, "the attitude is not blamed");
+        // 0.3° of pitch at 5°/s, then the persistence
+        assert!(t < 0.3 / 5.0 + g.gyro.persist_s + 0.02, "found at {t} s");
+    }
+}
