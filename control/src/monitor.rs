@@ -12,9 +12,20 @@
 //!   from its synthesised twin;
 //! - **gyro against attitude**: the pitch attitude propagated from the
 //!   gyros (washed out toward the measured attitude) parts from the
-//!   measured pitch when a gyro sticks or spikes; the observer's q̂_s,
-//!   which the vanes drive and the gyros do not, says which of the two is
-//!   wrong.
+//!   measured pitch when a gyro sticks or spikes. The gyro is blamed: the
+//!   observer's q̂_s, the third source, peaks too far in a maneuver to
+//!   arbitrate (its disagreement with the gyro is published, not judged).
+//!
+//! The sensors lag differently (the airframe's `[sensors]` transfer
+//! functions: vanes, gyros and attitude): the synthesis leads the measured
+//! roll and pitch by FD_ATT_LAG along the gyros' Euler rates, and its α, β
+//! are lagged by FD_VANE_LAG before they are compared with the vanes, so
+//! that a steady pitch rate leaves no residual; the gyro-propagated pitch
+//! is compared with the measured pitch led by FD_ATT_LAG − FD_GYRO_LAG.
+//! Beyond FD_PITCH_GATE of pitch the Euler angles the attitude sensor
+//! filters approach their singularity (roll and heading flip at 90°): the
+//! residual checks pause there (their filters and the propagated pitch
+//! restart past it) and the wind estimate holds.
 //!
 //! The wind estimate is the inertial velocity minus the air velocity the
 //! vanes and the airspeed sensor measure, low-passed over FD_WIND_TAU while
@@ -44,7 +55,7 @@ impl Fault {
             Fault::NonFinite => "not finite",
             Fault::OutOfRange => "out of range",
             Fault::Stale => "stale",
-            Fault::Residual => "disagrees with its analytical redundancy",
+            Fault::Residual => "residual",
         }
     }
 }
@@ -102,8 +113,11 @@ pub struct MonitorGains {
     pub airspeed: Threshold,
     /// pitch from the gyros against the measured pitch (rad)
     pub gyro: Threshold,
-    /// |q − q̂_s| that blames the gyro rather than the attitude (rad/s)
-    pub gyro_observer_radps: f64,
+    /// first-order lags of the sensors (s): attitude (roll, pitch),
+    /// gyros, vanes
+    pub attitude_lag_s: f64,
+    pub gyro_lag_s: f64,
+    pub vane_lag_s: f64,
     /// largest |α|, |β| a vane reads (rad)
     pub vane_max_rad: f64,
     /// largest |p|, |q|, |r| a gyro reads (rad/s)
@@ -114,6 +128,8 @@ pub struct MonitorGains {
     pub residual_tau_s: f64,
     /// washout of the gyro-propagated pitch toward the measured one (s)
     pub gyro_washout_s: f64,
+    /// beyond this |pitch| the residual checks pause (rad)
+    pub pitch_gate_rad: f64,
     /// time constant of the wind estimate (s)
     pub wind_tau_s: f64,
     pub loop_hz: f64,
@@ -138,12 +154,15 @@ impl MonitorGains {
             beta: t(deg("FD_B_RES")?, "FD_B_PERSIST")?,
             airspeed: t(v("FD_V_RES")?, "FD_V_PERSIST")?,
             gyro: t(deg("FD_G_RES")?, "FD_G_PERSIST")?,
-            gyro_observer_radps: deg("FD_GQ_RES")?,
+            attitude_lag_s: v("FD_ATT_LAG")?,
+            gyro_lag_s: v("FD_GYRO_LAG")?,
+            vane_lag_s: v("FD_VANE_LAG")?,
             vane_max_rad: deg("FD_VANE_MAX")?,
             gyro_max_radps: deg("FD_GYRO_MAX")?,
             stale_s: v("FS_SENS_TIMEOUT")?,
             residual_tau_s: v("FD_RES_TAU")?,
             gyro_washout_s: v("FD_G_WASHOUT")?,
+            pitch_gate_rad: deg("FD_PITCH_GATE")?,
             wind_tau_s: v("FD_WIND_TAU")?,
             loop_hz: v("LOOP_HZ")?,
         })
@@ -170,8 +189,9 @@ pub struct MonitorInput {
     pub qs_hat_radps: f64,
 }
 
-/// α, β and V_T synthesised from the attitude, the inertial velocity and
-/// the wind estimate (NaN where an input is not finite).
+/// α, β and V_T synthesised from the attitude (led by its lag), the
+/// inertial velocity and the wind estimate (NaN where an input is not
+/// finite): the present values, which ALTERNATE flies on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AirSynthesis {
     pub alpha_rad: f64,
@@ -280,27 +300,34 @@ impl Persistence {
     }
 }
 
-/// The body-to-NED rotation of a quaternion [w, x, y, z], by rows.
+/// The body-to-NED rotation of ZYX Euler angles, by rows.
 #[inline]
-fn rotation(q: [f64; 4]) -> [[f64; 3]; 3] {
-    let [w, x, y, z] = q;
+fn rotation_euler(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
+    let (sf, cf) = roll.sin_cos();
+    let (st, ct) = pitch.sin_cos();
+    let (sp, cp) = yaw.sin_cos();
     [
-        [
-            1.0 - 2.0 * (y * y + z * z),
-            2.0 * (x * y - w * z),
-            2.0 * (x * z + w * y),
-        ],
-        [
-            2.0 * (x * y + w * z),
-            1.0 - 2.0 * (x * x + z * z),
-            2.0 * (y * z - w * x),
-        ],
-        [
-            2.0 * (x * z - w * y),
-            2.0 * (y * z + w * x),
-            1.0 - 2.0 * (x * x + y * y),
-        ],
+        [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
+        [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
+        [-st, sf * ct, cf * ct],
     ]
+}
+
+/// The ZYX yaw of a body-to-NED quaternion [w, x, y, z].
+#[inline]
+fn yaw_of(q: [f64; 4]) -> f64 {
+    let [w, x, y, z] = q;
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+/// The Euler rates (φ̇, θ̇) of body rates `w` at roll φ, pitch θ.
+#[inline]
+fn euler_rates(w: [f64; 3], roll: f64, pitch: f64) -> (f64, f64) {
+    let (sf, cf) = roll.sin_cos();
+    let [p, q, r] = w;
+    let theta_dot = q * cf - r * sf;
+    let phi_dot = p + pitch.tan() * (q * sf + r * cf);
+    (phi_dot, theta_dot)
 }
 
 /// The air velocity in body axes of airspeed `v` at α, β.
@@ -334,7 +361,11 @@ pub struct Monitors {
     res_alpha: LowPass,
     res_beta: LowPass,
     res_airspeed: LowPass,
+    /// the synthesis lagged as the vanes lag
+    vane_alpha: LowPass,
+    vane_beta: LowPass,
     res_gyro_observer: LowPass,
+    res_gyro: LowPass,
     /// pitch propagated from the gyros, washed out toward the measured one
     theta_gyro_rad: Option<f64>,
     persist: [Persistence; Sensor::ALL.len()],
@@ -348,7 +379,10 @@ impl Monitors {
         let dt_s = 1.0 / gains.loop_hz;
         let res = LowPass::new(gains.residual_tau_s, dt_s);
         let wind = LowPass::new(gains.wind_tau_s, dt_s);
+        let vane = LowPass::new(gains.vane_lag_s, dt_s);
         Self {
+            vane_alpha: vane,
+            vane_beta: vane,
             gains,
             dt_s,
             wind_ned_mps: None,
@@ -357,6 +391,7 @@ impl Monitors {
             res_beta: res,
             res_airspeed: res,
             res_gyro_observer: res,
+            res_gyro: res,
             theta_gyro_rad: None,
             persist: [Persistence::default(); Sensor::ALL.len()],
             air_data_ok: true,
@@ -381,12 +416,25 @@ impl Monitors {
         self.wind_ned_mps
     }
 
+    /// The attitude led by its lag along the gyros' Euler rates, as a
+    /// body-to-NED rotation (yaw has no sensor lag to lead).
+    #[inline]
+    fn led_rotation(&self, x: &MonitorInput) -> [[f64; 3]; 3] {
+        let lead = self.gains.attitude_lag_s;
+        let (phi_dot, theta_dot) = euler_rates(x.omega_body_radps, x.roll_rad, x.pitch_rad);
+        rotation_euler(
+            x.roll_rad + lead * phi_dot,
+            x.pitch_rad + lead * theta_dot,
+            yaw_of(x.quaternion),
+        )
+    }
+
     /// α, β, V_T from the attitude, the inertial velocity and the wind
     /// estimate.
     #[inline]
     pub fn synthesise(&self, x: &MonitorInput) -> AirSynthesis {
         let w = self.wind_ned_mps.unwrap_or([f64::NAN; 3]);
-        let r = rotation(x.quaternion);
+        let r = self.led_rotation(x);
         let v = x.velocity_ned_mps;
         let air = [v[0] - w[0], v[1] - w[1], v[2] - w[2]];
         // body = Rᵀ · NED
@@ -405,7 +453,7 @@ impl Monitors {
         let mut faults = [None; Sensor::ALL.len()];
         let mut residuals = Residuals::default();
 
-        // --- the vanes and the airspeed against the synthesis
+        // --- the vanes and the airspeed
         let vane = |angle: f64, stale: bool| {
             if !angle.is_finite() {
                 Some(Fault::NonFinite)
@@ -427,26 +475,11 @@ impl Monitors {
         } else {
             None
         };
-        residuals.alpha_rad = self.res_alpha.step(x.alpha_rad - syn.alpha_rad);
-        residuals.beta_rad = self.res_beta.step(x.beta_rad - syn.beta_rad);
-        residuals.airspeed_mps = self.res_airspeed.step(x.airspeed_mps - syn.airspeed_mps);
-        for (sensor, r, t) in [
-            (Sensor::AlphaVane, residuals.alpha_rad, g.alpha),
-            (Sensor::BetaVane, residuals.beta_rad, g.beta),
-            (Sensor::Airspeed, residuals.airspeed_mps, g.airspeed),
-        ] {
-            // a NaN residual (no synthesis) is no evidence either way
-            let exceeded = r.abs() > t.limit;
-            let persisted = self.persist[sensor.index()].step(exceeded, dt, t.persist_s);
-            if persisted && faults[sensor.index()].is_none() {
-                faults[sensor.index()] = Some(Fault::Residual);
-            }
-        }
-
         // --- the attitude and the gyros
         let q = x.quaternion;
         let norm2 = q.iter().map(|v| v * v).sum::<f64>();
-        let attitude_finite = norm2.is_finite() && x.roll_rad.is_finite() && x.pitch_rad.is_finite();
+        let attitude_finite =
+            norm2.is_finite() && x.roll_rad.is_finite() && x.pitch_rad.is_finite();
         faults[Sensor::Attitude.index()] = if !attitude_finite {
             Some(Fault::NonFinite)
         } else if (norm2 - 1.0).abs() > 1e-3 {
@@ -463,15 +496,41 @@ impl Monitors {
         } else {
             None
         };
+
+        // --- the residuals, below the pitch gate
+        if x.pitch_rad.abs() > g.pitch_gate_rad {
+            return self.paused(faults, residuals, syn);
+        }
+        // the vanes and the airspeed against the synthesis
+        let alpha_lagged = self.vane_alpha.step(syn.alpha_rad);
+        let beta_lagged = self.vane_beta.step(syn.beta_rad);
+        residuals.alpha_rad = self.res_alpha.step(x.alpha_rad - alpha_lagged);
+        residuals.beta_rad = self.res_beta.step(x.beta_rad - beta_lagged);
+        residuals.airspeed_mps = self.res_airspeed.step(x.airspeed_mps - syn.airspeed_mps);
+        for (sensor, r, t) in [
+            (Sensor::AlphaVane, residuals.alpha_rad, g.alpha),
+            (Sensor::BetaVane, residuals.beta_rad, g.beta),
+            (Sensor::Airspeed, residuals.airspeed_mps, g.airspeed),
+        ] {
+            // a NaN residual (no synthesis) is no evidence either way
+            let exceeded = r.abs() > t.limit;
+            let persisted = self.persist[sensor.index()].step(exceeded, dt, t.persist_s);
+            if persisted && faults[sensor.index()].is_none() {
+                faults[sensor.index()] = Some(Fault::Residual);
+            }
+        }
+
+        // the gyros against the attitude
         residuals.gyro_observer_radps = self.res_gyro_observer.step(qb - x.qs_hat_radps);
         residuals.gyro_rad = match (gyro_finite && attitude_finite, self.theta_gyro_rad) {
             (true, Some(theta_g)) => {
-                let (s_phi, c_phi) = x.roll_rad.sin_cos();
-                let theta_dot = qb * c_phi - r * s_phi;
-                let next = theta_g
-                    + dt * (theta_dot + (x.pitch_rad - theta_g) / g.gyro_washout_s.max(dt));
+                let (_, theta_dot) = euler_rates(x.omega_body_radps, x.roll_rad, x.pitch_rad);
+                // the measured pitch, brought to the gyros' lag
+                let pitch = x.pitch_rad + (g.attitude_lag_s - g.gyro_lag_s) * theta_dot;
+                let next =
+                    theta_g + dt * (theta_dot + (pitch - theta_g) / g.gyro_washout_s.max(dt));
                 self.theta_gyro_rad = Some(next);
-                x.pitch_rad - next
+                self.res_gyro.step(pitch - next)
             }
             (true, None) => {
                 self.theta_gyro_rad = Some(x.pitch_rad);
@@ -481,14 +540,7 @@ impl Monitors {
         };
         let exceeded = residuals.gyro_rad.abs() > g.gyro.limit;
         if self.persist[Sensor::Gyro.index()].step(exceeded, dt, g.gyro.persist_s) {
-            // the observer, driven by the vanes and not by the gyros,
-            // arbitrates: q far from q̂_s blames the gyro, else the attitude
-            let blame = if residuals.gyro_observer_radps.abs() > g.gyro_observer_radps {
-                Sensor::Gyro
-            } else {
-                Sensor::Attitude
-            };
-            faults[blame.index()].get_or_insert(Fault::Residual);
+            faults[Sensor::Gyro.index()].get_or_insert(Fault::Residual);
         }
 
         let verdicts = Verdicts { faults };
@@ -500,11 +552,44 @@ impl Monitors {
         }
     }
 
+    /// Past the pitch gate: the non-finite, stale and range verdicts
+    /// stand, the residuals are not judged (NaN) and restart after it.
+    fn paused(
+        &mut self,
+        faults: [Option<Fault>; Sensor::ALL.len()],
+        mut residuals: Residuals,
+        syn: AirSynthesis,
+    ) -> MonitorOutput {
+        for f in [
+            &mut self.vane_alpha,
+            &mut self.vane_beta,
+            &mut self.res_alpha,
+            &mut self.res_beta,
+            &mut self.res_airspeed,
+            &mut self.res_gyro_observer,
+            &mut self.res_gyro,
+        ] {
+            f.reset();
+        }
+        self.persist = [Persistence::default(); Sensor::ALL.len()];
+        self.theta_gyro_rad = None;
+        residuals.alpha_rad = f64::NAN;
+        residuals.beta_rad = f64::NAN;
+        residuals.airspeed_mps = f64::NAN;
+        residuals.gyro_rad = f64::NAN;
+        residuals.gyro_observer_radps = f64::NAN;
+        MonitorOutput {
+            verdicts: Verdicts { faults },
+            residuals,
+            synthesis: syn,
+        }
+    }
+
     /// The wind estimate follows the inertial velocity minus the measured
     /// air velocity while the air data is trusted.
     fn follow_wind(&mut self, x: &MonitorInput, trusted: bool) {
         if trusted {
-            let r = rotation(x.quaternion);
+            let r = self.led_rotation(x);
             let vb = air_velocity_body(x.airspeed_mps, x.alpha_rad, x.beta_rad);
             let v = x.velocity_ned_mps;
             let w = [0, 1, 2].map(|i| {
@@ -535,6 +620,28 @@ mod tests {
 
     const DEG: f64 = std::f64::consts::PI / 180.0;
 
+    /// The body-to-NED rotation of a quaternion [w, x, y, z], by rows.
+    fn rotation(q: [f64; 4]) -> [[f64; 3]; 3] {
+        let [w, x, y, z] = q;
+        [
+            [
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y - w * z),
+                2.0 * (x * z + w * y),
+            ],
+            [
+                2.0 * (x * y + w * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z - w * x),
+            ],
+            [
+                2.0 * (x * z - w * y),
+                2.0 * (y * z + w * x),
+                1.0 - 2.0 * (x * x + y * y),
+            ],
+        ]
+    }
+
     fn gains() -> MonitorGains {
         let t = |limit: f64, persist_s: f64| Threshold { limit, persist_s };
         MonitorGains {
@@ -542,12 +649,15 @@ mod tests {
             beta: t(0.4 * DEG, 0.05),
             airspeed: t(5.0, 0.2),
             gyro: t(0.3 * DEG, 0.02),
-            gyro_observer_radps: 2.0 * DEG,
+            attitude_lag_s: 0.0,
+            gyro_lag_s: 0.0,
+            vane_lag_s: 0.0,
             vane_max_rad: 60.0 * DEG,
             gyro_max_radps: 400.0 * DEG,
             stale_s: 0.05,
             residual_tau_s: 0.05,
             gyro_washout_s: 2.0,
+            pitch_gate_rad: 70.0 * DEG,
             wind_tau_s: 60.0,
             loop_hz: 400.0,
         }
@@ -646,18 +756,65 @@ mod tests {
         // the filtered residual passes 0.4° about τ after the true α has
         // moved 0.4°, then persists 0.05 s
         let expect = 0.4 / 4.0 + g.residual_tau_s + g.alpha.persist_s;
-        assert!((t - expect).abs() < 0.03, "found at {t} s, expected ≈ {expect}");
+        assert!(
+            (t - expect).abs() < 0.03,
+            "found at {t} s, expected ≈ {expect}"
+        );
         // the estimate does not follow the stuck vane (a 4°/s ramp over a
         // second would pull it by metres per second)
         let w = m.wind_ned_mps().expect("estimated");
         assert!((w[0] - 3.0).abs() < 0.05 && w[2].abs() < 0.05, "{w:?}");
     }
 
-    /// A gyro stuck at zero while the aircraft pitches up at 5°/s: the
-    /// gyro-propagated pitch parts from the measured one, and the observer
-    /// (which follows the true q) blames the gyro, not the attitude.
+    /// A steady pull-up at 10°/s with the attitude sensor lagging 32 ms
+    /// (and the vanes 20 ms): led and lagged as the sensors are, the
+    /// synthesis leaves no residual; without the compensation the lag
+    /// alone shows as 10°/s × 32 ms ≈ 0.3°.
     #[test]
-    fn a_stuck_gyro_is_blamed_on_the_gyro() {
+    fn the_sensor_lags_are_compensated() {
+        let lag = 0.032;
+        let vane_lag = 0.02;
+        let rate = 10.0 * DEG;
+        let residual_after = |att: f64, vane: f64| {
+            let mut g = gains();
+            g.attitude_lag_s = att;
+            g.vane_lag_s = vane;
+            let mut m = Monitors::new(g);
+            let dt = 1.0 / g.loop_hz;
+            let alpha = 0.1;
+            let mut last = 0.0;
+            for k in 0..800 {
+                let t = k as f64 * dt;
+                // level, then from 0.5 s the flight path turning up at
+                // `rate`, α constant: θ = α + γ
+                let gamma = |t: f64| rate * (t - 0.5).max(0.0);
+                let mut x = flight(alpha, 0.0, alpha + gamma(t), 0.0, [0.0; 3]);
+                let theta_seen = alpha + gamma(t - lag);
+                let half = theta_seen / 2.0;
+                x.pitch_rad = theta_seen;
+                x.quaternion = [half.cos(), 0.0, half.sin(), 0.0];
+                x.omega_body_radps = [0.0, if t > 0.5 { rate } else { 0.0 }, 0.0];
+                // the vane lags too, but α is constant
+                // the wind known from the first sample, then frozen (a
+                // wind estimate left to follow would absorb a steady bias)
+                last = m.step(&x, k == 0).residuals.alpha_rad;
+            }
+            last
+        };
+        let compensated = residual_after(lag, vane_lag);
+        assert!(compensated.abs() < 0.01 * DEG, "{} deg", compensated / DEG);
+        let raw = residual_after(0.0, 0.0);
+        assert!(
+            (raw.abs() - rate * lag).abs() < 0.02 * DEG,
+            "{} deg",
+            raw / DEG
+        );
+    }
+
+    /// A gyro stuck at zero while the aircraft pitches up at 5°/s: the
+    /// gyro-propagated pitch parts from the measured one.
+    #[test]
+    fn a_stuck_gyro_is_failed() {
         let g = gains();
         let mut m = Monitors::new(g);
         let dt = 1.0 / g.loop_hz;
@@ -676,7 +833,10 @@ mod tests {
         }
         let (t, attitude) = blamed.expect("found");
         assert_eq!(attitude, None, "the attitude is not blamed");
-        // 0.3° of pitch at 5°/s, then the persistence
-        assert!(t < 0.3 / 5.0 + g.gyro.persist_s + 0.02, "found at {t} s");
+        // 0.3° of pitch at 5°/s, the residual filter, then the persistence
+        assert!(
+            t < 0.3 / 5.0 + g.residual_tau_s + g.gyro.persist_s + 0.02,
+            "found at {t} s"
+        );
     }
 }

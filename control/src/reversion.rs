@@ -138,8 +138,10 @@ impl Reversion {
     }
 
     /// One step: latch this sample's faults, open the latches healthy for
-    /// FD_RECOVER_S, choose the law.
-    pub fn step(&mut self, v: &Verdicts, now_s: f64, dt_s: f64) -> Events {
+    /// FD_RECOVER_S, choose the law. `synthesis_ok`: α, β and V_T can be
+    /// synthesised at this sample (a wind estimate, a finite attitude and
+    /// inertial velocity); without it failed air data is DIRECT's.
+    pub fn step(&mut self, v: &Verdicts, synthesis_ok: bool, now_s: f64, dt_s: f64) -> Events {
         let mut events = Events::default();
         for s in Sensor::ALL {
             let slot = &mut self.latches[s.index()];
@@ -163,7 +165,7 @@ impl Reversion {
                 (None, None) => {}
             }
         }
-        let law = self.allowed();
+        let law = self.allowed(synthesis_ok);
         if law != self.law {
             events.push(Event::Law {
                 from: self.law,
@@ -175,10 +177,10 @@ impl Reversion {
     }
 
     /// The law the trusted sensors allow.
-    fn allowed(&self) -> ActiveLaw {
-        if !self.trusted(Sensor::Attitude) {
-            // no synthesis without the attitude, and the law's gravity
-            // terms need it: DIRECT damps the rates
+    fn allowed(&self, synthesis_ok: bool) -> ActiveLaw {
+        if !self.trusted(Sensor::Attitude) || !(synthesis_ok || self.air_data_trusted()) {
+            // no synthesis without the attitude (and the law's gravity
+            // terms need it), nor without a wind estimate: DIRECT
             ActiveLaw::Direct
         } else if self.air_data_trusted() {
             ActiveLaw::Normal
@@ -207,9 +209,14 @@ mod tests {
     #[test]
     fn a_vane_fault_latches_alternate_until_reset() {
         let mut r = Reversion::new(0.0);
-        assert!(r.step(&Verdicts::default(), 0.0, DT).is_empty());
+        assert!(r.step(&Verdicts::default(), true, 0.0, DT).is_empty());
         let e: Vec<_> = r
-            .step(&with(&[(Sensor::AlphaVane, Fault::NonFinite)]), 1.0, DT)
+            .step(
+                &with(&[(Sensor::AlphaVane, Fault::NonFinite)]),
+                true,
+                1.0,
+                DT,
+            )
             .iter()
             .collect();
         assert_eq!(
@@ -223,11 +230,16 @@ mod tests {
             ]
         );
         for k in 0..4000 {
-            assert!(r.step(&Verdicts::default(), 1.0 + k as f64 * DT, DT).is_empty());
+            assert!(r
+                .step(&Verdicts::default(), true, 1.0 + k as f64 * DT, DT)
+                .is_empty());
         }
         assert_eq!(r.law(), ActiveLaw::Alternate);
         r.reset();
-        let e: Vec<_> = r.step(&Verdicts::default(), 20.0, DT).iter().collect();
+        let e: Vec<_> = r
+            .step(&Verdicts::default(), true, 20.0, DT)
+            .iter()
+            .collect();
         assert_eq!(
             e,
             vec![Event::Law {
@@ -244,15 +256,15 @@ mod tests {
         let recover = 1.0;
         let mut r = Reversion::new(recover);
         let bad = with(&[(Sensor::BetaVane, Fault::Residual)]);
-        r.step(&bad, 0.0, DT);
+        r.step(&bad, true, 0.0, DT);
         let steps = (recover / DT).round() as usize;
         for k in 1..steps / 2 {
-            r.step(&Verdicts::default(), k as f64 * DT, DT);
+            r.step(&Verdicts::default(), true, k as f64 * DT, DT);
         }
-        r.step(&bad, 0.5, DT);
+        r.step(&bad, true, 0.5, DT);
         let mut back = None;
         for k in 1..=2 * steps {
-            let e = r.step(&Verdicts::default(), 0.5 + k as f64 * DT, DT);
+            let e = r.step(&Verdicts::default(), true, 0.5 + k as f64 * DT, DT);
             if e.iter().any(|e| e == Event::Recovered(Sensor::BetaVane)) {
                 back = Some(k);
             }
@@ -266,10 +278,24 @@ mod tests {
     #[test]
     fn attitude_loss_is_direct_and_a_gyro_fault_keeps_the_law() {
         let mut r = Reversion::new(0.0);
-        r.step(&with(&[(Sensor::Gyro, Fault::Residual)]), 0.0, DT);
+        r.step(&with(&[(Sensor::Gyro, Fault::Residual)]), true, 0.0, DT);
         assert_eq!(r.law(), ActiveLaw::Normal);
         assert!(!r.trusted(Sensor::Gyro));
-        r.step(&with(&[(Sensor::Attitude, Fault::NonFinite)]), 1.0, DT);
+        r.step(
+            &with(&[(Sensor::Attitude, Fault::NonFinite)]),
+            true,
+            1.0,
+            DT,
+        );
+        assert_eq!(r.law(), ActiveLaw::Direct);
+        // air data failed before any wind estimate: nothing to synthesise
+        let mut r = Reversion::new(0.0);
+        r.step(
+            &with(&[(Sensor::AlphaVane, Fault::NonFinite)]),
+            false,
+            0.0,
+            DT,
+        );
         assert_eq!(r.law(), ActiveLaw::Direct);
     }
 }

@@ -47,18 +47,21 @@ pub enum SensorChannel {
     Gyro,
     /// Roll, pitch and yaw (and the quaternion built from them).
     Attitude,
+    /// The pitch-rate gyro (q) alone.
+    PitchGyro,
 }
 
 impl SensorChannel {
-    pub const ALL: [SensorChannel; 6] = [
+    pub const ALL: [SensorChannel; 7] = [
         SensorChannel::Alpha,
         SensorChannel::Beta,
         SensorChannel::Airspeed,
         SensorChannel::Altitude,
         SensorChannel::Gyro,
         SensorChannel::Attitude,
+        SensorChannel::PitchGyro,
     ];
-    /// Parameter code (SIM_FAULT_SENS): 1..=6.
+    /// Parameter code (SIM_FAULT_SENS): 1..=7.
     pub fn code(self) -> u32 {
         match self {
             SensorChannel::Alpha => 1,
@@ -67,6 +70,7 @@ impl SensorChannel {
             SensorChannel::Altitude => 4,
             SensorChannel::Gyro => 5,
             SensorChannel::Attitude => 6,
+            SensorChannel::PitchGyro => 7,
         }
     }
     pub fn from_code(code: u32) -> Option<SensorChannel> {
@@ -85,22 +89,27 @@ pub enum FaultKind {
     Nan,
     /// Holds the channel at its last value and marks the frame not fresh.
     Dropout,
+    /// Adds `magnitude` per second since the fault began (display units
+    /// per second: deg/s for angles, deg/s² for gyros, m/s², m/s).
+    Drift,
 }
 
 impl FaultKind {
-    pub const ALL: [FaultKind; 4] = [
+    pub const ALL: [FaultKind; 5] = [
         FaultKind::Stuck,
         FaultKind::Spike,
         FaultKind::Nan,
         FaultKind::Dropout,
+        FaultKind::Drift,
     ];
-    /// Parameter code (SIM_FAULT_TYPE): 1..=4 (0 = no fault).
+    /// Parameter code (SIM_FAULT_TYPE): 1..=5 (0 = no fault).
     pub fn code(self) -> u32 {
         match self {
             FaultKind::Stuck => 1,
             FaultKind::Spike => 2,
             FaultKind::Nan => 3,
             FaultKind::Dropout => 4,
+            FaultKind::Drift => 5,
         }
     }
     pub fn from_code(code: u32) -> Option<FaultKind> {
@@ -116,7 +125,8 @@ pub struct FaultSpec {
     pub kind: FaultKind,
     pub start_s: f64,
     pub duration_s: f64,
-    /// Spike size in display units (deg for angles, deg/s for gyros, m/s, m); unused otherwise.
+    /// Spike size in display units (deg for angles, deg/s for gyros, m/s,
+    /// m), or a drift's rate in the same units per second; unused otherwise.
     pub magnitude: f64,
 }
 
@@ -301,17 +311,17 @@ pub const SIM_OPTIONS: &[SimOptionSpec] = &[
         "SIM_FAULT_SENS",
         0.0,
         0.0,
-        6.0,
+        7.0,
         "",
-        "Faulted sensor: 0 none, 1 alpha, 2 beta, 3 airspeed, 4 altitude, 5 gyro, 6 attitude",
+        "Faulted sensor: 0 none, 1 alpha, 2 beta, 3 airspeed, 4 altitude, 5 gyro, 6 attitude, 7 pitch-rate gyro",
     ),
     opt(
         "SIM_FAULT_TYPE",
         0.0,
         0.0,
-        4.0,
+        5.0,
         "",
-        "Fault: 0 none, 1 stuck, 2 spike, 3 NaN, 4 dropout",
+        "Fault: 0 none, 1 stuck, 2 spike, 3 NaN, 4 dropout, 5 drift",
     ),
     opt(
         "SIM_FAULT_START",
@@ -327,8 +337,8 @@ pub const SIM_OPTIONS: &[SimOptionSpec] = &[
         0.0,
         -1000.0,
         1000.0,
-        "deg|deg/s|m/s|m",
-        "Spike size in the sensor's display units",
+        "deg|deg/s|m/s|m (per s: drift)",
+        "Spike size in the sensor's display units; a drift's rate in them per second",
     ),
 ];
 

@@ -356,7 +356,7 @@ impl Plant {
             let held = self
                 .fault_held
                 .unwrap_or_else(|| channel_values(&s, f.sensor));
-            fresh = apply_fault(&mut s, f, held);
+            fresh = apply_fault(&mut s, f, held, self.time_s() - f.start_s);
         }
         let q = UnitQuaternion::from_euler_angles(s.roll_rad, s.pitch_rad, s.yaw_rad);
         let t = &self.truth;

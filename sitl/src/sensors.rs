@@ -366,6 +366,7 @@ pub fn channel_values(s: &SensorSignals, ch: SensorChannel) -> [f64; 3] {
         SensorChannel::Altitude => [s.altitude_m, 0.0, 0.0],
         SensorChannel::Gyro => s.omega_body_radps,
         SensorChannel::Attitude => [s.roll_rad, s.pitch_rad, s.yaw_rad],
+        SensorChannel::PitchGyro => [s.omega_body_radps[1], 0.0, 0.0],
     }
 }
 
@@ -381,6 +382,7 @@ fn set_channel(s: &mut SensorSignals, ch: SensorChannel, v: [f64; 3]) {
             s.pitch_rad = v[1];
             s.yaw_rad = v[2];
         }
+        SensorChannel::PitchGyro => s.omega_body_radps[1] = v[0],
     }
 }
 
@@ -399,9 +401,15 @@ impl FaultSpec {
     }
 }
 
-/// Applies an active fault; `held` are the channel's values captured at fault onset.
-/// Returns false when the frame must be marked not fresh (dropout).
-pub fn apply_fault(s: &mut SensorSignals, fault: &FaultSpec, held: [f64; 3]) -> bool {
+/// Applies an active fault; `held` are the channel's values captured at fault onset,
+/// `elapsed_s` the time since it. Returns false when the frame must be marked not
+/// fresh (dropout).
+pub fn apply_fault(
+    s: &mut SensorSignals,
+    fault: &FaultSpec,
+    held: [f64; 3],
+    elapsed_s: f64,
+) -> bool {
     let ch = fault.sensor;
     match fault.kind {
         FaultKind::Stuck => {
@@ -416,8 +424,13 @@ pub fn apply_fault(s: &mut SensorSignals, fault: &FaultSpec, held: [f64; 3]) -> 
             set_channel(s, ch, [f64::NAN; 3]);
             true
         }
-        FaultKind::Spike => {
-            let add = fault.magnitude * spike_scale(ch);
+        FaultKind::Spike | FaultKind::Drift => {
+            let per = if fault.kind == FaultKind::Drift {
+                elapsed_s
+            } else {
+                1.0
+            };
+            let add = fault.magnitude * spike_scale(ch) * per;
             let v = channel_values(s, ch);
             set_channel(s, ch, [v[0] + add, v[1] + add, v[2] + add]);
             true

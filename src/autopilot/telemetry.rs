@@ -121,7 +121,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
     let t = d.time_s;
     let msg = match Stream::from_id(id)? {
         Stream::Heartbeat => apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-            custom_mode: v.mode() as u32,
+            custom_mode: v.custom_mode(),
             mavtype: apm::MavType::MAV_TYPE_FIXED_WING,
             autopilot: apm::MavAutopilot::MAV_AUTOPILOT_GENERIC,
             base_mode: v.mode_flags(),
@@ -133,18 +133,37 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
             mavlink_version: 3,
         }),
         Stream::SysStatus => {
+            use crate::control::monitor::Sensor;
             use apm::MavSysStatusSensor as S;
             let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
                 | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
                 | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+                | S::MAV_SYS_STATUS_AHRS
                 | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
                 | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION;
+            // health: the monitors' latches (docs/faults.md) — air data
+            // (the vanes and the airspeed) as DIFFERENTIAL_PRESSURE, the
+            // gyros as 3D_GYRO, the attitude as AHRS
             let mut health = present;
-            if !v.sensors_ok() {
-                health.remove(
-                    S::MAV_SYS_STATUS_SENSOR_3D_GYRO
-                        | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
-                );
+            for (sensor, bit) in [
+                (
+                    Sensor::AlphaVane,
+                    S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
+                ),
+                (
+                    Sensor::BetaVane,
+                    S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
+                ),
+                (
+                    Sensor::Airspeed,
+                    S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE,
+                ),
+                (Sensor::Gyro, S::MAV_SYS_STATUS_SENSOR_3D_GYRO),
+                (Sensor::Attitude, S::MAV_SYS_STATUS_AHRS),
+            ] {
+                if !v.sensor_trusted(sensor) {
+                    health.remove(bit);
+                }
             }
             let c16 = |x: u64| u16::try_from(x).unwrap_or(u16::MAX);
             apm::MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
@@ -273,6 +292,7 @@ fn controller_state(r: &StepResult, v: &Vehicle) -> backstep::MavMessage {
         rudder: f(r.commands.rudder_norm),
         throttle: f(r.commands.throttle),
         mode: v.mode() as u8,
+        law: v.active_law().code(),
         status: u8::from(matches!(
             out.status,
             crate::control::ControlStatus::HeldLastGood(_)

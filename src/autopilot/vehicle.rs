@@ -5,9 +5,12 @@
 use anyhow::Context;
 use backstep_airframe::ActuatorCommands;
 
+use crate::control::laws::direct::{Direct, DirectGains};
+use crate::control::monitor::{MonitorGains, MonitorInput, MonitorOutput, Monitors, Sensor};
+use crate::control::reversion::{ActiveLaw, Event, Events, Reversion};
 use crate::control::{
     ControlLaw, ControlOutput, ControlStatus, Controller, ControllerModel, Measurements, Setpoint,
-    TrimCondition,
+    TrimCondition, MAX_SIGNALS,
 };
 use crate::link::dialect::{apm, backstep, Msg};
 use crate::link::gcs::{ack, VehicleRequest};
@@ -19,7 +22,8 @@ use super::auto::{mission_current, AutoFlight};
 use super::autothrottle::Autothrottle;
 use crate::link::mission::MissionPlan;
 
-/// Flight modes (HEARTBEAT.custom_mode).
+/// Flight modes: the low byte of HEARTBEAT.custom_mode (the second byte
+/// is the active law, [`SUB_MODE_SHIFT`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     /// Effectors from MANUAL_CONTROL around trim, no stabilisation.
@@ -33,9 +37,22 @@ pub enum Mode {
     Auto = 3,
 }
 
+/// HEARTBEAT.custom_mode = mode | law << SUB_MODE_SHIFT: the second byte
+/// is the sub-mode, the law the vehicle flies (0 NORMAL, 1 ALTERNATE,
+/// 2 DIRECT; [`ActiveLaw`]). One code: run.csv's `mode` column is the same
+/// number. SET_MODE reads the low byte alone.
+pub const SUB_MODE_SHIFT: u32 = 8;
+
+/// The custom_mode of `mode` flying `law`.
+pub fn custom_mode(mode: Mode, law: ActiveLaw) -> u32 {
+    mode as u32 | u32::from(law.code()) << SUB_MODE_SHIFT
+}
+
 impl Mode {
+    /// The mode of a custom_mode (its low byte; the sub-mode is the
+    /// vehicle's, not the ground station's, to choose).
     pub fn from_custom(v: u32) -> Option<Mode> {
-        match v {
+        match v & 0xff {
             0 => Some(Mode::Manual),
             1 => Some(Mode::Aero),
             2 => Some(Mode::Failsafe),
@@ -53,6 +70,9 @@ impl Mode {
         }
     }
 }
+
+/// The law's signal the gyro's q is replaced by when the gyro is failed.
+const QS_HAT: &str = "qs_hat_radps";
 
 /// Wings-level gain in FAILSAFE: p_s_ref = −K φ (1/s).
 const WINGS_LEVEL_GAIN_PER_S: f64 = 2.0;
@@ -79,7 +99,11 @@ struct Limits {
     beta_max_rad: f64,
     ps_max_rad: f64,
     sp_timeout_s: f64,
-    sens_timeout_s: f64,
+    /// surface rate limit across a law transition (rad/s)
+    slew_radps: f64,
+    /// how long after a transition it applies (s)
+    slew_s: f64,
+    recover_s: f64,
     loop_hz: f64,
     /// the control period 1 / LOOP_HZ
     dt_s: f64,
@@ -95,7 +119,9 @@ impl Limits {
             beta_max_rad: deg("BETA_MAX"),
             ps_max_rad: deg("PS_MAX"),
             sp_timeout_s: p.num("FS_SP_TIMEOUT"),
-            sens_timeout_s: p.num("FS_SENS_TIMEOUT"),
+            slew_radps: deg("FD_SLEW"),
+            slew_s: p.num("FD_SLEW_S"),
+            recover_s: p.num("FD_RECOVER_S"),
             loop_hz,
             dt_s: 1.0 / loop_hz,
         }
@@ -147,6 +173,22 @@ pub struct Vehicle {
     requested: Vec<u32>,
     /// the last step's result, which [`Self::step`] lends out
     last: StepResult,
+    /// the DIRECT law, flown when no air data can be trusted
+    direct: Controller<Direct>,
+    /// the output of a DIRECT step as [`Self::output`] lends it: the
+    /// flying law's signal names do not apply, its signals are NaN
+    direct_shown: ControlOutput,
+    monitors: Monitors,
+    reversion: Reversion,
+    /// the monitors' result of the last step
+    monitored: Option<MonitorOutput>,
+    /// where the flying law publishes q̂_s (the gyro's stand-in)
+    qs_hat_index: Option<usize>,
+    /// surfaces move at most FD_SLEW until then (sim s), after a law
+    /// transition
+    slew_until_s: f64,
+    /// the last good altitude (a non-finite one is replaced by it)
+    altitude_m: f64,
     /// the uploaded mission, flown in AUTO
     mission: MissionPlan,
     /// the mission being flown (AUTO)
@@ -180,9 +222,21 @@ impl Vehicle {
             engine_tau_s: model.engine.tau_s,
         };
         let spec = params::control_law(&params)?;
+        let direct = Direct::new(DirectGains::from_params(&params)?);
+        let mut direct = Controller::new(model.clone(), direct);
         let mut controller = Controller::new(model, (spec.build)(&params)?);
         controller.set_model_scales(&params::model_scales(&params));
+        direct.set_model_scales(&params::model_scales(&params));
+        let monitors = Monitors::new(MonitorGains::from_params(&params)?);
         Ok(Self {
+            qs_hat_index: controller.signal_index(QS_HAT),
+            direct,
+            direct_shown: ControlOutput::neutral(),
+            monitors,
+            reversion: Reversion::new(params.num("FD_RECOVER_S")),
+            monitored: None,
+            slew_until_s: f64::NEG_INFINITY,
+            altitude_m: cond.altitude_m,
             autothrottle: Autothrottle::new(&trim, &params),
             law_code: f64::from(spec.code),
             setpoint: Setpoint {
@@ -238,7 +292,9 @@ impl Vehicle {
     /// The last step's value of the law's signal `name` (`None` when the
     /// law does not publish it).
     pub fn signal(&self, name: &str) -> Option<f64> {
-        self.controller.signal(name)
+        self.controller
+            .signal_index(name)
+            .map(|i| self.output().signals[i])
     }
 
     pub fn mode(&self) -> Mode {
@@ -262,8 +318,37 @@ impl Vehicle {
         self.failsafe_reason.as_deref()
     }
 
+    /// Whether every monitored sensor is trusted.
     pub fn sensors_ok(&self) -> bool {
         self.sensors_ok
+    }
+
+    /// Whether the monitors trust `s` (not latched failed).
+    pub fn sensor_trusted(&self, s: Sensor) -> bool {
+        self.reversion.trusted(s)
+    }
+
+    /// The sensors failed (latched): bit [`Sensor::index`] set for each.
+    pub fn failed_mask(&self) -> u8 {
+        Sensor::ALL
+            .iter()
+            .filter(|s| !self.reversion.trusted(**s))
+            .fold(0, |m, s| m | 1 << s.index())
+    }
+
+    /// The law the healthy sensors allow, flying now.
+    pub fn active_law(&self) -> ActiveLaw {
+        self.reversion.law()
+    }
+
+    /// HEARTBEAT.custom_mode: the mode and, in its second byte, the law.
+    pub fn custom_mode(&self) -> u32 {
+        custom_mode(self.mode, self.reversion.law())
+    }
+
+    /// The monitors' result of the last step (`None` before the first).
+    pub fn monitored(&self) -> Option<&MonitorOutput> {
+        self.monitored.as_ref()
     }
 
     pub fn held_steps(&self) -> u64 {
@@ -297,6 +382,7 @@ impl Vehicle {
             match params::control_law(&p).and_then(|spec| (spec.build)(&p)) {
                 Ok(law) => {
                     *self.controller.law_mut() = law;
+                    self.qs_hat_index = self.controller.signal_index(QS_HAT);
                     self.law_code = code;
                     self.pending_reset = true;
                     let text = format!("control law {}", self.controller.law().name());
@@ -312,7 +398,20 @@ impl Vehicle {
             let text = format!("gains refused: {e}");
             self.say(apm::MavSeverity::MAV_SEVERITY_WARNING, &text);
         }
+        if let Err(e) = self.direct.law_mut().set_params(&p) {
+            let text = format!("DIRECT gains refused: {e}");
+            self.say(apm::MavSeverity::MAV_SEVERITY_WARNING, &text);
+        }
+        match MonitorGains::from_params(&p) {
+            Ok(g) => self.monitors.set_gains(g),
+            Err(e) => {
+                let text = format!("monitor parameters refused: {e}");
+                self.say(apm::MavSeverity::MAV_SEVERITY_WARNING, &text);
+            }
+        }
+        self.reversion.set_recover_s(p.num("FD_RECOVER_S"));
         self.controller.set_model_scales(&params::model_scales(&p));
+        self.direct.set_model_scales(&params::model_scales(&p));
         self.autothrottle.set_gains(&p);
         self.limits = Limits::of(&p);
         self.params = p;
@@ -448,6 +547,11 @@ impl Vehicle {
                         _ => R::MAV_RESULT_DENIED,
                     },
                     C::MAV_CMD_DO_CHANGE_SPEED => self.change_speed(p),
+                    // the operator's reset of the sensor monitors' latches
+                    C::MAV_CMD_USER_1 => {
+                        self.reset_monitors();
+                        R::MAV_RESULT_ACCEPTED
+                    }
                     // the whole mission, from its start (first and last
                     // item 0: the defaults)
                     C::MAV_CMD_MISSION_START => {
@@ -526,10 +630,10 @@ impl Vehicle {
             );
             return apm::MavResult::MAV_RESULT_DENIED;
         }
-        if matches!(m, Mode::Aero | Mode::Auto) && !self.sensors_ok {
+        if matches!(m, Mode::Aero | Mode::Auto) && self.reversion.law() == ActiveLaw::Direct {
             self.say(
                 apm::MavSeverity::MAV_SEVERITY_WARNING,
-                "AERO refused: sensor data bad",
+                "AERO refused: no air data (law DIRECT)",
             );
             return apm::MavResult::MAV_RESULT_DENIED;
         }
@@ -632,31 +736,117 @@ impl Vehicle {
         }
     }
 
-    fn check_sensors(&self, d: &DecodedSensors) -> Option<String> {
-        let values = [
-            d.alpha_rad,
-            d.beta_rad,
-            d.omega_body_radps[0],
-            d.omega_body_radps[1],
-            d.omega_body_radps[2],
-            d.roll_rad,
-            d.pitch_rad,
-            d.airspeed_mps,
-            d.altitude_m,
-        ];
-        // a sum of finite numbers is finite unless it overflows: a finite
-        // sum clears all nine at once
-        let sum: f64 = values.iter().sum();
-        if !sum.is_finite() && !values.iter().all(|v| v.is_finite()) {
-            return Some("sensor data not finite".into());
+    /// The last step's q̂_s from the flying law (NaN where it publishes
+    /// none, or in DIRECT).
+    fn qs_hat(&self) -> f64 {
+        self.qs_hat_index
+            .map_or(f64::NAN, |i| self.output().signals[i])
+    }
+
+    /// The operator's reset (MAV_CMD_USER_1): every failed sensor is
+    /// trusted again, the law follows the next sample's verdicts.
+    fn reset_monitors(&mut self) {
+        self.reversion.reset();
+        self.say(
+            apm::MavSeverity::MAV_SEVERITY_INFO,
+            "sensor monitors reset by the operator",
+        );
+    }
+
+    /// STATUSTEXT for this step's events: one CRITICAL per law
+    /// transition, naming its causes; one CRITICAL per sensor failed
+    /// without a transition; an INFO per sensor trusted again.
+    fn report(&mut self, events: &Events) {
+        let mut causes = String::new();
+        let mut law_change = None;
+        for e in events.iter() {
+            match e {
+                Event::Failed(s, f) => {
+                    let sep = if causes.is_empty() { "" } else { ", " };
+                    causes.push_str(&format!("{sep}{} {}", s.name(), f.name()));
+                }
+                Event::Recovered(s) => {
+                    let text = format!("{} trusted again", s.name());
+                    self.say(apm::MavSeverity::MAV_SEVERITY_INFO, &text);
+                }
+                Event::Law { to, .. } => law_change = Some(to),
+            }
         }
-        if d.time_s - d.vane_time_s > self.limits.sens_timeout_s {
-            return Some(format!(
-                "vane data stale for {:.3} s",
-                d.time_s - d.vane_time_s
-            ));
+        let critical = apm::MavSeverity::MAV_SEVERITY_CRITICAL;
+        match law_change {
+            Some(to) => {
+                let why = if causes.is_empty() {
+                    "sensors trusted"
+                } else {
+                    &causes
+                };
+                let text = format!("law {}: {why}", to.name());
+                self.say(critical, &text);
+            }
+            None if !causes.is_empty() => {
+                let text = format!("failed: {causes}");
+                self.say(critical, &text);
+            }
+            None => {}
         }
-        None
+    }
+
+    /// What the law is given: the trusted sensors, and for a failed one
+    /// its stand-in — the synthesised α, β, V_T in ALTERNATE, the trim α
+    /// and β = 0 in DIRECT (which tracks neither), the observer's q̂_s for
+    /// a failed gyro's q (0 for a non-finite p or r, no stand-in for
+    /// them), the last good altitude for a non-finite one.
+    fn measurements(&mut self, d: &DecodedSensors, mon: &MonitorOutput) -> Measurements {
+        let r = &self.reversion;
+        let syn = &mon.synthesis;
+        let pick = |s: Sensor, measured: f64, synthesised: f64| {
+            if r.trusted(s) {
+                measured
+            } else {
+                synthesised
+            }
+        };
+        let (alpha_rad, beta_rad) = match r.law() {
+            ActiveLaw::Normal => (d.alpha_rad, d.beta_rad),
+            ActiveLaw::Alternate => (
+                pick(Sensor::AlphaVane, d.alpha_rad, syn.alpha_rad),
+                pick(Sensor::BetaVane, d.beta_rad, syn.beta_rad),
+            ),
+            ActiveLaw::Direct => (self.trim.alpha_rad, 0.0),
+        };
+        let airspeed_mps = if r.trusted(Sensor::Airspeed) {
+            d.airspeed_mps
+        } else if syn.airspeed_mps.is_finite() {
+            syn.airspeed_mps
+        } else {
+            self.trim.airspeed_mps
+        };
+        let mut omega = d.omega_body_radps;
+        if !r.trusted(Sensor::Gyro) {
+            let q_hat = self.qs_hat();
+            // q_body = q_s: the observer's estimate stands in for the gyro
+            omega[1] = if q_hat.is_finite() { q_hat } else { 0.0 };
+            for i in [0, 2] {
+                if !omega[i].is_finite() {
+                    omega[i] = 0.0;
+                }
+            }
+        }
+        let finite_or = |v: f64, or: f64| if v.is_finite() { v } else { or };
+        if d.altitude_m.is_finite() {
+            self.altitude_m = d.altitude_m;
+        }
+        Measurements {
+            alpha_rad,
+            beta_rad,
+            omega_body_radps: omega,
+            // a non-finite attitude is DIRECT's: wings level, trim pitch
+            roll_rad: finite_or(d.roll_rad, 0.0),
+            pitch_rad: finite_or(d.pitch_rad, self.trim.alpha_rad),
+            airspeed_mps,
+            altitude_m: self.altitude_m,
+            thrust_n: self.autothrottle.thrust_estimate_n(),
+        }
     }
 
     /// One control step on one sensor frame.
@@ -670,10 +860,15 @@ impl Vehicle {
         &self.last
     }
 
-    /// The law's output of the last step (before the first step, the
-    /// neutral output).
+    /// The flying law's output of the last step (before the first step,
+    /// the neutral output). In DIRECT, DIRECT's, with the flying law's
+    /// signals NaN.
     pub fn output(&self) -> &ControlOutput {
-        self.controller.output()
+        if self.reversion.law() == ActiveLaw::Direct {
+            &self.direct_shown
+        } else {
+            self.controller.output()
+        }
     }
 
     /// One control step on sensor values already read out of a frame (or
@@ -683,44 +878,84 @@ impl Vehicle {
         self.last.sensors = *d;
         self.last.time_usec = time_usec;
         self.now_s = d.time_s;
-        let sensor_problem = self.check_sensors(d);
-        self.sensors_ok = sensor_problem.is_none();
-        if let Some(reason) = &sensor_problem {
-            self.enter_failsafe(reason);
+        let dt = self.limits.dt_s;
+
+        // the monitors, then the law the trusted sensors allow
+        let x = MonitorInput {
+            vane_age_s: d.time_s - d.vane_time_s,
+            alpha_rad: d.alpha_rad,
+            beta_rad: d.beta_rad,
+            airspeed_mps: d.airspeed_mps,
+            omega_body_radps: d.omega_body_radps,
+            roll_rad: d.roll_rad,
+            pitch_rad: d.pitch_rad,
+            quaternion: d.quaternion,
+            velocity_ned_mps: d.velocity_ned_mps,
+            qs_hat_radps: self.qs_hat(),
+        };
+        let mon = self.monitors.step(&x, self.reversion.air_data_trusted());
+        let from_law = self.reversion.law();
+        let synthesis_ok = [
+            mon.synthesis.alpha_rad,
+            mon.synthesis.beta_rad,
+            mon.synthesis.airspeed_mps,
+        ]
+        .iter()
+        .all(|v| v.is_finite());
+        let events = self
+            .reversion
+            .step(&mon.verdicts, synthesis_ok, d.time_s, dt);
+        self.monitored = Some(mon);
+        self.sensors_ok = Sensor::ALL.iter().all(|s| self.reversion.trusted(*s));
+        if !events.is_empty() {
+            self.report(&events);
+        }
+        let law = self.reversion.law();
+        if law != from_law {
+            self.slew_until_s = d.time_s + self.limits.slew_s;
+        }
+        if law == ActiveLaw::Direct && self.mode != Mode::Failsafe {
+            self.enter_failsafe("no air data (law DIRECT)");
         }
         if self.mode == Mode::Aero && self.sp_deadline_s.is_some_and(|t| d.time_s > t) {
             let text = format!("setpoint stream lost for {:.2} s", self.limits.sp_timeout_s);
             self.enter_failsafe(&text);
         }
 
-        let dt = self.limits.dt_s;
-        let m = Measurements {
-            alpha_rad: d.alpha_rad,
-            beta_rad: d.beta_rad,
-            omega_body_radps: d.omega_body_radps,
-            roll_rad: d.roll_rad,
-            pitch_rad: d.pitch_rad,
-            airspeed_mps: d.airspeed_mps,
-            altitude_m: d.altitude_m,
-            thrust_n: self.autothrottle.thrust_estimate_n(),
-        };
-        if !self.started || (self.pending_reset && self.sensors_ok) {
+        let m = self.measurements(d, &mon);
+        if !self.started || self.pending_reset {
             // a new law or an entry from MANUAL starts at the measurement
             self.controller.reset(&m);
+            self.direct.reset(&m);
             self.started = true;
             self.pending_reset = false;
+        } else if law != from_law {
+            // the law taking over starts at the measurement; NORMAL and
+            // ALTERNATE are one law on other inputs, whose states go on
+            match law {
+                ActiveLaw::Direct => self.direct.reset(&m),
+                _ if from_law == ActiveLaw::Direct => self.controller.reset(&m),
+                _ => {}
+            }
         }
-        let sp = match self.mode {
-            Mode::Aero => self.setpoint,
-            Mode::Auto => self.auto_setpoint(d.time_s),
-            Mode::Failsafe => self.hold_setpoint(d.roll_rad),
-            Mode::Manual => Setpoint {
-                alpha_rad: d.alpha_rad,
-                beta_rad: d.beta_rad,
+        let sp = match (law, self.mode) {
+            // no air data: the trim pitch and wings level, whatever the mode
+            (ActiveLaw::Direct, _) | (_, Mode::Failsafe) => self.hold_setpoint(m.roll_rad),
+            (_, Mode::Aero) => self.setpoint,
+            (_, Mode::Auto) => self.auto_setpoint(d.time_s),
+            (_, Mode::Manual) => Setpoint {
+                alpha_rad: m.alpha_rad,
+                beta_rad: m.beta_rad,
                 ps_radps: 0.0,
             },
         };
-        let output = self.controller.step(&m, &sp);
+        let output = if law == ActiveLaw::Direct {
+            self.direct_shown = *self.direct.step(&m, &sp);
+            self.direct_shown.signals = [f64::NAN; MAX_SIGNALS];
+            &self.direct_shown
+        } else {
+            self.controller.step(&m, &sp)
+        };
         let (status, surfaces_norm, u_stab) =
             (output.status, output.surfaces_norm, output.u_stab_radps2);
         if let ControlStatus::HeldLastGood(reason) = status {
@@ -735,7 +970,7 @@ impl Vehicle {
         }
 
         let throttle = match self.mode {
-            Mode::Aero | Mode::Auto if self.armed => self.autothrottle.step(d.airspeed_mps, dt),
+            Mode::Aero | Mode::Auto if self.armed => self.autothrottle.step(m.airspeed_mps, dt),
             _ => {
                 self.autothrottle.reset();
                 self.trim.commands.throttle
@@ -746,10 +981,11 @@ impl Vehicle {
         } else if self.mode == Mode::Manual {
             self.manual_commands()
         } else {
+            let surfaces = self.slewed(surfaces_norm, d.time_s);
             ActuatorCommands {
-                elevator_norm: surfaces_norm[0],
-                aileron_norm: surfaces_norm[1],
-                rudder_norm: surfaces_norm[2],
+                elevator_norm: surfaces[0],
+                aileron_norm: surfaces[1],
+                rudder_norm: surfaces[2],
                 throttle,
                 omega_dot_stab_radps2: u_stab,
             }
@@ -758,6 +994,24 @@ impl Vehicle {
         self.last.commands = commands;
         self.last.setpoint = sp;
         &self.last
+    }
+
+    /// The surfaces (elevator, aileron, rudder, normalised) after a law
+    /// transition: each moves at most FD_SLEW from the last applied
+    /// command per step, for FD_SLEW_S, so that a switch does not jump
+    /// the surfaces.
+    fn slewed(&self, surfaces_norm: [f64; 3], now_s: f64) -> [f64; 3] {
+        if now_s >= self.slew_until_s {
+            return surfaces_norm;
+        }
+        let c = &self.last.commands;
+        let last = [c.elevator_norm, c.aileron_norm, c.rudder_norm];
+        let limits = &self.controller.model().surfaces;
+        let step_rad = self.limits.slew_radps * self.limits.dt_s;
+        std::array::from_fn(|i| {
+            let max = step_rad / limits[i].norm_scale_rad;
+            last[i] + (surfaces_norm[i] - last[i]).clamp(-max, max)
+        })
     }
 
     /// The HIL answer to the frame of step `r`: its commands with the mode

@@ -10,7 +10,7 @@ use backstep_sitl::{Airframe, SensorReadings, TrimCondition};
 use super::runner::{Driver, DriverStep};
 use crate::autopilot::plant_adapter::plant_sample;
 use crate::autopilot::telemetry::{self, LoopHealth, Scheduler};
-use crate::autopilot::vehicle::{Mode, Vehicle};
+use crate::autopilot::vehicle::Vehicle;
 use crate::control::Setpoint;
 use crate::link::dialect::{self, backstep};
 use crate::link::hil;
@@ -108,11 +108,7 @@ impl Driver for AutopilotDriver {
                 }
             }
         }
-        step_of(
-            self.vehicle.last_step(),
-            self.vehicle.output(),
-            self.vehicle.mode(),
-        )
+        step_of(&self.vehicle)
     }
 
     fn signal_names(&self) -> &'static [&'static str] {
@@ -127,15 +123,15 @@ impl Driver for AutopilotDriver {
     }
 }
 
-fn step_of<'a>(
-    r: &crate::autopilot::vehicle::StepResult,
-    control: &'a crate::control::ControlOutput,
-    mode: Mode,
-) -> DriverStep<'a> {
+fn step_of(v: &Vehicle) -> DriverStep<'_> {
+    let r = v.last_step();
     DriverStep {
         commands: r.commands,
-        mode,
+        mode: v.mode(),
+        law: v.active_law(),
+        monitor: v.monitored().copied(),
+        failed: v.failed_mask(),
         setpoint: r.setpoint,
-        control,
+        control: v.output(),
     }
 }

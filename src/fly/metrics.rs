@@ -13,6 +13,7 @@
 use super::script::{About, CriterionKind, CriterionSpec, Quantity};
 use super::trace::{Columns, Signal, Trace};
 use crate::autopilot::vehicle::Mode;
+use crate::control::monitor::Sensor;
 
 const RAD2DEG: f64 = 180.0 / std::f64::consts::PI;
 /// A commanded change smaller than this (SI) is no step at all.
@@ -26,8 +27,8 @@ pub const ONE_TIME_CONSTANT: f64 = 0.632_120_558_828_557_7;
 /// command.
 fn response_signals(q: Quantity) -> (Signal, Signal) {
     match q {
-        Quantity::Alpha => (Signal::Alpha, Signal::CmdAlpha),
-        Quantity::Beta => (Signal::Beta, Signal::CmdBeta),
+        Quantity::Alpha | Quantity::AlphaTrue => (Signal::Alpha, Signal::CmdAlpha),
+        Quantity::Beta | Quantity::BetaTrue => (Signal::Beta, Signal::CmdBeta),
         _ => (Signal::Ps, Signal::CmdPs),
     }
 }
@@ -44,6 +45,8 @@ fn reference_signal(q: Quantity) -> Option<Signal> {
 
 fn max_abs_signal(q: Quantity) -> Signal {
     match q {
+        Quantity::AlphaTrue => Signal::AlphaTrue,
+        Quantity::BetaTrue => Signal::BetaTrue,
         Quantity::Alpha => Signal::Alpha,
         Quantity::Beta => Signal::Beta,
         Quantity::Ps => Signal::Ps,
@@ -58,6 +61,24 @@ fn u_signal(q: Quantity) -> Signal {
         Quantity::P => Signal::U1,
         Quantity::Q => Signal::U2,
         _ => Signal::U3,
+    }
+}
+
+/// The sensor a detection_delay quantity names.
+fn sensor_of(q: Quantity) -> Sensor {
+    match q {
+        Quantity::AlphaVane => Sensor::AlphaVane,
+        Quantity::BetaVane => Sensor::BetaVane,
+        _ => Sensor::Gyro,
+    }
+}
+
+/// The true value a vane measures.
+fn true_signal(q: Quantity) -> Option<Signal> {
+    match q {
+        Quantity::AlphaVane => Some(Signal::AlphaTrue),
+        Quantity::BetaVane => Some(Signal::BetaTrue),
+        _ => None,
     }
 }
 
@@ -90,7 +111,20 @@ pub fn columns_of(spec: &CriterionSpec) -> Columns {
         CriterionKind::Overshoot | CriterionKind::RiseTime | CriterionKind::RollTimeConstant => {
             response(c)
         }
-        CriterionKind::MaxAbs => c.with(max_abs_signal(spec.quantity)),
+        CriterionKind::MaxAbs => {
+            let c = c.with(max_abs_signal(spec.quantity));
+            match spec.about {
+                About::Command => c.with(response_signals(spec.quantity).1),
+                _ => c,
+            }
+        }
+        CriterionKind::DetectionDelay => {
+            let c = c.with(Signal::Failed);
+            match true_signal(spec.quantity) {
+                Some(s) if spec.after_change.is_some() => c.with(s),
+                _ => c,
+            }
+        }
         CriterionKind::MaxU => c.with(u_signal(spec.quantity)),
         CriterionKind::FailsafeDelay => c.with(Signal::Mode),
         CriterionKind::EstimationError => {
@@ -151,7 +185,8 @@ fn unit_of(kind: CriterionKind, q: Quantity) -> (&'static str, f64) {
         CriterionKind::Overshoot => ("%", 100.0),
         CriterionKind::RiseTime
         | CriterionKind::RollTimeConstant
-        | CriterionKind::FailsafeDelay => ("s", 1.0),
+        | CriterionKind::FailsafeDelay
+        | CriterionKind::DetectionDelay => ("s", 1.0),
         CriterionKind::MaxU => ("rad/s²", 1.0),
         _ => match q {
             Quantity::Ps | Quantity::QS | Quantity::RS => ("deg/s", RAD2DEG),
@@ -305,14 +340,22 @@ pub fn evaluate(spec: &CriterionSpec, tr: &Trace, trim: &TrimValues) -> Criterio
             CriterionKind::MaxAbs => {
                 let x = tr.get(max_abs_signal(spec.quantity));
                 let base = match max_abs_signal(spec.quantity) {
-                    Signal::Alpha => trim.alpha_rad,
+                    Signal::Alpha | Signal::AlphaTrue => trim.alpha_rad,
                     Signal::Pitch => trim.pitch_rad,
                     Signal::Airspeed => trim.airspeed_mps,
                     _ => 0.0,
                 };
-                let base = if spec.about == About::Trim { base } else { 0.0 };
-                let zero = vec![base; x.len()];
-                max_abs_diff(t, x, &zero, w)
+                match spec.about {
+                    About::Command => {
+                        let cmd = tr.get(response_signals(spec.quantity).1);
+                        max_abs_diff(t, x, cmd, w)
+                    }
+                    about => {
+                        let base = if about == About::Trim { base } else { 0.0 };
+                        let zero = vec![base; x.len()];
+                        max_abs_diff(t, x, &zero, w)
+                    }
+                }
             }
             CriterionKind::MaxU => {
                 let zero = vec![0.0; t.len()];
@@ -320,7 +363,8 @@ pub fn evaluate(spec: &CriterionSpec, tr: &Trace, trim: &TrimValues) -> Criterio
             }
             CriterionKind::FailsafeDelay => {
                 let mode = tr.get(Signal::Mode);
-                match w.clone().find(|&i| mode[i] == FAILSAFE_MODE) {
+                let failsafe = |m: f64| Mode::from_custom(m as u32) == Some(Mode::Failsafe);
+                match w.clone().find(|&i| failsafe(mode[i])) {
                     Some(i) => (t[i] - spec.from_s, Some(t[i])),
                     None => {
                         note = Some("the vehicle never entered FAILSAFE in the window".into());
@@ -331,6 +375,34 @@ pub fn evaluate(spec: &CriterionSpec, tr: &Trace, trim: &TrimValues) -> Criterio
             CriterionKind::EstimationError => {
                 let (x, xh) = estimate_signals(spec.quantity);
                 max_abs_diff(t, tr.get(x), tr.get(xh), w)
+            }
+            CriterionKind::DetectionDelay => {
+                let bit = 1u32 << sensor_of(spec.quantity).index();
+                let failed = tr.get(Signal::Failed);
+                let start = match (spec.after_change, true_signal(spec.quantity)) {
+                    (Some(change), Some(s)) => {
+                        let x = tr.get(s);
+                        let x0 = x[w.start];
+                        // after_change is in degrees (a vane's display unit)
+                        let moved = change.to_radians();
+                        w.clone()
+                            .find(|&i| (x[i] - x0).abs() >= moved)
+                            .map(|i| t[i])
+                    }
+                    _ => Some(spec.from_s),
+                };
+                let found = w.clone().find(|&i| failed[i] as u32 & bit != 0);
+                match (start, found) {
+                    (Some(s), Some(i)) => ((t[i] - s).max(0.0), Some(t[i])),
+                    (None, Some(i)) => {
+                        note = Some("failed before the true value moved".into());
+                        (0.0, Some(t[i]))
+                    }
+                    (_, None) => {
+                        note = Some("the monitors never failed the sensor in the window".into());
+                        (f64::INFINITY, None)
+                    }
+                }
             }
         }
     };
@@ -362,6 +434,7 @@ mod tests {
             from_s,
             to_s: None,
             about: About::Zero,
+            after_change: None,
             max,
             line: 1,
         }

@@ -11,8 +11,13 @@ use crate::control::MAX_SIGNALS;
 pub struct Record {
     pub t_s: f64,
     /// the vehicle's mode, its MAVLink custom_mode (MANUAL 0, AERO 1,
-    /// FAILSAFE 2)
+    /// FAILSAFE 2, AUTO 3; the law in the second byte)
     pub mode: f64,
+    /// the law the healthy sensors allow (0 NORMAL, 1 ALTERNATE, 2 DIRECT)
+    pub active_law: f64,
+    /// the sensors the monitors have failed: bit n for sensor n (0 α vane,
+    /// 1 β vane, 2 airspeed, 3 gyro, 4 attitude)
+    pub failed: f64,
     /// 1 when the controller held its last good command (the law's signals
     /// are then the last good step's)
     pub held: f64,
@@ -41,6 +46,11 @@ pub struct Record {
     pub surf_cmd: [f64; 3],
     pub surf_pos: [f64; 3],
     pub throttle: f64,
+    /// the sensor monitors' residuals (NaN before the first step):
+    /// α vane − α synthesised, β vane − β synthesised (rad), airspeed −
+    /// airspeed synthesised (m/s), pitch − pitch from the gyros (rad), gyro
+    /// q − observer q̂_s (rad/s)
+    pub residuals: [f64; 5],
 }
 
 impl Default for Record {
@@ -48,6 +58,8 @@ impl Default for Record {
         Record {
             t_s: 0.0,
             mode: 0.0,
+            active_law: 0.0,
+            failed: 0.0,
             held: 0.0,
             cmd: [0.0; 3],
             law: [0.0; MAX_SIGNALS],
@@ -67,6 +79,7 @@ impl Default for Record {
             surf_cmd: [0.0; 3],
             surf_pos: [0.0; 3],
             throttle: 0.0,
+            residuals: [0.0; 5],
         }
     }
 }
@@ -76,6 +89,8 @@ impl Record {
     pub const HEAD: &'static [&'static str] = &[
         "t_s",
         "mode",
+        "active_law",
+        "failed_sensors",
         "held",
         "alpha_cmd_rad",
         "beta_cmd_rad",
@@ -111,6 +126,11 @@ impl Record {
         "aileron_pos_rad",
         "rudder_pos_rad",
         "throttle_norm",
+        "fd_alpha_res_rad",
+        "fd_beta_res_rad",
+        "fd_airspeed_res_mps",
+        "fd_gyro_res_rad",
+        "fd_gyro_obs_res_radps",
     ];
 
     /// Every column name for a law publishing `law`.
@@ -122,7 +142,7 @@ impl Record {
     }
 
     /// The values of the columns after the law's, in [`Self::TAIL`]'s order.
-    fn tail(&self) -> [f64; 28] {
+    fn tail(&self) -> [f64; 33] {
         let w = &self.omega_body_true;
         let s = &self.omega_stab_true;
         let m = &self.omega_body_meas;
@@ -155,6 +175,11 @@ impl Record {
             self.surf_pos[1],
             self.surf_pos[2],
             self.throttle,
+            self.residuals[0],
+            self.residuals[1],
+            self.residuals[2],
+            self.residuals[3],
+            self.residuals[4],
         ]
     }
 
@@ -164,6 +189,8 @@ impl Record {
         let head = [
             self.t_s,
             self.mode,
+            self.active_law,
+            self.failed,
             self.held,
             self.cmd[0],
             self.cmd[1],
@@ -216,6 +243,7 @@ mod tests {
         let mut r = Record {
             t_s: 1.5,
             throttle: 0.25,
+            residuals: [0.0, 0.0, 0.0, 0.0, 0.125],
             ..Record::default()
         };
         r.law[1] = 0.1 + 0.2;
@@ -227,7 +255,7 @@ mod tests {
         let fields: Vec<&str> = lines[1].split(',').collect();
         assert_eq!(fields.len(), cols.len());
         assert!(lines[1].starts_with("1.5,"));
-        assert!(lines[1].ends_with(",0.25"));
+        assert!(lines[1].ends_with(",0.125"));
         let at = cols.iter().position(|c| *c == "b_radps").expect("column");
         assert_eq!(fields[at].parse::<f64>().expect("number"), 0.1 + 0.2);
     }

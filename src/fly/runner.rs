@@ -19,7 +19,9 @@ use super::metrics::{columns_of_all, TrimValues};
 use super::record::Record;
 use super::script::{FaultSensor, FaultType, Script};
 use super::trace::{Signal, Trace, TraceRecorder, SIGNALS};
-use crate::autopilot::vehicle::Mode;
+use crate::autopilot::vehicle::{custom_mode, Mode};
+use crate::control::monitor::MonitorOutput;
+use crate::control::reversion::ActiveLaw;
 use crate::control::{ControlOutput, ControlStatus, Setpoint};
 use crate::params::ParamSet;
 
@@ -156,12 +158,14 @@ pub fn setup(script: Script, cli: &[(String, f32)]) -> Result<Setup, SetupError>
                 FaultSensor::Altitude => SensorChannel::Altitude,
                 FaultSensor::Gyro => SensorChannel::Gyro,
                 FaultSensor::Attitude => SensorChannel::Attitude,
+                FaultSensor::PitchGyro => SensorChannel::PitchGyro,
             },
             kind: match f.kind {
                 FaultType::Stuck => FaultKind::Stuck,
                 FaultType::Spike => FaultKind::Spike,
                 FaultType::Nan => FaultKind::Nan,
                 FaultType::Dropout => FaultKind::Dropout,
+                FaultType::Drift => FaultKind::Drift,
             },
             start_s: f.start_s,
             duration_s: f.duration_s,
@@ -221,6 +225,12 @@ pub struct DriverStep<'a> {
     pub commands: ActuatorCommands,
     pub control: &'a ControlOutput,
     pub mode: Mode,
+    /// the law the healthy sensors allow
+    pub law: ActiveLaw,
+    /// the sensor monitors' result (`None` for a driver without them)
+    pub monitor: Option<MonitorOutput>,
+    /// the sensors failed (latched): bit `Sensor::index` for each
+    pub failed: u8,
     /// the setpoint the law was given (the script's, or the failsafe's)
     pub setpoint: Setpoint,
 }
@@ -422,8 +432,14 @@ fn law_sources(names: &[&str]) -> Vec<LawSource> {
 /// what the vehicle commanded and what the law published. The
 /// stability-axis rates are the controller's, resolved from the same
 /// sample ([`ControlOutput::omega_stab_radps`]).
-fn push_trace(t: &mut TraceRecorder, law: &[LawSource], s: &SensorReadings, out: &DriverStep) {
-    t.push(trace_row(law, s, out));
+fn push_trace(
+    t: &mut TraceRecorder,
+    law: &[LawSource],
+    s: &SensorReadings,
+    out: &DriverStep,
+    air: &TrueAir,
+) {
+    t.push(trace_row(law, s, out, air));
 }
 
 /// One control step's row of the trace, one store per signal (a `match`
@@ -431,7 +447,12 @@ fn push_trace(t: &mut TraceRecorder, law: &[LawSource], s: &SensorReadings, out:
 /// signal): the law's signals where [`Signal::law_source`] names them
 /// (NaN for a law that does not publish the name), every other signal
 /// from the sample, the command and the vehicle.
-fn trace_row(law: &[LawSource], s: &SensorReadings, out: &DriverStep) -> [f64; SIGNALS] {
+fn trace_row(
+    law: &[LawSource],
+    s: &SensorReadings,
+    out: &DriverStep,
+    air: &TrueAir,
+) -> [f64; SIGNALS] {
     let c = out.control;
     let mut row = [f64::NAN; SIGNALS];
     for l in law {
@@ -455,7 +476,16 @@ fn trace_row(law: &[LawSource], s: &SensorReadings, out: &DriverStep) -> [f64; S
     set(Signal::U1, u1);
     set(Signal::U2, u2);
     set(Signal::U3, u3);
-    set(Signal::Mode, f64::from(out.mode as u32));
+    set(Signal::Mode, f64::from(custom_mode(out.mode, out.law)));
+    set(Signal::Law, f64::from(out.law.code()));
+    set(Signal::Failed, f64::from(out.failed));
+    set(Signal::AlphaTrue, air.alpha_rad);
+    set(Signal::BetaTrue, air.beta_rad);
+    if let Some(m) = &out.monitor {
+        set(Signal::ResAlpha, m.residuals.alpha_rad);
+        set(Signal::ResBeta, m.residuals.beta_rad);
+        set(Signal::ResGyro, m.residuals.gyro_rad);
+    }
     row
 }
 
@@ -515,9 +545,14 @@ fn check_divergence(
     plant: &Plant,
     air: &TrueAir,
     s: &SensorReadings,
-    out: &ControlOutput,
+    out: &DriverStep,
     fault_scripted: bool,
 ) -> Option<String> {
+    let c = &out.commands;
+    if !(c.elevator_norm + c.aileron_norm + c.rudder_norm + c.throttle).is_finite() {
+        return Some("a non-finite actuator command".to_string());
+    }
+    let out = out.control;
     let truth = plant.truth();
     let a = air.alpha_rad;
     let w = &truth.omega_body_radps;
@@ -612,8 +647,8 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         };
         let out = driver.step(&s, sp.as_ref());
         let air = TrueAir::of(&plant);
-        push_trace(&mut trace, &law, &s, &out);
-        if let Some(what) = check_divergence(&plant, &air, &s, out.control, fault_scripted)
+        push_trace(&mut trace, &law, &s, &out, &air);
+        if let Some(what) = check_divergence(&plant, &air, &s, &out, fault_scripted)
             .or_else(|| saturation.check(t, out.control, &u_limits))
         {
             divergence = Some(Divergence { t_s: t, what });
@@ -680,7 +715,19 @@ fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &Driver
     let ws = [w.x * cos_a + w.z * sin_a, w.y, -w.x * sin_a + w.z * cos_a];
     Record {
         t_s: t,
-        mode: f64::from(out.mode as u32),
+        mode: f64::from(custom_mode(out.mode, out.law)),
+        active_law: f64::from(out.law.code()),
+        failed: f64::from(out.failed),
+        residuals: out.monitor.map_or([f64::NAN; 5], |m| {
+            let r = m.residuals;
+            [
+                r.alpha_rad,
+                r.beta_rad,
+                r.airspeed_mps,
+                r.gyro_rad,
+                r.gyro_observer_radps,
+            ]
+        }),
         held: f64::from(u8::from(matches!(c.status, ControlStatus::HeldLastGood(_)))),
         cmd: [
             out.setpoint.alpha_rad,
@@ -746,6 +793,17 @@ mod tests {
             commands: ActuatorCommands::default(),
             control: &control,
             mode: Mode::Aero,
+            law: ActiveLaw::Alternate,
+            failed: 1,
+            monitor: Some(MonitorOutput {
+                verdicts: Default::default(),
+                residuals: crate::control::monitor::Residuals::default(),
+                synthesis: crate::control::monitor::AirSynthesis {
+                    alpha_rad: 0.1,
+                    beta_rad: 0.0,
+                    airspeed_mps: 170.0,
+                },
+            }),
             setpoint: Setpoint {
                 alpha_rad: 0.1,
                 beta_rad: 0.0,
@@ -753,7 +811,12 @@ mod tests {
             },
         };
         let names = ["unrelated", "minus_rs_hat_radps"];
-        let row = trace_row(&law_sources(&names), &sensors, &step);
+        let air = TrueAir {
+            alpha_rad: 0.11,
+            beta_rad: 0.0,
+            airspeed_mps: 170.0,
+        };
+        let row = trace_row(&law_sources(&names), &sensors, &step, &air);
         for sig in Signal::ALL {
             let v = row[sig.index()];
             match sig {
@@ -764,6 +827,10 @@ mod tests {
         }
         assert_eq!(row[Signal::Time.index()], 1.5);
         assert_eq!(row[Signal::Airspeed.index()], 170.0);
+        assert_eq!(row[Signal::AlphaTrue.index()], 0.11);
+        // the law's code in the sub-mode byte of the one mode code
+        assert_eq!(row[Signal::Mode.index()], 1.0 + 256.0);
+        assert_eq!(row[Signal::Law.index()], 1.0);
     }
 
     /// The countdown in `Thinned::take` keeps exactly the steps that the

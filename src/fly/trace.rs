@@ -35,6 +35,19 @@ pub enum Signal {
     U3,
     /// the vehicle's mode, as its MAVLink custom_mode
     Mode,
+    /// the law the healthy sensors allow (0 NORMAL, 1 ALTERNATE, 2 DIRECT)
+    Law,
+    /// the plant's true α, β (not what the vanes say)
+    AlphaTrue,
+    BetaTrue,
+    /// the sensor monitors' residuals (vane − synthesised α, β; pitch −
+    /// pitch from the gyros)
+    ResAlpha,
+    ResBeta,
+    ResGyro,
+    /// the sensors the monitors have failed: bit `Sensor::index` set for
+    /// each (docs/faults.md)
+    Failed,
 }
 
 /// How many signals there are.
@@ -42,7 +55,7 @@ pub const SIGNALS: usize = Signal::ALL.len();
 
 impl Signal {
     /// The one list of signals, in the order of a [`Trace`]'s columns.
-    pub const ALL: [Signal; 22] = [
+    pub const ALL: [Signal; 29] = [
         Signal::Time,
         Signal::CmdAlpha,
         Signal::CmdBeta,
@@ -65,6 +78,13 @@ impl Signal {
         Signal::U2,
         Signal::U3,
         Signal::Mode,
+        Signal::Law,
+        Signal::AlphaTrue,
+        Signal::BetaTrue,
+        Signal::ResAlpha,
+        Signal::ResBeta,
+        Signal::ResGyro,
+        Signal::Failed,
     ];
 
     /// Its position in [`Signal::ALL`].

@@ -66,6 +66,8 @@
       <field type="float" name="throttle">Throttle command 0..1.</field>
       <field type="uint8_t" name="mode">Custom mode: 0 MANUAL, 1 AERO, 2 FAILSAFE, 3 AUTO.</field>
       <field type="uint8_t" name="status">0 ok, 1 controller held its last good output.</field>
+      <extensions/>
+      <field type="uint8_t" name="law">Law the healthy sensors allow (docs/faults.md): 0 NORMAL (vanes), 1 ALTERNATE (synthesised air data), 2 DIRECT (gyros and attitude only); also the second byte of HEARTBEAT.custom_mode.</field>
     </message>
   </messages>
 </mavlink>

@@ -1,11 +1,13 @@
 //! The DIRECT law: what flies when no air data can be trusted. It
 //! stabilises the airframe on the gyros and the attitude alone — rate
-//! damping on p_s, q_s, r_s, the pitch attitude held at the trim pitch
-//! (with an integral, so that the trim elevator is found without α) and
-//! the wings rolled level by the roll-rate reference the vehicle gives it
+//! damping on p_s, q_s, r_s, the pitch attitude brought from where it was
+//! at engagement to the trim pitch at DIR_THETA_RATE and held there (with
+//! an integral, so that the trim elevator is found without α), and the
+//! wings rolled level by the roll-rate reference the vehicle gives it
 //! (p_s,ref = −K φ).
 //!
 //! ```text
+//! θ_ref: from θ at engagement toward the trim pitch at DIR_THETA_RATE
 //! θ, θ_ref ─► u2 = −K_θ (θ − θ_ref) − K_I ∫(θ − θ_ref) − K_q q_s
 //! p_s, p_s,ref ─► u1 = K_p (p_s,ref − p_s)
 //! r_s ─► u3 = −K_r r_s
@@ -43,6 +45,8 @@ pub struct DirectGains {
     pub k_i: f64,
     /// yaw-rate damping K_r (1/s)
     pub k_r: f64,
+    /// how fast the pitch reference moves to the trim pitch (rad/s)
+    pub theta_rate_radps: f64,
     /// |u| limits [p, q, r] (rad/s²)
     pub u_max_radps2: [f64; 3],
     pub loop_hz: f64,
@@ -62,6 +66,7 @@ impl DirectGains {
             k_theta: v("DIR_K_THETA")?,
             k_i: v("DIR_K_I")?,
             k_r: v("DIR_K_R")?,
+            theta_rate_radps: v("DIR_THETA_RATE")?.to_radians(),
             u_max_radps2: shared.u_max_radps2,
             loop_hz: shared.loop_hz,
         })
@@ -84,6 +89,8 @@ pub struct Direct {
     gains: DirectGains,
     /// K_I ∫(θ − θ_ref) dt (rad/s²), the integral's share of u2
     integral_radps2: f64,
+    /// the pitch reference θ_ref (rad), on its way to the trim pitch
+    theta_ref_rad: f64,
     /// what [`ControlLaw::commit`] adds to the integral: this step's
     /// increment, zero when u2 saturated in the integral's direction
     pending_radps2: f64,
@@ -94,6 +101,7 @@ impl Direct {
         Self {
             gains,
             integral_radps2: 0.0,
+            theta_ref_rad: 0.0,
             pending_radps2: 0.0,
         }
     }
@@ -125,11 +133,17 @@ impl ControlLaw for Direct {
         Ok(())
     }
 
-    /// The integral starts empty: the vehicle limits the surfaces' rate
-    /// across the switch, so the command does not jump.
-    fn reset(&mut self, _m: &Measurements) {
+    /// The pitch reference starts at the measured pitch, the integral
+    /// empty: the vehicle limits the surfaces' rate across the switch, so
+    /// the command does not jump.
+    fn reset(&mut self, m: &Measurements) {
         self.integral_radps2 = 0.0;
         self.pending_radps2 = 0.0;
+        self.theta_ref_rad = if m.pitch_rad.is_finite() {
+            m.pitch_rad
+        } else {
+            0.0
+        };
     }
 
     #[inline]
@@ -140,7 +154,7 @@ impl ControlLaw for Direct {
             x.omega_stab_radps.y,
             x.omega_stab_radps.z,
         ];
-        let theta_err = x.measurements.pitch_rad - sp.alpha_rad;
+        let theta_err = x.measurements.pitch_rad - self.theta_ref_rad;
         let u1_raw = g.k_p * (sp.ps_radps - ps);
         let u2_raw = -g.k_theta * theta_err - self.integral_radps2 - g.k_q * qs;
         let u3_raw = -g.k_r * rs;
@@ -162,8 +176,12 @@ impl ControlLaw for Direct {
         }
     }
 
-    fn commit(&mut self, _sp: &Setpoint) {
+    /// The integral advances; the pitch reference moves toward the
+    /// setpoint's (the trim pitch) by at most DIR_THETA_RATE.
+    fn commit(&mut self, sp: &Setpoint) {
         self.integral_radps2 += self.pending_radps2;
+        let step = self.gains.theta_rate_radps / self.gains.loop_hz;
+        self.theta_ref_rad += (sp.alpha_rad - self.theta_ref_rad).clamp(-step, step);
     }
 }
 
@@ -179,6 +197,7 @@ mod tests {
             k_theta: 12.0,
             k_i: 4.0,
             k_r: 3.0,
+            theta_rate_radps: 3f64.to_radians(),
             u_max_radps2: [10.0, 5.0, 2.0],
             loop_hz: 400.0,
         }
@@ -207,6 +226,7 @@ mod tests {
         let mut law = Direct::new(gains());
         let (theta_err, q) = (0.02, 0.05);
         let (m, sp) = at(theta_err, [0.1, q, 0.04]);
+        law.reset(&trim());
         let (cmd, _) = step(&mut law, &model, &m, &sp);
         let LawCommand::StabAccel { u_radps2: u, .. } = cmd else {
             panic!("DIRECT answers u")
@@ -227,6 +247,7 @@ mod tests {
         let mut law = Direct::new(gains());
         let theta_err = -0.01;
         let (m, sp) = at(theta_err, [0.0; 3]);
+        law.reset(&trim());
         for _ in 0..400 {
             step(&mut law, &model, &m, &sp);
         }
@@ -237,10 +258,29 @@ mod tests {
             law.integral_radps2
         );
         let (m, sp) = at(-1.0, [0.0; 3]);
-        law.reset(&m);
+        law.reset(&trim());
         for _ in 0..400 {
             step(&mut law, &model, &m, &sp);
         }
         assert_eq!(law.integral_radps2, 0.0, "u2 pinned: no wind-up");
+    }
+
+    /// Engaged 10° above the trim pitch, the reference starts there (no
+    /// pitch error at engagement) and reaches the trim pitch after
+    /// 10° / DIR_THETA_RATE.
+    #[test]
+    fn the_pitch_reference_moves_to_trim_at_its_rate() {
+        let model = gam();
+        let mut law = Direct::new(gains());
+        let (m, sp) = at(10f64.to_radians(), [0.0; 3]);
+        law.reset(&m);
+        let (_, sig) = step(&mut law, &model, &m, &sp);
+        assert_eq!(sig[0], 0.0, "no pitch error at engagement");
+        let rate = gains().theta_rate_radps;
+        let steps = (10f64.to_radians() / rate * 400.0).ceil() as usize;
+        for _ in 1..steps {
+            step(&mut law, &model, &m, &sp);
+        }
+        assert!((law.theta_ref_rad - sp.alpha_rad).abs() < 1e-12);
     }
 }

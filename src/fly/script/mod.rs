@@ -87,6 +87,9 @@ pub enum FaultSensor {
     Altitude,
     Gyro,
     Attitude,
+    /// the pitch-rate gyro alone
+    #[serde(rename = "pitch_gyro")]
+    PitchGyro,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -96,6 +99,8 @@ pub enum FaultType {
     Spike,
     Nan,
     Dropout,
+    /// `magnitude` per second since the start
+    Drift,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -142,6 +147,10 @@ pub enum CriterionKind {
     EstimationError,
     /// Time from `from_s` until the vehicle is in FAILSAFE, s.
     FailsafeDelay,
+    /// Time from `from_s` (or, with `after_change`, from when the true
+    /// value the sensor measures has moved that much since `from_s`)
+    /// until the monitors fail the sensor, s.
+    DetectionDelay,
 }
 
 impl CriterionKind {
@@ -155,6 +164,7 @@ impl CriterionKind {
             CriterionKind::MaxU => "max_u",
             CriterionKind::EstimationError => "estimation_error",
             CriterionKind::FailsafeDelay => "failsafe_delay",
+            CriterionKind::DetectionDelay => "detection_delay",
         }
     }
 }
@@ -181,6 +191,13 @@ pub enum Quantity {
     R,
     /// the flight mode
     Mode,
+    /// the plant's true α, β (not what the vanes say)
+    AlphaTrue,
+    BetaTrue,
+    /// the sensors the monitors fail (detection_delay)
+    AlphaVane,
+    BetaVane,
+    Gyro,
 }
 
 impl Quantity {
@@ -198,6 +215,11 @@ impl Quantity {
             Quantity::Q => "q",
             Quantity::R => "r",
             Quantity::Mode => "mode",
+            Quantity::AlphaTrue => "alpha_true",
+            Quantity::BetaTrue => "beta_true",
+            Quantity::AlphaVane => "alpha_vane",
+            Quantity::BetaVane => "beta_vane",
+            Quantity::Gyro => "gyro",
         }
     }
 }
@@ -210,6 +232,8 @@ pub enum About {
     Zero,
     /// the trim value (α, pitch, airspeed of the trim point)
     Trim,
+    /// the raw command at each sample (α, β)
+    Command,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -221,6 +245,9 @@ pub struct CriterionSpec {
     /// `None`: the end of the run.
     pub to_s: Option<f64>,
     pub about: About,
+    /// detection_delay: the clock starts when the true value has moved
+    /// this much (display units) since `from_s`
+    pub after_change: Option<f64>,
     pub max: f64,
     pub line: usize,
 }

@@ -111,6 +111,7 @@ struct RawCriterion {
     to_s: Option<f64>,
     #[serde(default)]
     about: About,
+    after_change: Option<f64>,
     max: f64,
 }
 
@@ -277,10 +278,20 @@ fn build_criterion(
     let ok_signals: &[Quantity] = match r.kind {
         K::TrackingError | K::Overshoot | K::RiseTime => &[Q::Alpha, Q::Beta, Q::Ps],
         K::RollTimeConstant => &[Q::Ps],
-        K::MaxAbs => &[Q::Alpha, Q::Beta, Q::Ps, Q::Roll, Q::Pitch, Q::Airspeed],
+        K::MaxAbs => &[
+            Q::Alpha,
+            Q::Beta,
+            Q::Ps,
+            Q::Roll,
+            Q::Pitch,
+            Q::Airspeed,
+            Q::AlphaTrue,
+            Q::BetaTrue,
+        ],
         K::MaxU => &[Q::P, Q::Q, Q::R],
         K::EstimationError => &[Q::Alpha, Q::Beta, Q::QS, Q::RS],
         K::FailsafeDelay => &[Q::Mode],
+        K::DetectionDelay => &[Q::AlphaVane, Q::BetaVane, Q::Gyro],
     };
     if !ok_signals.contains(&r.signal) {
         let names: Vec<&str> = ok_signals.iter().map(|q| q.name()).collect();
@@ -295,8 +306,29 @@ fn build_criterion(
             ),
         ));
     }
-    if r.about == About::Trim && !matches!(r.kind, K::MaxAbs) {
+    if r.about != About::Zero && !matches!(r.kind, K::MaxAbs) {
         return Err(cx.at(span, f("about"), "only a max_abs criterion takes `about`"));
+    }
+    let commanded = [Q::Alpha, Q::Beta, Q::AlphaTrue, Q::BetaTrue];
+    if r.about == About::Command && !commanded.contains(&r.signal) {
+        return Err(cx.at(
+            span,
+            f("about"),
+            "`about = \"command\"` applies to alpha, beta, alpha_true, beta_true",
+        ));
+    }
+    if let Some(c) = r.after_change {
+        let vane = matches!(r.signal, Q::AlphaVane | Q::BetaVane);
+        if !(r.kind == K::DetectionDelay && vane) {
+            return Err(cx.at(
+                span,
+                f("after_change"),
+                "only a detection_delay criterion on a vane takes `after_change`",
+            ));
+        }
+        if !(c.is_finite() && c > 0.0) {
+            return Err(cx.at(span, f("after_change"), format!("must be > 0, got {c}")));
+        }
     }
     if !(r.max.is_finite() && r.max >= 0.0) {
         return Err(cx.at(
@@ -348,6 +380,7 @@ fn build_criterion(
         from_s: r.from_s,
         to_s: r.to_s,
         about: r.about,
+        after_change: r.after_change,
         max: r.max,
         line: line_of(cx.text, span.start),
     })
