@@ -84,7 +84,7 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     // --- loop and failsafes
     int("LOOP_HZ", 400.0, 50.0, 20000.0, "Hz", "control loop rate"),
     real("FS_SP_TIMEOUT", 0.5, 0.05, 60.0, "s", "setpoint-stream loss before FAILSAFE"),
-    real("FS_SENS_TIMEOUT", 0.1, 0.005, 10.0, "s", "stale sensor data before FAILSAFE"),
+    real("FS_SENS_TIMEOUT", 0.05, 0.005, 10.0, "s", "no fresh vane data this long: the vanes are failed"),
     // --- the controller's model of the airframe (mismatch studies)
     real("MDL_MASS_SCL", 1.0, 0.2, 5.0, "-", "scale on the model's mass"),
     real("MDL_CL_SCL", 1.0, 0.2, 5.0, "-", "scale on the model's lift curve C_L(alpha)"),
@@ -141,4 +141,32 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     real("OBS_A3", 0.3, 0.0, 20.0, "-", "observer a3: disturbance estimate K03 = a3/eps^3 (0 = none; needs a1*gamma > a3)"),
     // --- model mismatch (with MDL_*_SCL above)
     real("MDL_CM_OFS", 0.0, -0.5, 0.5, "-", "offset added to the model's pitching-moment coefficient C_m(alpha)"),
+    // --- DIRECT law: gyros and attitude only (docs/faults.md)
+    real("DIR_K_P", 4.0, 0.0, 100.0, "1/s", "DIRECT roll-rate gain (p_s toward -K phi)"),
+    real("DIR_K_Q", 6.0, 0.0, 100.0, "1/s", "DIRECT pitch-rate damping on q_s"),
+    real("DIR_K_THETA", 12.0, 0.0, 1000.0, "1/s^2", "DIRECT pitch-attitude gain (theta toward the trim pitch)"),
+    real("DIR_K_I", 4.0, 0.0, 1000.0, "1/s^3", "DIRECT pitch-attitude integral gain"),
+    real("DIR_K_R", 3.0, 0.0, 100.0, "1/s", "DIRECT yaw-rate damping on r_s"),
+    real("DIR_THETA_RATE", 3.0, 0.1, 100.0, "deg/s", "DIRECT pitch reference: from the pitch at entry toward the trim pitch at this rate"),
+    // --- sensor monitors and reversion (docs/faults.md)
+    real("FD_A_RES", 0.4, 0.01, 30.0, "deg", "alpha vane fault: |alpha vane - alpha synthesised| beyond this"),
+    real("FD_A_PERSIST", 0.05, 0.0, 10.0, "s", "alpha vane fault: for this long"),
+    real("FD_B_RES", 0.4, 0.01, 30.0, "deg", "beta vane fault: |beta vane - beta synthesised| beyond this"),
+    real("FD_B_PERSIST", 0.05, 0.0, 10.0, "s", "beta vane fault: for this long"),
+    real("FD_V_RES", 10.0, 0.1, 1000.0, "m/s", "airspeed fault: |airspeed - airspeed synthesised| beyond this"),
+    real("FD_V_PERSIST", 0.2, 0.0, 10.0, "s", "airspeed fault: for this long"),
+    real("FD_G_RES", 0.3, 0.01, 30.0, "deg", "gyro fault: |pitch - pitch propagated from the gyros| beyond this"),
+    real("FD_G_PERSIST", 0.02, 0.0, 10.0, "s", "gyro fault: for this long"),
+    real("FD_ATT_LAG", 0.0323, 0.0, 1.0, "s", "attitude sensor lag (first moment of the airframe's [sensors] attitude), led by the synthesis"),
+    real("FD_GYRO_LAG", 0.0255, 0.0, 1.0, "s", "gyro lag (first moment of the airframe's [sensors] inertial)"),
+    real("FD_VANE_LAG", 0.02, 0.0, 1.0, "s", "vane lag (first moment of the airframe's [sensors] air_data), given to the synthesis"),
+    real("FD_VANE_MAX", 60.0, 1.0, 180.0, "deg", "largest |alpha|, |beta| a vane reads"),
+    real("FD_GYRO_MAX", 400.0, 1.0, 2000.0, "deg/s", "largest |p|, |q|, |r| a gyro reads"),
+    real("FD_RES_TAU", 0.05, 0.0, 10.0, "s", "time constant of the residual filters"),
+    real("FD_G_WASHOUT", 2.0, 0.01, 100.0, "s", "washout of the gyro-propagated pitch toward the measured pitch"),
+    real("FD_PITCH_GATE", 70.0, 10.0, 89.0, "deg", "beyond this |pitch| the residual checks pause (Euler singularity of the filtered attitude)"),
+    real("FD_WIND_TAU", 60.0, 0.1, 1.0e4, "s", "time constant of the wind estimate (frozen at an air-data fault)"),
+    real("FD_RECOVER_S", 0.0, 0.0, 1.0e4, "s", "a failed sensor healthy this long is trusted again (0: only a reset)"),
+    real("FD_SLEW", 150.0, 1.0, 1.0e4, "deg/s", "surface rate limit across a law transition (bumpless)"),
+    real("FD_SLEW_S", 0.5, 0.0, 10.0, "s", "how long after a law transition the surface rate limit applies"),
 ];
