@@ -306,7 +306,7 @@ impl Plant {
             }
         };
         if let (Model::SixDof(m), Some(d)) = (&mut model, &disturbances) {
-            m.disturbance = d.now();
+            m.disturbance = Some(d.now());
             m.refresh(&af, wind);
         }
         let mut plant = Plant {
@@ -336,15 +336,14 @@ impl Plant {
         let wind = self.truth.wind_ned_mps;
         match &mut self.model {
             Model::SixDof(m) => {
-                let disturbance_end = match &mut self.disturbances {
-                    None => Default::default(),
-                    Some(d) => d.advance(
+                let disturbance_end = self.disturbances.as_mut().map(|d| {
+                    d.advance(
                         m.derivative_now.air.airspeed_mps,
                         self.dt_s,
                         self.time_base_s + (self.steps_since_base + 1) as f64 * self.dt_s,
                         &UnitQuaternion::new_unchecked(m.state.attitude),
-                    ),
-                };
+                    )
+                });
                 m.step(&self.af, cmd, wind, disturbance_end, self.dt_s);
             }
             Model::Ideal(m) => m.step(&self.af, &cmd.omega_dot_stab_radps2, self.dt_s),
@@ -528,11 +527,7 @@ impl Plant {
             // its start time again.
             self.disturbances = build_disturbances(&self.af, &opts, self.truth.altitude_m())?;
             if let Model::SixDof(m) = &mut self.model {
-                m.disturbance = self
-                    .disturbances
-                    .as_ref()
-                    .map(|d| d.now())
-                    .unwrap_or_default();
+                m.disturbance = self.disturbances.as_ref().map(|d| d.now());
             }
         }
         if opts.physics_hz != self.opts.physics_hz {

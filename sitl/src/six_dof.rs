@@ -106,12 +106,12 @@ impl LocalDensity {
 
 /// What drives the rigid body during one RK4 stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Forcing {
+pub struct Forcing<'a> {
     pub effectors: EffectorPositions,
     pub thrust_n: f64,
     pub wind_ned_mps: Vector3<f64>,
-    /// Turbulence and gusts on top of the wind (zero when off).
-    pub disturbance: AirDisturbance,
+    /// Turbulence and gusts on top of the wind; `None` when off (costs a branch).
+    pub disturbance: Option<&'a AirDisturbance>,
     pub air: LocalDensity,
 }
 
@@ -152,7 +152,10 @@ impl RigidBody {
         let r = rotation.matrix();
         let (v, omega) = (s.velocity_body_mps, s.omega_body_radps);
         let wind_body = r.tr_mul(&f.wind_ned_mps);
-        let v_air = v - wind_body - f.disturbance.velocity_body_mps;
+        let mut v_air = v - wind_body;
+        if let Some(d) = f.disturbance {
+            v_air -= d.velocity_body_mps;
+        }
         let air = AirData::of(&v_air);
         let m = self.mass_kg;
 
@@ -180,7 +183,10 @@ impl RigidBody {
             let half_c_over_v = g.c_ref_m / (2.0 * vt);
             let e = &f.effectors;
             // The rate terms see the rates relative to the air, ω − ω_g.
-            let omega_air = omega - f.disturbance.omega_body_radps;
+            let omega_air = match f.disturbance {
+                Some(d) => omega - d.omega_body_radps,
+                None => omega,
+            };
             let mut input = AeroInput {
                 alpha_rad: air.alpha_rad,
                 beta_rad: air.beta_rad,
@@ -255,8 +261,8 @@ impl RigidBody {
         af: &Airframe,
         s: &BodyState,
         k1: &BodyDerivative,
-        mid: &Forcing,
-        end: &Forcing,
+        mid: &Forcing<'_>,
+        end: &Forcing<'_>,
         dt_s: f64,
     ) -> BodyState {
         let k2 = self.derivative(af, &s.plus(k1, 0.5 * dt_s), mid);
@@ -285,8 +291,8 @@ pub struct SixDof {
     pub delay: DelayLine,
     /// The ISA linearised around the current altitude.
     air_now: LocalDensity,
-    /// Turbulence and gusts now (zero when off).
-    pub disturbance: AirDisturbance,
+    /// Turbulence and gusts now; `None` when off.
+    pub disturbance: Option<AirDisturbance>,
     /// The derivative at the current state, effectors, thrust and wind: the next step's
     /// first RK4 stage, the accelerometer's reading and the truth's air data.
     pub derivative_now: BodyDerivative,
@@ -320,7 +326,7 @@ impl SixDof {
             engine: Engine::new(af.engine, c.throttle * af.engine.max_thrust_n, dt_s),
             delay: DelayLine::new(delay_steps, *c),
             air_now: LocalDensity::isa_at(trim.altitude_m),
-            disturbance: AirDisturbance::default(),
+            disturbance: None,
             derivative_now: BodyDerivative::default(),
             euler_rad: (0.0, 0.0, 0.0),
         };
@@ -344,7 +350,7 @@ impl SixDof {
             effectors: self.effectors(),
             thrust_n: self.engine.thrust_n,
             wind_ned_mps,
-            disturbance: self.disturbance,
+            disturbance: self.disturbance.as_ref(),
             air: self.air_now,
         };
         self.derivative_now = self.body.derivative(af, &self.state, &forcing);
@@ -352,13 +358,13 @@ impl SixDof {
     }
 
     /// One physics step with `cmd` arriving at its start; the disturbance goes from
-    /// `self.disturbance` to `disturbance_end` linearly over the step.
+    /// `self.disturbance` to `disturbance_end` linearly over the step (`None`: off).
     pub fn step(
         &mut self,
         af: &Airframe,
         cmd: &ActuatorCommands,
         wind_ned_mps: Vector3<f64>,
-        disturbance_end: AirDisturbance,
+        disturbance_end: Option<AirDisturbance>,
         dt_s: f64,
     ) {
         let applied = self.delay.push(*cmd);
@@ -366,7 +372,8 @@ impl SixDof {
         let (aileron_mid, aileron_end) = self.aileron.step_normalised(applied.aileron_norm);
         let (rudder_mid, rudder_end) = self.rudder.step_normalised(applied.rudder_norm);
         let (thrust_mid, thrust_end) = self.engine.step(applied.throttle);
-        let disturbance_mid = self.disturbance.midway(&disturbance_end);
+        let disturbance_mid =
+            disturbance_end.map(|end| self.disturbance.unwrap_or_default().midway(&end));
         let forcing = |elevator_rad, aileron_rad, rudder_rad, thrust_n, disturbance| Forcing {
             effectors: EffectorPositions {
                 elevator_rad,
@@ -387,14 +394,14 @@ impl SixDof {
                 aileron_mid,
                 rudder_mid,
                 thrust_mid,
-                disturbance_mid,
+                disturbance_mid.as_ref(),
             ),
             &forcing(
                 elevator_end,
                 aileron_end,
                 rudder_end,
                 thrust_end,
-                disturbance_end,
+                disturbance_end.as_ref(),
             ),
             dt_s,
         );
@@ -412,7 +419,7 @@ impl SixDof {
             effectors: self.effectors(),
             thrust_n: self.engine.thrust_n,
             wind_ned_mps,
-            disturbance: self.disturbance,
+            disturbance: self.disturbance.unwrap_or_default(),
         }
     }
 

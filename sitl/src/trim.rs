@@ -148,7 +148,7 @@ fn residual(
             },
             thrust_n: x[2],
             wind_ned_mps: Vector3::zeros(),
-            disturbance: Default::default(),
+            disturbance: None,
             air: LocalDensity::isa_at(cond.altitude_m),
         },
     );
