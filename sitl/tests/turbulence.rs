@@ -364,3 +364,33 @@ fn the_ideal_model_refuses_turbulence_and_gusts() {
         "unchanged on error"
     );
 }
+
+/// SIM_TURB switched on in flight (as a PARAM_SET does) starts the turbulence at
+/// once, fully developed, at the altitude flown then; switched off, it stops.
+#[test]
+fn turbulence_switches_on_and_off_in_flight() {
+    let mut plant = gam(PlantOptions::default());
+    fly_to(&mut plant, 0.2);
+    assert_eq!(plant.disturbance(), Default::default());
+    let severe = PlantOptions {
+        turbulence: Some(TurbulenceSpec {
+            level: TurbulenceLevel::Severe,
+            intensity_scale: 1.0,
+        }),
+        ..Default::default()
+    };
+    plant.set_options(severe).expect("accepted");
+    assert!(plant.disturbance().velocity_body_mps.norm() > 0.0);
+    let altitude = plant.truth().altitude_m();
+    assert_eq!(
+        *plant.turbulence().expect("on").params(),
+        DrydenParams::at(TurbulenceLevel::Severe, altitude, 1.0)
+    );
+    fly_to(&mut plant, 0.4);
+    plant
+        .set_options(PlantOptions::default())
+        .expect("accepted");
+    fly_to(&mut plant, 0.5);
+    assert!(plant.turbulence().is_none());
+    assert_eq!(plant.disturbance(), Default::default());
+}
