@@ -135,7 +135,9 @@ impl SigningKey {
         Ok(Self(key))
     }
 
-    /// The key in `path`; `None` for a key of zeros (signing off).
+    /// The key in `path`; `None` for a key of zeros (signing off). A file
+    /// others may read is used with a WARN line (the key is the link's
+    /// only secret).
     ///
     /// # Errors
     /// The file cannot be read or does not hold 64 hex characters.
@@ -145,6 +147,16 @@ impl SigningKey {
             path: origin.clone(),
             source,
         })?;
+        #[cfg(unix)]
+        if let Ok(meta) = std::fs::metadata(path) {
+            let mode = std::os::unix::fs::PermissionsExt::mode(&meta.permissions());
+            if mode & 0o077 != 0 {
+                tracing::warn!(
+                    "signing key {origin} can be read by others (mode {:o}); chmod 600 it",
+                    mode & 0o777
+                );
+            }
+        }
         let key = Self::parse_hex(&text, &origin)?;
         Ok((!key.is_zero()).then_some(key))
     }
@@ -698,6 +710,26 @@ mod tests {
         let e = SigningKey::load(&dir.path().join("none")).expect_err("missing");
         assert!(e.to_string().contains("none"), "{e}");
         assert_eq!(format!("{:?}", vector_key()), "SigningKey(..)");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_key_file_others_can_read_is_warned_about() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().expect("temp dir");
+        let p = dir.path().join("k");
+        std::fs::write(&p, vector_key().to_hex()).expect("write");
+        for (mode, warned) in [(0o644, true), (0o600, false)] {
+            std::fs::set_permissions(&p, std::fs::Permissions::from_mode(mode)).expect("chmod");
+            let log = crate::link::log::captured(|| {
+                assert_eq!(SigningKey::load(&p).expect("loads"), Some(vector_key()));
+            });
+            assert_eq!(
+                log.contains("can be read by others"),
+                warned,
+                "{mode:o}: {log}"
+            );
+        }
     }
 
     #[test]
