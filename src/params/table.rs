@@ -62,7 +62,7 @@ const fn int(
 pub const CONTROL_PARAMS: &[ParamSpec] = &[
     // --- observer backstepping law (DESIGN.md §2)
     real("BS_C_ALPHA", 6.0, 0.1, 500.0, "1/s", "alpha backstepping gain c_alpha"),
-    real("BS_C_BETA", 5.0, 0.1, 500.0, "1/s", "beta backstepping gain c_beta"),
+    real("BS_C_BETA", 4.0, 0.1, 500.0, "1/s", "beta backstepping gain c_beta"),
     real("BS_C_PS", 4.0, 0.1, 500.0, "1/s", "stability-axis roll-rate gain c_ps"),
     real("BS_KAPPA", 0.1, 0.0, 10.0, "-", "nonlinear-damping weight kappa (seed: 1)"),
     // --- high-gain observer
