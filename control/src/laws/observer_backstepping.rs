@@ -410,3 +410,150 @@ impl ControlLaw for ObserverBackstepping {
         self.ref_beta.advance(sp.beta_rad);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::allocation::{Inertia, SurfaceEffect};
+    use crate::law::LawInput;
+    use crate::laws::test_support::{condition, fly_pitch, gam, trim, DEG};
+    use nalgebra::Vector3;
+
+    /// Gains like the tuned ones at 400 Hz (written out: the control crate
+    /// does not see the parameter table), with disturbance gain `a3`.
+    fn tuned(a3: f64) -> ControlGains {
+        ControlGains {
+            c_alpha: 6.0,
+            c_beta: 4.0,
+            c_ps: 4.0,
+            kappa: 0.1,
+            observer: ObserverGains {
+                eps_s: 0.05,
+                gamma: 1.0,
+                a1: 2.0,
+                a3,
+            },
+            u_max_radps2: [10.0, 5.0, 2.0],
+            prefilter: PrefilterGains {
+                wn_radps: 6.0,
+                zeta: 0.9,
+            },
+            loop_hz: 400.0,
+        }
+    }
+
+    /// An unmodelled constant pitch acceleration on the reduced channel:
+    /// with the disturbance estimate α settles on its command and σ̂ on the
+    /// disturbance; without it (a3 = 0) a steady error remains.
+    #[test]
+    fn a_constant_pitch_disturbance_leaves_no_steady_error() {
+        const D_RADPS2: f64 = 0.5;
+        let cmd = 5.0 * DEG;
+        let mut with = ObserverBackstepping::new(&tuned(0.3));
+        let sigma_at = SIGNALS
+            .iter()
+            .position(|s| *s == "alpha_sigma_hat_radps2")
+            .expect("σ̂ signal");
+        let mut sigma = 0.0;
+        let end = fly_pitch(&mut with, 0.0, cmd, D_RADPS2, 6.0, |_, _, _, sig| {
+            sigma = sig[sigma_at];
+        });
+        const ALPHA_TOL_DEG: f64 = 0.01;
+        const SIGMA_REL_TOL: f64 = 0.02;
+        assert!(
+            (end.alpha_rad - cmd).abs() / DEG < ALPHA_TOL_DEG,
+            "α {}° for {}°",
+            end.alpha_rad / DEG,
+            cmd / DEG
+        );
+        assert!(
+            (sigma - D_RADPS2).abs() < SIGMA_REL_TOL * D_RADPS2,
+            "σ̂ {sigma}"
+        );
+
+        let mut without = ObserverBackstepping::new(&tuned(0.0));
+        let end = fly_pitch(&mut without, 0.0, cmd, D_RADPS2, 6.0, |_, _, _, _| {});
+        assert!(
+            (end.alpha_rad - cmd).abs() / DEG > 10.0 * ALPHA_TOL_DEG,
+            "without the estimate α {}°",
+            end.alpha_rad / DEG
+        );
+    }
+
+    /// When a surface clamps, the observer integrates the ω̇_s that the
+    /// clamped surfaces produce (through the model's inverse allocation),
+    /// not the u the law asked for: two laws in the same state, one told
+    /// that the elevator sits at its stop, differ after one step by exactly
+    /// the ZOH input gain times the difference of the u they integrated.
+    #[test]
+    fn a_clamped_surface_feeds_the_observer_what_it_produces() {
+        let model = gam();
+        let m = trim();
+        let sp = Setpoint {
+            alpha_rad: 12.0 * DEG,
+            beta_rad: 0.0,
+            ps_radps: 0.0,
+        };
+        // the seed's two-state observer isolates the u input (σ̂ held at 0)
+        let g = tuned(0.0);
+        let mut told = ObserverBackstepping::new(&g);
+        told.reset(&m);
+        let mut untold = told.clone();
+        let fc = condition(&m);
+        let c = model.coefficients(m.alpha_rad);
+        let x = LawInput {
+            measurements: &m,
+            model: &model,
+            condition: &fc,
+            coefficients: &c,
+            omega_stab_radps: Vector3::zeros(),
+        };
+        let mut sig = vec![0.0; SIGNALS.len()];
+        let asked = match told.compute(&x, &sp, &mut sig) {
+            LawCommand::StabAccel { u_radps2, .. } => u_radps2,
+            LawCommand::Surfaces { .. } => unreachable!(),
+        };
+        let _ = untold.compute(&x, &sp, &mut sig);
+        let (aero, effectiveness) = model.moments_at(&fc, &m.omega_body_radps, &c);
+        let effect = SurfaceEffect {
+            aero_nm: aero,
+            effectiveness,
+            inertia: Inertia::new(&model.inertia_kgm2),
+            omega_body_radps: Vector3::zeros(),
+            omega_stab_radps: Vector3::zeros(),
+            sin_alpha: m.alpha_rad.sin(),
+            cos_alpha: m.alpha_rad.cos(),
+            alpha_dot_radps: 0.0,
+        };
+        // a small nose-up stop: the elevator clamped at −1° (trailing edge up)
+        let surfaces = [-DEG, 0.0, 0.0];
+        let mut clamped_model = model.clone();
+        clamped_model.surfaces[0].min_rad = surfaces[0];
+        told.applied(&Applied {
+            surfaces_rad: surfaces,
+            surfaces_clamped: true,
+            effect: &effect,
+            model: &clamped_model,
+        });
+        let received = effect.stab_accel(&surfaces)[1];
+        assert!(
+            (received - asked[1]).abs() > 0.5,
+            "the stop must matter: asked {}, produced {received}",
+            asked[1]
+        );
+        told.commit(&sp);
+        untold.commit(&sp);
+        let bd = told
+            .observers()
+            .0
+            .discretisation(crate::observer::Disturbance::Estimate)
+            .bd;
+        let expected = bd[(1, 2)] * (received - asked[1]);
+        let got = told.estimates()[1] - untold.estimates()[1];
+        const TOL: f64 = 1e-12;
+        assert!(
+            (got - expected).abs() < TOL,
+            "Δq̂_s {got}, expected {expected}"
+        );
+    }
+}
