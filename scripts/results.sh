@@ -56,9 +56,11 @@ tracking criterion) and in the console table.
 \`tests/maneuvers/paper.toml\` flies the seed's scenario on the seed's own
 reduced model (\`ideal\` airframe: u = ω̇_s applied directly, no actuator,
 delay or sensor dynamics) with the seed's gains (\`params/paper.parm\`:
-c_α 75, c_β 50, c_ps 25, κ 1, γ 1, ε 0.001) at 10 kHz: smooth α steps, a p_s
-doublet, β_ref = 0. Tracking and estimation errors stay below 0.01° — the
-seed's "perfect tracking" holds on the model it was designed for.
+c_α 75, c_β 50, c_ps 25, κ 1, γ 1, ε 0.001) at 10 kHz, and the disturbance
+estimate the seed does not have (OBS_A3 from the table, docs/control-law.md):
+smooth α steps, a p_s doublet, β_ref = 0. Tracking and estimation errors stay
+below 0.01° — the seed's "perfect tracking" holds on the model it was
+designed for, with the estimate on.
 
 ![paper: references and responses](img/paper-references.png)
 ![paper: states and estimates](img/paper-estimates.png)
