@@ -13,7 +13,7 @@ use backstep::params::ParamSet;
 use link_support::*;
 
 /// How long the flood lasts.
-const FLOOD: Duration = Duration::from_secs(5);
+const FLOOD: Duration = Duration::from_secs(10);
 /// Steps the loop may miss of LOOP_HZ × FLOOD on a shared 2-core machine.
 const STEP_SHORTFALL: f64 = 0.05;
 /// Late steps allowed, as a fraction of all steps. A step counts as late
