@@ -12,7 +12,7 @@ use crate::link::gcs::ControlPorts;
 use crate::link::param_server::statustext;
 use crate::link::plant_link::{LinkError, Pacer, PlantLink};
 
-use super::telemetry::{self, LoopHealth, Scheduler};
+use super::telemetry::{self, LoopHealth, SaturationReport, Scheduler};
 use super::vehicle::Vehicle;
 
 /// How the loop is paced.
@@ -111,6 +111,7 @@ pub fn run(
     let mut sched = Scheduler::new(vehicle.params());
     let started = Instant::now();
     let mut health = LoopHealth::default();
+    let mut saturation = SaturationReport::default();
     let mut busy_ns_avg = 0.0f64;
     let mut last_overrun_report_s = f64::NEG_INFINITY;
     let mut reported_overruns = 0u64;
@@ -164,6 +165,12 @@ pub fn run(
         }
         health.dropped_out = ports.stats.dropped_out.load(Ordering::Relaxed);
         health.bad_datagrams = ports.stats.bad_datagrams.load(Ordering::Relaxed);
+        for text in saturation.news(&telemetry::error_counters(&health, vehicle)) {
+            tracing::warn!("{text}");
+            for m in statustext(apm::MavSeverity::MAV_SEVERITY_WARNING, &text) {
+                ports.send_reply(m);
+            }
+        }
         let mut ids = sched.due(t_s);
         ids.extend(vehicle.take_requested());
         for id in ids {

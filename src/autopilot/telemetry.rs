@@ -25,6 +25,74 @@ pub struct LoopHealth {
     pub bad_datagrams: u64,
 }
 
+/// One of SYS_STATUS's u16 error counters: the field, what it counts, and
+/// the count (a u64 total; the field shows 65535 once the total is past it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ErrorCounter {
+    pub field: &'static str,
+    pub counts: &'static str,
+    pub total: u64,
+}
+
+impl ErrorCounter {
+    /// The field's value: the total, or 65535 once the total is past it.
+    pub fn field_value(&self) -> u16 {
+        u16::try_from(self.total).unwrap_or(u16::MAX)
+    }
+
+    pub fn saturated(&self) -> bool {
+        self.total > u64::from(u16::MAX)
+    }
+}
+
+/// SYS_STATUS's error counters, in the message's field order.
+pub fn error_counters(h: &LoopHealth, v: &Vehicle) -> [ErrorCounter; 4] {
+    let counter = |field, counts, total| ErrorCounter {
+        field,
+        counts,
+        total,
+    };
+    [
+        counter(
+            "errors_comm",
+            "datagrams without a valid frame",
+            h.bad_datagrams,
+        ),
+        counter("errors_count1", "control-loop overruns", h.overruns),
+        counter(
+            "errors_count2",
+            "steps the controller held its last good output",
+            v.held_steps(),
+        ),
+        counter("errors_count3", "telemetry messages dropped", h.dropped_out),
+    ]
+}
+
+/// Says once per counter that a SYS_STATUS field has saturated (it shows
+/// 65535 from then on), so that a ground station reading 65535 knows the
+/// count went on.
+#[derive(Debug, Clone, Default)]
+pub struct SaturationReport {
+    told: Vec<&'static str>,
+}
+
+impl SaturationReport {
+    /// The text for each counter that saturated since the last call.
+    pub fn news(&mut self, counters: &[ErrorCounter]) -> Vec<String> {
+        let mut texts = Vec::new();
+        for c in counters {
+            if c.saturated() && !self.told.contains(&c.field) {
+                self.told.push(c.field);
+                texts.push(format!(
+                    "SYS_STATUS {} ({}) past 65535: it stays at 65535, total {}",
+                    c.field, c.counts, c.total
+                ));
+            }
+        }
+        texts
+    }
+}
+
 /// Each stream's rate and next-due time in simulated seconds. The rates
 /// are read from the SR_* parameters when they change ([`Self::set_rates`]),
 /// not looked up by name on every call.
@@ -162,7 +230,7 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                     health.remove(bit);
                 }
             }
-            let c16 = |x: u64| u16::try_from(x).unwrap_or(u16::MAX);
+            let [comm, count1, count2, count3] = error_counters(h, v);
             apm::MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
                 onboard_control_sensors_present: present,
                 onboard_control_sensors_enabled: present,
@@ -171,12 +239,10 @@ pub fn build(id: u32, r: &StepResult, v: &Vehicle, h: &LoopHealth) -> Option<Msg
                 voltage_battery: u16::MAX,
                 current_battery: -1,
                 battery_remaining: -1,
-                errors_comm: c16(h.bad_datagrams),
-                // errors_count1: control-loop overruns; 2: steps the
-                // controller held its last good output; 3: telemetry dropped.
-                errors_count1: c16(h.overruns),
-                errors_count2: c16(v.held_steps()),
-                errors_count3: c16(h.dropped_out),
+                errors_comm: comm.field_value(),
+                errors_count1: count1.field_value(),
+                errors_count2: count2.field_value(),
+                errors_count3: count3.field_value(),
                 ..apm::SYS_STATUS_DATA::default()
             })
         }
@@ -302,6 +368,37 @@ mod tests {
     use mavlink::MessageData;
 
     use super::*;
+
+    #[test]
+    fn a_saturated_error_counter_is_told_once_and_its_field_stays_at_the_top() {
+        let counter = |field, total| ErrorCounter {
+            field,
+            counts: "things",
+            total,
+        };
+        let limit = u64::from(u16::MAX);
+        let mut report = SaturationReport::default();
+        let below = [counter("errors_comm", limit), counter("errors_count1", 3)];
+        assert!(report.news(&below).is_empty());
+        assert_eq!(below[0].field_value(), u16::MAX);
+        let past = [
+            counter("errors_comm", limit + 1),
+            counter("errors_count1", 3),
+        ];
+        let news = report.news(&past);
+        assert_eq!(news.len(), 1, "{news:?}");
+        assert!(news[0].contains("errors_comm") && news[0].contains(&(limit + 1).to_string()));
+        assert_eq!(past[0].field_value(), u16::MAX);
+        // still past: nothing new; a second counter past: its own text
+        let later = [
+            counter("errors_comm", 10 * limit),
+            counter("errors_count1", limit + 7),
+        ];
+        let news = report.news(&later);
+        assert_eq!(news.len(), 1, "{news:?}");
+        assert!(news[0].contains("errors_count1"), "{news:?}");
+        assert!(report.news(&later).is_empty());
+    }
 
     /// How many ATTITUDE messages are due in `span_s` of 400 Hz steps from `t0_s`.
     fn attitudes(s: &mut Scheduler, t0_s: f64, span_s: f64) -> usize {
