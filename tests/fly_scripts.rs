@@ -73,11 +73,96 @@ fn failsafe() {
     flies_as_expected("failsafe.toml");
 }
 
+/// A fault script flies to its end and its verdict: no divergence, which
+/// includes a held surface command and a non-finite actuator command.
+fn flies_as_expected_with_a_fault(name: &str) {
+    let o = flies_as_expected(name);
+    assert!(o.divergence.is_none(), "{name}: {:?}", o.divergence);
+}
+
+#[test]
+fn fault_alpha_drift() {
+    flies_as_expected_with_a_fault("fault-alpha-drift.toml");
+}
+
+#[test]
+fn fault_alpha_dropout() {
+    flies_as_expected_with_a_fault("fault-alpha-dropout.toml");
+}
+
+#[test]
+fn fault_alpha_nan() {
+    flies_as_expected_with_a_fault("fault-alpha-nan.toml");
+}
+
+#[test]
+fn fault_alpha_spike() {
+    flies_as_expected_with_a_fault("fault-alpha-spike.toml");
+}
+
+#[test]
+fn fault_alpha_stuck() {
+    flies_as_expected_with_a_fault("fault-alpha-stuck.toml");
+}
+
+#[test]
+fn fault_attitude_nan() {
+    flies_as_expected_with_a_fault("fault-attitude-nan.toml");
+}
+
+#[test]
+fn fault_beta_drift() {
+    flies_as_expected_with_a_fault("fault-beta-drift.toml");
+}
+
+#[test]
+fn fault_beta_dropout() {
+    flies_as_expected_with_a_fault("fault-beta-dropout.toml");
+}
+
+#[test]
+fn fault_beta_nan() {
+    flies_as_expected_with_a_fault("fault-beta-nan.toml");
+}
+
+#[test]
+fn fault_beta_spike() {
+    flies_as_expected_with_a_fault("fault-beta-spike.toml");
+}
+
+#[test]
+fn fault_beta_stuck() {
+    flies_as_expected_with_a_fault("fault-beta-stuck.toml");
+}
+
+#[test]
+fn fault_gyro_q_spike() {
+    flies_as_expected_with_a_fault("fault-gyro-q-spike.toml");
+}
+
+#[test]
+fn fault_gyro_q_stuck() {
+    flies_as_expected_with_a_fault("fault-gyro-q-stuck.toml");
+}
+
 #[test]
 fn every_shipped_script_has_a_test_here() {
     let tested = [
         "alpha-steps.toml",
         "failsafe.toml",
+        "fault-alpha-drift.toml",
+        "fault-alpha-dropout.toml",
+        "fault-alpha-nan.toml",
+        "fault-alpha-spike.toml",
+        "fault-alpha-stuck.toml",
+        "fault-attitude-nan.toml",
+        "fault-beta-drift.toml",
+        "fault-beta-dropout.toml",
+        "fault-beta-nan.toml",
+        "fault-beta-spike.toml",
+        "fault-beta-stuck.toml",
+        "fault-gyro-q-spike.toml",
+        "fault-gyro-q-stuck.toml",
         "high-alpha.toml",
         "noise-and-delay.toml",
         "paper-400hz.toml",

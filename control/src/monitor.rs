@@ -28,8 +28,10 @@
 //! restart past it) and the wind estimate holds.
 //!
 //! The wind estimate is the inertial velocity minus the air velocity the
-//! vanes and the airspeed sensor measure, low-passed over FD_WIND_TAU while
-//! all air data is healthy and frozen the moment any of it is not.
+//! vanes and the airspeed sensor measure, the mean of its first second,
+//! then low-passed over FD_WIND_TAU while all air data is healthy, frozen
+//! the moment any of it is not. The vane and airspeed residuals are judged
+//! from the end of that first second.
 //!
 //! Pure arithmetic on the sample: no allocation, no clock.
 
@@ -239,27 +241,42 @@ pub struct MonitorOutput {
     pub verdicts: Verdicts,
     pub residuals: Residuals,
     pub synthesis: AirSynthesis,
+    /// [roll, pitch] (rad): the measured attitude while it is healthy,
+    /// carried on by the gyros' Euler rates from the last healthy sample
+    /// while it is not (NaN before any healthy sample)
+    pub attitude_rad: [f64; 2],
 }
 
-/// A first-order low-pass at the loop rate.
+/// The wind estimate starts as the mean of this long's samples (s), then
+/// low-passes over FD_WIND_TAU.
+const WIND_START_S: f64 = 1.0;
+
+/// A first-order low-pass at the loop rate. It starts as the running
+/// mean of its samples (gain 1/n) over its first `start` samples, so that
+/// its first sample's noise does not linger for τ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct LowPass {
     /// 1 − e^(−dt/τ)
     k: f64,
     y: f64,
-    started: bool,
+    /// samples taken since the start
+    n: u32,
+    /// how many samples the running mean lasts
+    start: u32,
 }
 
 impl LowPass {
-    fn new(tau_s: f64, dt_s: f64) -> Self {
+    /// Over τ, starting as the mean of its first `start_s` (at most τ).
+    fn new(tau_s: f64, dt_s: f64, start_s: f64) -> Self {
         Self {
+            start: (start_s.min(tau_s) / dt_s).ceil().max(1.0) as u32,
             k: if tau_s > 0.0 {
                 1.0 - (-dt_s / tau_s).exp()
             } else {
                 1.0
             },
             y: 0.0,
-            started: false,
+            n: 0,
         }
     }
 
@@ -270,17 +287,18 @@ impl LowPass {
         if !x.is_finite() {
             return f64::NAN;
         }
-        if self.started {
-            self.y += self.k * (x - self.y);
+        self.n = self.n.saturating_add(1);
+        let k = if self.n <= self.start {
+            self.k.max(1.0 / f64::from(self.n))
         } else {
-            self.y = x;
-            self.started = true;
-        }
+            self.k
+        };
+        self.y += k * (x - self.y);
         self.y
     }
 
     fn reset(&mut self) {
-        self.started = false;
+        self.n = 0;
         self.y = 0.0;
     }
 }
@@ -368,18 +386,17 @@ pub struct Monitors {
     res_gyro: LowPass,
     /// pitch propagated from the gyros, washed out toward the measured one
     theta_gyro_rad: Option<f64>,
+    /// [roll, pitch]: measured, or carried on by the gyros
+    attitude_rad: [f64; 2],
     persist: [Persistence; Sensor::ALL.len()],
-    /// the air data was healthy at the last sample (the wind estimate
-    /// follows only then)
-    air_data_ok: bool,
 }
 
 impl Monitors {
     pub fn new(gains: MonitorGains) -> Self {
         let dt_s = 1.0 / gains.loop_hz;
-        let res = LowPass::new(gains.residual_tau_s, dt_s);
-        let wind = LowPass::new(gains.wind_tau_s, dt_s);
-        let vane = LowPass::new(gains.vane_lag_s, dt_s);
+        let res = LowPass::new(gains.residual_tau_s, dt_s, gains.residual_tau_s);
+        let wind = LowPass::new(gains.wind_tau_s, dt_s, WIND_START_S);
+        let vane = LowPass::new(gains.vane_lag_s, dt_s, gains.vane_lag_s);
         Self {
             vane_alpha: vane,
             vane_beta: vane,
@@ -393,8 +410,8 @@ impl Monitors {
             res_gyro_observer: res,
             res_gyro: res,
             theta_gyro_rad: None,
+            attitude_rad: [f64::NAN; 2],
             persist: [Persistence::default(); Sensor::ALL.len()],
-            air_data_ok: true,
         }
     }
 
@@ -408,6 +425,12 @@ impl Monitors {
             self.wind_ned_mps = wind;
             self.theta_gyro_rad = theta;
         }
+    }
+
+    /// Whether the wind estimate has completed its starting mean
+    /// ([`WIND_START_S`]).
+    fn wind_settled(&self) -> bool {
+        self.wind[0].n >= self.wind[0].start
     }
 
     /// The wind estimate (NED, m/s), frozen while the air data is not
@@ -487,6 +510,13 @@ impl Monitors {
         } else {
             None
         };
+        self.attitude_rad = if faults[Sensor::Attitude.index()].is_none() {
+            [x.roll_rad, x.pitch_rad]
+        } else {
+            let [roll, pitch] = self.attitude_rad;
+            let (phi_dot, theta_dot) = euler_rates(x.omega_body_radps, roll, pitch);
+            [roll + dt * phi_dot, pitch + dt * theta_dot]
+        };
         let [p, qb, r] = x.omega_body_radps;
         let gyro_finite = (p + qb + r).is_finite();
         faults[Sensor::Gyro.index()] = if !gyro_finite {
@@ -507,6 +537,13 @@ impl Monitors {
         residuals.alpha_rad = self.res_alpha.step(x.alpha_rad - alpha_lagged);
         residuals.beta_rad = self.res_beta.step(x.beta_rad - beta_lagged);
         residuals.airspeed_mps = self.res_airspeed.step(x.airspeed_mps - syn.airspeed_mps);
+        if !self.wind_settled() {
+            // the synthesis is as good as the wind estimate: no verdict
+            // on it before its starting mean is complete
+            residuals.alpha_rad = f64::NAN;
+            residuals.beta_rad = f64::NAN;
+            residuals.airspeed_mps = f64::NAN;
+        }
         for (sensor, r, t) in [
             (Sensor::AlphaVane, residuals.alpha_rad, g.alpha),
             (Sensor::BetaVane, residuals.beta_rad, g.beta),
@@ -549,6 +586,7 @@ impl Monitors {
             verdicts,
             residuals,
             synthesis: syn,
+            attitude_rad: self.attitude_rad,
         }
     }
 
@@ -582,6 +620,7 @@ impl Monitors {
             verdicts: Verdicts { faults },
             residuals,
             synthesis: syn,
+            attitude_rad: self.attitude_rad,
         }
     }
 
@@ -599,18 +638,9 @@ impl Monitors {
             if w.iter().all(|c| c.is_finite()) {
                 self.wind_ned_mps = Some(w);
             }
-        } else if self.air_data_ok {
-            // frozen: the filters restart from the estimate when trusted again
-            for f in &mut self.wind {
-                f.reset();
-            }
-            if let Some(w) = self.wind_ned_mps {
-                for (f, c) in self.wind.iter_mut().zip(w) {
-                    f.step(c);
-                }
-            }
         }
-        self.air_data_ok = trusted;
+        // untrusted: the estimate (and its filters) hold until the air
+        // data is trusted again
     }
 }
 
@@ -741,15 +771,17 @@ mod tests {
         let stuck = 0.05;
         let dt = 1.0 / g.loop_hz;
         let mut failed_at = None;
-        // true α (and θ) ramp at 4°/s from the stuck value
-        for k in 0..400 {
+        // 1.5 s steady (the wind estimate settles), then the vane sticks
+        // while the true α (and θ) ramp at 4°/s from the stuck value
+        let onset = 1.5;
+        for k in 0..1000 {
             let t = k as f64 * dt;
-            let alpha = stuck + 4.0 * DEG * t;
+            let alpha = stuck + 4.0 * DEG * (t - onset).max(0.0);
             let mut x = flight(alpha, 0.0, alpha, 0.0, [3.0, 0.0, 0.0]);
             x.alpha_rad = stuck;
             let v = m.step(&x, failed_at.is_none()).verdicts;
             if failed_at.is_none() && v.of(Sensor::AlphaVane) == Some(Fault::Residual) {
-                failed_at = Some(t);
+                failed_at = Some(t - onset);
             }
         }
         let t = failed_at.expect("the stuck vane is found");
@@ -783,21 +815,21 @@ mod tests {
             let dt = 1.0 / g.loop_hz;
             let alpha = 0.1;
             let mut last = 0.0;
-            for k in 0..800 {
+            for k in 0..1200 {
                 let t = k as f64 * dt;
-                // level, then from 0.5 s the flight path turning up at
+                // level, then from 1 s the flight path turning up at
                 // `rate`, α constant: θ = α + γ
-                let gamma = |t: f64| rate * (t - 0.5).max(0.0);
+                let gamma = |t: f64| rate * (t - 1.0).max(0.0);
                 let mut x = flight(alpha, 0.0, alpha + gamma(t), 0.0, [0.0; 3]);
                 let theta_seen = alpha + gamma(t - lag);
                 let half = theta_seen / 2.0;
                 x.pitch_rad = theta_seen;
                 x.quaternion = [half.cos(), 0.0, half.sin(), 0.0];
-                x.omega_body_radps = [0.0, if t > 0.5 { rate } else { 0.0 }, 0.0];
+                x.omega_body_radps = [0.0, if t > 1.0 { rate } else { 0.0 }, 0.0];
                 // the vane lags too, but α is constant
-                // the wind known from the first sample, then frozen (a
-                // wind estimate left to follow would absorb a steady bias)
-                last = m.step(&x, k == 0).residuals.alpha_rad;
+                // the wind known from the level first second, then frozen
+                // (a wind estimate left to follow would absorb a steady bias)
+                last = m.step(&x, t < 1.0).residuals.alpha_rad;
             }
             last
         };

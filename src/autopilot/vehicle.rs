@@ -795,7 +795,8 @@ impl Vehicle {
     /// its stand-in — the synthesised α, β, V_T in ALTERNATE, the trim α
     /// and β = 0 in DIRECT (which tracks neither), the observer's q̂_s for
     /// a failed gyro's q (0 for a non-finite p or r, no stand-in for
-    /// them), the last good altitude for a non-finite one.
+    /// them), the attitude carried on by the gyros for a failed attitude,
+    /// the last good altitude for a non-finite one.
     fn measurements(&mut self, d: &DecodedSensors, mon: &MonitorOutput) -> Measurements {
         let r = &self.reversion;
         let syn = &mon.synthesis;
@@ -833,6 +834,13 @@ impl Vehicle {
             }
         }
         let finite_or = |v: f64, or: f64| if v.is_finite() { v } else { or };
+        // a failed attitude: carried on by the gyros from its last healthy
+        // sample (wings level and the trim pitch before any)
+        let [roll, pitch] = if r.trusted(Sensor::Attitude) {
+            [d.roll_rad, d.pitch_rad]
+        } else {
+            mon.attitude_rad
+        };
         if d.altitude_m.is_finite() {
             self.altitude_m = d.altitude_m;
         }
@@ -840,9 +848,8 @@ impl Vehicle {
             alpha_rad,
             beta_rad,
             omega_body_radps: omega,
-            // a non-finite attitude is DIRECT's: wings level, trim pitch
-            roll_rad: finite_or(d.roll_rad, 0.0),
-            pitch_rad: finite_or(d.pitch_rad, self.trim.alpha_rad),
+            roll_rad: finite_or(roll, 0.0),
+            pitch_rad: finite_or(pitch, self.trim.alpha_rad),
             airspeed_mps,
             altitude_m: self.altitude_m,
             thrust_n: self.autothrottle.thrust_estimate_n(),

@@ -581,13 +581,13 @@ fn check_divergence(
             air.beta_rad.to_degrees()
         ));
     }
-    if !fault_scripted {
-        if !(s.alpha_rad.is_finite() && s.beta_rad.is_finite()) {
-            return Some("a sensor reads non-finite".to_string());
-        }
-        if let ControlStatus::HeldLastGood(why) = &out.status {
-            return Some(format!("the controller held its last good command ({why})"));
-        }
+    if !fault_scripted && !(s.alpha_rad.is_finite() && s.beta_rad.is_finite()) {
+        return Some("a sensor reads non-finite".to_string());
+    }
+    // a failed sensor has its stand-in: holding the last command on a
+    // statically unstable airframe loses it, whatever the fault
+    if let ControlStatus::HeldLastGood(why) = &out.status {
+        return Some(format!("the controller held its last good command ({why})"));
     }
     None
 }
@@ -803,6 +803,7 @@ mod tests {
                     beta_rad: 0.0,
                     airspeed_mps: 170.0,
                 },
+                attitude_rad: [0.2, 0.05],
             }),
             setpoint: Setpoint {
                 alpha_rad: 0.1,

@@ -160,7 +160,7 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     real("FD_GYRO_MAX", 400.0, 1.0, 2000.0, "deg/s", "largest |p|, |q|, |r| a gyro reads"),
     real("FD_RES_TAU", 0.05, 0.0, 10.0, "s", "time constant of the residual filters"),
     real("FD_G_WASHOUT", 2.0, 0.01, 100.0, "s", "washout of the gyro-propagated pitch toward the measured pitch"),
-    real("FD_PITCH_GATE", 70.0, 10.0, 89.0, "deg", "beyond this |pitch| the residual checks pause (Euler singularity of the filtered attitude)"),
+    real("FD_PITCH_GATE", 50.0, 10.0, 89.0, "deg", "beyond this |pitch| the residual checks pause (Euler singularity of the filtered attitude)"),
     real("FD_WIND_TAU", 60.0, 0.1, 1.0e4, "s", "time constant of the wind estimate (frozen at an air-data fault)"),
     real("FD_RECOVER_S", 0.0, 0.0, 1.0e4, "s", "a failed sensor healthy this long is trusted again (0: only a reset)"),
     real("FD_SLEW", 150.0, 1.0, 1.0e4, "deg/s", "surface rate limit across a law transition (bumpless)"),
