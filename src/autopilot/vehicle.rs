@@ -1137,4 +1137,121 @@ mod tests {
             );
         }
     }
+
+    /// Level flight at the trim, as the sensors read it: α = θ = trim α,
+    /// wings level, heading north, the inertial velocity along the flight
+    /// path.
+    fn level(v: &Vehicle, t_s: f64) -> DecodedSensors {
+        let trim = *v.trim();
+        let a = trim.alpha_rad;
+        DecodedSensors {
+            time_s: t_s,
+            vane_time_s: t_s,
+            alpha_rad: a,
+            beta_rad: 0.0,
+            omega_body_radps: [0.0; 3],
+            roll_rad: 0.0,
+            pitch_rad: a,
+            quaternion: [(a / 2.0).cos(), 0.0, (a / 2.0).sin(), 0.0],
+            airspeed_mps: trim.airspeed_mps,
+            altitude_m: 1000.0,
+            lat_deg: 0.0,
+            lon_deg: 0.0,
+            velocity_ned_mps: [trim.airspeed_mps, 0.0, 0.0],
+        }
+    }
+
+    /// The CRITICAL STATUSTEXTs in the outbox.
+    fn criticals(v: &mut Vehicle) -> Vec<String> {
+        v.take_outbox()
+            .into_iter()
+            .filter_map(|m| match m {
+                Msg::Std(apm::MavMessage::STATUSTEXT(t))
+                    if t.severity == apm::MavSeverity::MAV_SEVERITY_CRITICAL =>
+                {
+                    let b: Vec<u8> = t.text.iter().copied().take_while(|c| *c != 0).collect();
+                    Some(String::from_utf8_lossy(&b).into_owned())
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn sys_status(v: &Vehicle) -> apm::SYS_STATUS_DATA {
+        use crate::autopilot::telemetry::{build, LoopHealth};
+        use mavlink::MessageData;
+        match build(
+            apm::SYS_STATUS_DATA::ID,
+            v.last_step(),
+            v,
+            &LoopHealth::default(),
+        ) {
+            Some(Msg::Std(apm::MavMessage::SYS_STATUS(s))) => s,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// A vane that reads NaN: one CRITICAL STATUSTEXT, ALTERNATE in the
+    /// sub-mode byte of custom_mode, the air-data health bit cleared, a
+    /// finite command every step; latched while the vane is healthy again,
+    /// until MAV_CMD_USER_1 resets the monitors.
+    #[test]
+    fn a_failed_vane_reverts_reports_and_resets() {
+        use apm::MavSysStatusSensor as S;
+        let mut v = vehicle();
+        let dt = 1.0 / v.loop_hz();
+        let mut t = 0.0;
+        let mut fly = |v: &mut Vehicle, n: usize, nan: bool| {
+            for _ in 0..n {
+                t += dt;
+                let mut d = level(v, t);
+                if nan {
+                    d.alpha_rad = f64::NAN;
+                }
+                let c = v.step_decoded(&d, hil::usec(t)).commands;
+                assert!(c.elevator_norm.is_finite() && c.throttle.is_finite());
+                assert!(!matches!(v.output().status, ControlStatus::HeldLastGood(_)));
+            }
+        };
+        // the wind estimate's first second, healthy
+        fly(&mut v, 500, false);
+        assert!(criticals(&mut v).is_empty(), "no false alarm at the trim");
+        assert_eq!(v.custom_mode(), Mode::Aero as u32);
+        let healthy = sys_status(&v).onboard_control_sensors_health;
+        assert!(healthy.contains(S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE));
+
+        fly(&mut v, 40, true);
+        assert_eq!(
+            criticals(&mut v),
+            vec!["law ALTERNATE: alpha vane not finite"]
+        );
+        assert_eq!(v.active_law(), ActiveLaw::Alternate);
+        assert_eq!(v.custom_mode(), Mode::Aero as u32 | 1 << SUB_MODE_SHIFT);
+        assert_eq!(Mode::from_custom(v.custom_mode()), Some(Mode::Aero));
+        let s = sys_status(&v);
+        assert!(s
+            .onboard_control_sensors_present
+            .contains(S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE));
+        assert!(!s
+            .onboard_control_sensors_health
+            .contains(S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE));
+        assert!(s
+            .onboard_control_sensors_health
+            .contains(S::MAV_SYS_STATUS_SENSOR_3D_GYRO | S::MAV_SYS_STATUS_AHRS));
+
+        // healthy again: still latched (FD_RECOVER_S = 0)
+        fly(&mut v, 400, false);
+        assert_eq!(v.active_law(), ActiveLaw::Alternate);
+        v.on_request(VehicleRequest::Command {
+            command: apm::MavCmd::MAV_CMD_USER_1,
+            params: [0.0; 7],
+            from: (255, 190),
+        });
+        fly(&mut v, 1, false);
+        assert_eq!(v.active_law(), ActiveLaw::Normal);
+        assert_eq!(criticals(&mut v), vec!["law NORMAL: sensors trusted"]);
+        assert!(sys_status(&v)
+            .onboard_control_sensors_health
+            .contains(S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE));
+    }
 }

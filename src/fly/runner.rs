@@ -581,7 +581,8 @@ fn check_divergence(
             air.beta_rad.to_degrees()
         ));
     }
-    if !fault_scripted && !(s.alpha_rad.is_finite() && s.beta_rad.is_finite()) {
+    let vanes_finite = s.alpha_rad.is_finite() && s.beta_rad.is_finite();
+    if !(fault_scripted || vanes_finite) {
         return Some("a sensor reads non-finite".to_string());
     }
     // a failed sensor has its stand-in: holding the last command on a
