@@ -289,7 +289,9 @@ impl Router {
             C::MAV_CMD_DO_SET_MODE
             | C::MAV_CMD_COMPONENT_ARM_DISARM
             | C::MAV_CMD_DO_CHANGE_SPEED
-            | C::MAV_CMD_MISSION_START => to_vehicle(),
+            | C::MAV_CMD_MISSION_START
+            // the reset of the sensor monitors (docs/faults.md)
+            | C::MAV_CMD_USER_1 => to_vehicle(),
             C::MAV_CMD_DO_SET_MISSION_CURRENT => {
                 let seq = p[0];
                 let count = self.missions.items().len();
@@ -728,6 +730,7 @@ mod tests {
             apm::MavCmd::MAV_CMD_DO_SET_MODE,
             apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             apm::MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+            apm::MavCmd::MAV_CMD_USER_1,
         ] {
             let p = [1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0];
             let steps = handle(&mut r, command_long(command, p));
