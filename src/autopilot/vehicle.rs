@@ -1201,6 +1201,10 @@ mod tests {
         let mut v = vehicle();
         let dt = 1.0 / v.loop_hz();
         let mut t = 0.0;
+        // one rate-limit step of the elevator (FD_SLEW for one period),
+        // normalised
+        let slew = v.params().num("FD_SLEW").to_radians() * dt
+            / v.controller.model().surfaces[0].norm_scale_rad;
         let mut fly = |v: &mut Vehicle, n: usize, nan: bool| {
             for _ in 0..n {
                 t += dt;
@@ -1208,9 +1212,15 @@ mod tests {
                 if nan {
                     d.alpha_rad = f64::NAN;
                 }
+                let before = v.last_step().commands.elevator_norm;
+                let law = v.active_law();
                 let c = v.step_decoded(&d, hil::usec(t)).commands;
                 assert!(c.elevator_norm.is_finite() && c.throttle.is_finite());
                 assert!(!matches!(v.output().status, ControlStatus::HeldLastGood(_)));
+                if v.active_law() != law {
+                    let jump = (c.elevator_norm - before).abs();
+                    assert!(jump <= slew * (1.0 + 1e-9), "bump {jump} > {slew}");
+                }
             }
         };
         // the wind estimate's first second, healthy
