@@ -213,6 +213,8 @@ fn mismatch_control() {
 #[test]
 fn mismatch_cm() {
     mismatch("mismatch-cm.toml");
+}
+
 /// A fault script flies to its end and its verdict: no divergence, which
 /// includes a held surface command and a non-finite actuator command.
 fn flies_as_expected_with_a_fault(name: &str) {
