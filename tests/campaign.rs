@@ -221,7 +221,20 @@ fn the_printed_command_re_flies_a_failing_case() {
         .iter()
         .map(|v| v.filter(|x| x.is_finite()))
         .collect();
-    assert_eq!(measured, campaign, "{cmd}");
+    // the same flight: the same figures to round-off (a criterion computed
+    // from the trace the campaign keeps and from run.csv's may differ in the
+    // last digit)
+    const SAME_FLIGHT_REL: f64 = 1e-9;
+    assert_eq!(measured.len(), campaign.len(), "{cmd}");
+    for (alone, in_campaign) in measured.iter().zip(&campaign) {
+        match (alone, in_campaign) {
+            (Some(a), Some(b)) => assert!(
+                (a - b).abs() <= SAME_FLIGHT_REL * a.abs().max(b.abs()).max(1.0),
+                "{cmd}: {a} alone, {b} in the campaign"
+            ),
+            (a, b) => assert_eq!(a, b, "{cmd}"),
+        }
+    }
 }
 
 #[test]
