@@ -442,9 +442,9 @@ impl Monitors {
     /// The attitude led by its lag along the gyros' Euler rates, as a
     /// body-to-NED rotation (yaw has no sensor lag to lead).
     #[inline]
-    fn led_rotation(&self, x: &MonitorInput) -> [[f64; 3]; 3] {
+    fn led_rotation(&self, x: &MonitorInput, euler_dot: (f64, f64)) -> [[f64; 3]; 3] {
         let lead = self.gains.attitude_lag_s;
-        let (phi_dot, theta_dot) = euler_rates(x.omega_body_radps, x.roll_rad, x.pitch_rad);
+        let (phi_dot, theta_dot) = euler_dot;
         rotation_euler(
             x.roll_rad + lead * phi_dot,
             x.pitch_rad + lead * theta_dot,
@@ -456,8 +456,14 @@ impl Monitors {
     /// estimate.
     #[inline]
     pub fn synthesise(&self, x: &MonitorInput) -> AirSynthesis {
+        let euler_dot = euler_rates(x.omega_body_radps, x.roll_rad, x.pitch_rad);
+        self.synthesise_at(x, &self.led_rotation(x, euler_dot))
+    }
+
+    /// [`Self::synthesise`] with the sample's led rotation `r`.
+    #[inline]
+    fn synthesise_at(&self, x: &MonitorInput, r: &[[f64; 3]; 3]) -> AirSynthesis {
         let w = self.wind_ned_mps.unwrap_or([f64::NAN; 3]);
-        let r = self.led_rotation(x);
         let v = x.velocity_ned_mps;
         let air = [v[0] - w[0], v[1] - w[1], v[2] - w[2]];
         // body = Rᵀ · NED
@@ -472,7 +478,11 @@ impl Monitors {
     pub fn step(&mut self, x: &MonitorInput, air_data_trusted: bool) -> MonitorOutput {
         let g = self.gains;
         let dt = self.dt_s;
-        let syn = self.synthesise(x);
+        // the sample's Euler rates and led attitude, for the synthesis, the
+        // gyro check and the wind estimate alike
+        let euler_dot = euler_rates(x.omega_body_radps, x.roll_rad, x.pitch_rad);
+        let led = self.led_rotation(x, euler_dot);
+        let syn = self.synthesise_at(x, &led);
         let mut faults = [None; Sensor::ALL.len()];
         let mut residuals = Residuals::default();
 
@@ -561,7 +571,7 @@ impl Monitors {
         residuals.gyro_observer_radps = self.res_gyro_observer.step(qb - x.qs_hat_radps);
         residuals.gyro_rad = match (gyro_finite && attitude_finite, self.theta_gyro_rad) {
             (true, Some(theta_g)) => {
-                let (_, theta_dot) = euler_rates(x.omega_body_radps, x.roll_rad, x.pitch_rad);
+                let (_, theta_dot) = euler_dot;
                 // the measured pitch, brought to the gyros' lag
                 let pitch = x.pitch_rad + (g.attitude_lag_s - g.gyro_lag_s) * theta_dot;
                 let next =
@@ -581,7 +591,7 @@ impl Monitors {
         }
 
         let verdicts = Verdicts { faults };
-        self.follow_wind(x, air_data_trusted && verdicts.air_data_ok());
+        self.follow_wind(x, &led, air_data_trusted && verdicts.air_data_ok());
         MonitorOutput {
             verdicts,
             residuals,
@@ -626,9 +636,8 @@ impl Monitors {
 
     /// The wind estimate follows the inertial velocity minus the measured
     /// air velocity while the air data is trusted.
-    fn follow_wind(&mut self, x: &MonitorInput, trusted: bool) {
+    fn follow_wind(&mut self, x: &MonitorInput, r: &[[f64; 3]; 3], trusted: bool) {
         if trusted {
-            let r = self.led_rotation(x);
             let vb = air_velocity_body(x.airspeed_mps, x.alpha_rad, x.beta_rad);
             let v = x.velocity_ned_mps;
             let w = [0, 1, 2].map(|i| {
