@@ -13,15 +13,6 @@ use mavlink::MessageData;
 
 const WAIT: Duration = Duration::from_secs(10);
 
-fn heartbeat() -> Msg {
-    Msg::Std(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-        mavtype: apm::MavType::MAV_TYPE_GCS,
-        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
-        mavlink_version: 3,
-        ..apm::HEARTBEAT_DATA::default()
-    }))
-}
-
 fn interval(id: u32, interval_us: f32) -> Msg {
     command(
         apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,

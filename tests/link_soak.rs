@@ -59,15 +59,6 @@ struct Sample {
     param_values: usize,
 }
 
-fn heartbeat() -> Msg {
-    Msg::Std(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-        mavtype: apm::MavType::MAV_TYPE_GCS,
-        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
-        mavlink_version: 3,
-        ..apm::HEARTBEAT_DATA::default()
-    }))
-}
-
 #[test]
 fn an_hour_at_speedup_grows_neither_memory_nor_step_time() {
     let dir = temp_dir("soak");

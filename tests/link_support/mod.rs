@@ -74,6 +74,16 @@ impl Gcs {
     }
 }
 
+/// A ground station's HEARTBEAT.
+pub fn heartbeat() -> Msg {
+    Msg::Std(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+        mavtype: apm::MavType::MAV_TYPE_GCS,
+        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+        mavlink_version: 3,
+        ..apm::HEARTBEAT_DATA::default()
+    }))
+}
+
 pub fn param_set(name: &str, value: f32) -> Msg {
     Msg::Std(apm::MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
         param_value: value,
