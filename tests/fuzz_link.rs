@@ -34,6 +34,13 @@ fn cases(default: u32) -> ProptestConfig {
         cases,
         // a failure is shrunk and printed; nothing is written to the tree
         failure_persistence: None,
+        // the same inputs on every run (BACKSTEP_FUZZ_SEED explores others)
+        rng_seed: proptest::test_runner::RngSeed::Fixed(
+            std::env::var("BACKSTEP_FUZZ_SEED")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(2026),
+        ),
         ..ProptestConfig::default()
     }
 }
@@ -251,7 +258,10 @@ fn check_steps(msg: &Msg, steps: &[Routed]) -> Result<(), TestCaseError> {
             let handed_on = steps.iter().any(|s| {
                 matches!(
                     s,
-                    Routed::Vehicle(_) | Routed::Storage { .. } | Routed::LinkRate { .. }
+                    Routed::Vehicle(_)
+                        | Routed::Storage { .. }
+                        | Routed::LinkRate { .. }
+                        | Routed::LinkRateQuery { .. }
                 )
             });
             prop_assert!(handed_on || has(apm::COMMAND_ACK_DATA::ID), "{steps:?}");

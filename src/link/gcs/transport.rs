@@ -1096,6 +1096,8 @@ mod tests {
                 .and_then(|v| v.parse().ok())
                 .map_or(200, |n: u32| n / 100),
             failure_persistence: None,
+            // the same inputs on every run
+            rng_seed: proptest::test_runner::RngSeed::Fixed(2026),
             ..ProptestConfig::default()
         })]
 
