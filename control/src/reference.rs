@@ -81,6 +81,40 @@ impl Prefilter {
     }
 }
 
+/// The α and β prefilters every law tracks its references through, tuned
+/// and reset together.
+#[derive(Debug, Clone)]
+pub struct AlphaBetaPrefilters {
+    pub alpha: Prefilter,
+    pub beta: Prefilter,
+}
+
+impl AlphaBetaPrefilters {
+    pub fn new(gains: PrefilterGains, dt_s: f64) -> Self {
+        Self {
+            alpha: Prefilter::new(gains, dt_s),
+            beta: Prefilter::new(gains, dt_s),
+        }
+    }
+
+    pub fn retune(&mut self, gains: PrefilterGains, dt_s: f64) {
+        self.alpha.retune(gains, dt_s);
+        self.beta.retune(gains, dt_s);
+    }
+
+    /// Both at rest on α and β.
+    pub fn reset(&mut self, alpha_rad: f64, beta_rad: f64) {
+        self.alpha.reset(alpha_rad);
+        self.beta.reset(beta_rad);
+    }
+
+    /// Both one sample on, toward the commands.
+    pub fn advance(&mut self, alpha_cmd_rad: f64, beta_cmd_rad: f64) {
+        self.alpha.advance(alpha_cmd_rad);
+        self.beta.advance(beta_cmd_rad);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

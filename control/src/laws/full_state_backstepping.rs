@@ -28,7 +28,7 @@
 
 use crate::backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput};
 use crate::law::{required, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
-use crate::reference::{Prefilter, PrefilterGains, Reference};
+use crate::reference::{AlphaBetaPrefilters, Prefilter, PrefilterGains, Reference};
 use crate::{Measurements, Setpoint};
 
 /// The registry's name of this law.
@@ -103,8 +103,7 @@ const CHANNEL_SIGNALS: usize = 10;
 #[derive(Debug, Clone)]
 pub struct FullStateBackstepping {
     gains: FsbGains,
-    ref_alpha: Prefilter,
-    ref_beta: Prefilter,
+    refs: AlphaBetaPrefilters,
     /// ξ of α and β
     xi: [f64; 2],
     /// the computed step's increments of ξ (0 where frozen)
@@ -126,8 +125,7 @@ impl FullStateBackstepping {
         let dt = 1.0 / gains.loop_hz;
         Self {
             gains: *gains,
-            ref_alpha: Prefilter::new(gains.prefilter, dt),
-            ref_beta: Prefilter::new(gains.prefilter, dt),
+            refs: AlphaBetaPrefilters::new(gains.prefilter, dt),
             xi: [0.0; 2],
             pending: [0.0; 2],
         }
@@ -135,8 +133,7 @@ impl FullStateBackstepping {
 
     /// Put the prefilters at rest on the given references.
     pub fn reset_reference(&mut self, alpha_rad: f64, beta_rad: f64) {
-        self.ref_alpha.reset(alpha_rad);
-        self.ref_beta.reset(beta_rad);
+        self.refs.reset(alpha_rad, beta_rad);
     }
 }
 
@@ -194,8 +191,7 @@ impl ControlLaw for FullStateBackstepping {
     fn set_params(&mut self, params: &dyn ParamSource) -> Result<(), LawError> {
         let g = FsbGains::from_params(params)?;
         let dt = 1.0 / g.loop_hz;
-        self.ref_alpha.retune(g.prefilter, dt);
-        self.ref_beta.retune(g.prefilter, dt);
+        self.refs.retune(g.prefilter, dt);
         self.gains = g;
         Ok(())
     }
@@ -205,8 +201,7 @@ impl ControlLaw for FullStateBackstepping {
         self.xi = [0.0; 2];
         self.pending = [0.0; 2];
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-        self.ref_alpha.reset(finite(m.alpha_rad));
-        self.ref_beta.reset(finite(m.beta_rad));
+        self.refs.reset(finite(m.alpha_rad), finite(m.beta_rad));
     }
 
     #[inline]
@@ -221,7 +216,7 @@ impl ControlLaw for FullStateBackstepping {
         let (u2_raw, u2, za) = channel(
             (g.c_alpha, g.kappa, g.ki),
             self.xi[0],
-            &self.ref_alpha,
+            &self.refs.alpha,
             sp.alpha_rad,
             m.alpha_rad,
             w.y,
@@ -233,7 +228,7 @@ impl ControlLaw for FullStateBackstepping {
         let (v_raw, v_beta, zb) = channel(
             (g.c_beta, g.kappa, g.ki),
             self.xi[1],
-            &self.ref_beta,
+            &self.refs.beta,
             sp.beta_rad,
             m.beta_rad,
             -w.z,
@@ -259,8 +254,7 @@ impl ControlLaw for FullStateBackstepping {
     fn commit(&mut self, sp: &Setpoint) {
         self.xi[0] += self.pending[0];
         self.xi[1] += self.pending[1];
-        self.ref_alpha.advance(sp.alpha_rad);
-        self.ref_beta.advance(sp.beta_rad);
+        self.refs.advance(sp.alpha_rad, sp.beta_rad);
     }
 }
 

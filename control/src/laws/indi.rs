@@ -46,7 +46,7 @@ use nalgebra::Vector3;
 use crate::allocation::{clamp_to_limits, solve3_structured, Inertia};
 use crate::frames;
 use crate::law::{required, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
-use crate::reference::{Prefilter, PrefilterGains};
+use crate::reference::{AlphaBetaPrefilters, PrefilterGains};
 use crate::{Measurements, Setpoint};
 
 /// The registry's name of this law.
@@ -159,8 +159,7 @@ impl Filter2 {
 #[derive(Debug, Clone)]
 pub struct Indi {
     gains: IndiGains,
-    ref_alpha: Prefilter,
-    ref_beta: Prefilter,
+    refs: AlphaBetaPrefilters,
     /// H on the body gyros: x_dot = ω̇̂_b
     gyro: Filter2,
     /// the actuator model's states: the rate-limited command and δ as
@@ -197,8 +196,7 @@ impl Indi {
         let dt = 1.0 / gains.loop_hz;
         Self {
             gains: *gains,
-            ref_alpha: Prefilter::new(gains.prefilter, dt),
-            ref_beta: Prefilter::new(gains.prefilter, dt),
+            refs: AlphaBetaPrefilters::new(gains.prefilter, dt),
             gyro: Filter2::default(),
             rate_limited: Vector3::zeros(),
             actuator: Vector3::zeros(),
@@ -251,8 +249,7 @@ impl ControlLaw for Indi {
     fn set_params(&mut self, params: &dyn ParamSource) -> Result<(), LawError> {
         let g = IndiGains::from_params(params)?;
         let dt = 1.0 / g.loop_hz;
-        self.ref_alpha.retune(g.prefilter, dt);
-        self.ref_beta.retune(g.prefilter, dt);
+        self.refs.retune(g.prefilter, dt);
         self.gains = g;
         Ok(())
     }
@@ -262,8 +259,7 @@ impl ControlLaw for Indi {
     /// first step's trim estimate (the allocation of the model's moment).
     fn reset(&mut self, m: &Measurements) {
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-        self.ref_alpha.reset(finite(m.alpha_rad));
-        self.ref_beta.reset(finite(m.beta_rad));
+        self.refs.reset(finite(m.alpha_rad), finite(m.beta_rad));
         let w = Vector3::from(m.omega_body_radps.map(finite));
         self.gyro = Filter2 {
             x: w,
@@ -292,8 +288,8 @@ impl ControlLaw for Indi {
         }
         let g = &self.gains;
         // outer loop
-        let ra = self.ref_alpha.current(sp.alpha_rad);
-        let rb = self.ref_beta.current(sp.beta_rad);
+        let ra = self.refs.alpha.current(sp.alpha_rad);
+        let rb = self.refs.beta.current(sp.beta_rad);
         let (fa, dfa) = x.model.f_alpha_at(x.condition, c.cl, c.cl_alpha_per_rad);
         let (fb, dfb) = x.model.f_beta_at(x.condition, c.cy_beta_per_rad);
         let alpha_dot = ws.y + fa;
@@ -384,8 +380,7 @@ impl ControlLaw for Indi {
         self.rate_limited += d;
         self.actuator += (self.rate_limited - self.actuator) * k;
         self.delta0 = self.delta0.step(&self.actuator, g.filter_wn_radps, dt);
-        self.ref_alpha.advance(sp.alpha_rad);
-        self.ref_beta.advance(sp.beta_rad);
+        self.refs.advance(sp.alpha_rad, sp.beta_rad);
     }
 }
 

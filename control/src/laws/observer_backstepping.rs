@@ -20,7 +20,7 @@ use crate::actuator::ActuatorModel;
 use crate::backstepping::{channel_law, roll_rate_law, ChannelGains, ChannelInput};
 use crate::law::{required, Applied, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
 use crate::observer::{Observer, ObserverGains};
-use crate::reference::{Prefilter, PrefilterGains};
+use crate::reference::{AlphaBetaPrefilters, Prefilter, PrefilterGains};
 use crate::{frames, Measurements, Setpoint};
 
 /// The registry's name of this law.
@@ -150,8 +150,7 @@ pub struct ObserverBackstepping {
     gains: ControlGains,
     obs_alpha: Observer,
     obs_beta: Observer,
-    ref_alpha: Prefilter,
-    ref_beta: Prefilter,
+    refs: AlphaBetaPrefilters,
     /// the α and β observers' inputs of the last computed step
     pending: [ObserverInput; 2],
     /// where the controller's model puts the surfaces (none before the
@@ -184,8 +183,7 @@ impl ObserverBackstepping {
             gains: *gains,
             obs_alpha: Observer::new(gains.observer, dt),
             obs_beta: Observer::new(gains.observer, dt),
-            ref_alpha: Prefilter::new(gains.prefilter, dt),
-            ref_beta: Prefilter::new(gains.prefilter, dt),
+            refs: AlphaBetaPrefilters::new(gains.prefilter, dt),
             pending: [ObserverInput::default(); 2],
             actuators: None,
             pending_actuators: None,
@@ -202,8 +200,7 @@ impl ObserverBackstepping {
         let dt = gains.dt_s();
         self.obs_alpha.retune(gains.observer, dt);
         self.obs_beta.retune(gains.observer, dt);
-        self.ref_alpha.retune(gains.prefilter, dt);
-        self.ref_beta.retune(gains.prefilter, dt);
+        self.refs.retune(gains.prefilter, dt);
         self.gains = *gains;
     }
 
@@ -211,8 +208,7 @@ impl ObserverBackstepping {
     /// that is already where it should be, e.g. a study of the error
     /// dynamics from an offset).
     pub fn reset_reference(&mut self, alpha_rad: f64, beta_rad: f64) {
-        self.ref_alpha.reset(alpha_rad);
-        self.ref_beta.reset(beta_rad);
+        self.refs.reset(alpha_rad, beta_rad);
     }
 
     /// The α and β observers (their gains and discretisations).
@@ -298,8 +294,7 @@ impl ControlLaw for ObserverBackstepping {
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
         self.obs_alpha.reset(finite(m.alpha_rad), finite(ws.y));
         self.obs_beta.reset(finite(m.beta_rad), finite(-ws.z));
-        self.ref_alpha.reset(finite(m.alpha_rad));
-        self.ref_beta.reset(finite(m.beta_rad));
+        self.refs.reset(finite(m.alpha_rad), finite(m.beta_rad));
         self.actuators = None;
         self.pending_actuators = None;
     }
@@ -318,7 +313,7 @@ impl ControlLaw for ObserverBackstepping {
             g.c_alpha,
             g.kappa,
             &self.obs_alpha,
-            &self.ref_alpha,
+            &self.refs.alpha,
             sp.alpha_rad,
             m.alpha_rad,
             fa,
@@ -331,7 +326,7 @@ impl ControlLaw for ObserverBackstepping {
             g.c_beta,
             g.kappa,
             &self.obs_beta,
-            &self.ref_beta,
+            &self.refs.beta,
             sp.beta_rad,
             m.beta_rad,
             fb,
@@ -406,8 +401,7 @@ impl ControlLaw for ObserverBackstepping {
         if let Some(next) = self.pending_actuators.take() {
             self.actuators = Some(next);
         }
-        self.ref_alpha.advance(sp.alpha_rad);
-        self.ref_beta.advance(sp.beta_rad);
+        self.refs.advance(sp.alpha_rad, sp.beta_rad);
     }
 }
 

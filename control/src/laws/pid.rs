@@ -29,7 +29,7 @@
 //! n = 1 destabilises the 12° → 5° step at 138 m/s (docs/tuning.md).
 
 use crate::law::{required, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
-use crate::reference::{Prefilter, PrefilterGains};
+use crate::reference::{AlphaBetaPrefilters, PrefilterGains};
 use crate::{Measurements, Setpoint};
 
 /// The registry's name of this law.
@@ -107,8 +107,7 @@ pub const SIGNALS: &[&str] = &[
 #[derive(Debug, Clone)]
 pub struct Pid {
     gains: PidGains,
-    ref_alpha: Prefilter,
-    ref_beta: Prefilter,
+    refs: AlphaBetaPrefilters,
     /// ∫e for α, β, p_s
     integrators: [f64; 3],
     /// the computed step's increments of the integrators (0 where frozen)
@@ -131,8 +130,7 @@ impl Pid {
         let dt = 1.0 / gains.loop_hz;
         Self {
             gains: *gains,
-            ref_alpha: Prefilter::new(gains.prefilter, dt),
-            ref_beta: Prefilter::new(gains.prefilter, dt),
+            refs: AlphaBetaPrefilters::new(gains.prefilter, dt),
             integrators: [0.0; 3],
             pending: [0.0; 3],
             washout: [0.0; 2],
@@ -167,8 +165,7 @@ impl ControlLaw for Pid {
     fn set_params(&mut self, params: &dyn ParamSource) -> Result<(), LawError> {
         let g = PidGains::from_params(params)?;
         let dt = 1.0 / g.loop_hz;
-        self.ref_alpha.retune(g.prefilter, dt);
-        self.ref_beta.retune(g.prefilter, dt);
+        self.refs.retune(g.prefilter, dt);
         self.gains = g;
         Ok(())
     }
@@ -176,8 +173,7 @@ impl ControlLaw for Pid {
     /// Prefilters at rest on the measured α, β; integrators empty.
     fn reset(&mut self, m: &Measurements) {
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-        self.ref_alpha.reset(finite(m.alpha_rad));
-        self.ref_beta.reset(finite(m.beta_rad));
+        self.refs.reset(finite(m.alpha_rad), finite(m.beta_rad));
         self.integrators = [0.0; 3];
         self.pending = [0.0; 3];
         let ws = crate::frames::body_to_stab_rates(m.alpha_rad, &m.omega_body_radps.into());
@@ -193,8 +189,8 @@ impl ControlLaw for Pid {
         let dt = 1.0 / g.loop_hz;
         let qbar = x.condition.data.qbar_pa;
         let s = self.schedule(qbar);
-        let ra = self.ref_alpha.current(sp.alpha_rad);
-        let rb = self.ref_beta.current(sp.beta_rad);
+        let ra = self.refs.alpha.current(sp.alpha_rad);
+        let rb = self.refs.beta.current(sp.beta_rad);
         let e = [ra.r - m.alpha_rad, rb.r - m.beta_rad, sp.ps_radps - w.x];
         let i = &self.integrators;
         let (qw, rw) = if g.washout_s > 0.0 {
@@ -271,8 +267,7 @@ impl ControlLaw for Pid {
                 *lp += (r - *lp) * k;
             }
         }
-        self.ref_alpha.advance(sp.alpha_rad);
-        self.ref_beta.advance(sp.beta_rad);
+        self.refs.advance(sp.alpha_rad, sp.beta_rad);
     }
 }
 
