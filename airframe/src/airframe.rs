@@ -3,7 +3,7 @@
 //! error names the offending field (`aero.longitudinal.alpha_deg: not strictly
 //! increasing at index 4`), so a bad file is fixed from the message alone.
 
-use crate::table::{hermite, interp, Grid, GridPoint};
+use crate::table::{hermite_between, lerp, Grid, GridPoint};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -214,7 +214,9 @@ macro_rules! aero_block {
             pub grid: Grid,
             /// false where the source data are exhausted (held-constant extrapolation).
             pub real_data: Vec<bool>,
-            $($(#[doc = $doc])* pub $field: Vec<f64>,)*
+            /// every table's value at each grid node, node by node (an interpolation
+            /// reads the two nodes around α and blends them field by field)
+            pub nodes: Vec<$At>,
         }
 
         #[doc = concat!("Every `[", $section, "]` table interpolated at one α.")]
@@ -239,18 +241,33 @@ macro_rules! aero_block {
                     let $field: Vec<f64> = check_table(raw.$raw, n, concat!($section, ".", stringify!($raw)), origin)?
                         .into_iter().map(|v| v * $scale).collect();
                 )*
-                Ok($Tables { grid, real_data, $($field,)* })
+                let nodes = (0..n).map(|k| $At { $($field: $field[k],)* }).collect();
+                Ok($Tables { grid, real_data, nodes })
+            }
+
+            /// One table's values, node by node (`pick` names the table, e.g.
+            /// `|n| n.cl`).
+            pub fn column(&self, pick: impl Fn(&$At) -> f64) -> Vec<f64> {
+                self.nodes.iter().map(pick).collect()
+            }
+
+            /// The two nodes around a located α.
+            #[inline]
+            fn around(&self, g: GridPoint) -> (&$At, &$At) {
+                (&self.nodes[g.index], &self.nodes[g.index + 1])
             }
 
             /// All tables at a located α: linear, except the Hermite curves,
             /// whose slope tables become the curves' own slopes.
             #[inline]
             fn at_point(&self, g: GridPoint) -> $At {
+                let (a, b) = self.around(g);
                 #[allow(unused_mut)]
-                let mut at = $At { $($field: interp(&self.$field, g),)* };
+                let mut at = $At { $($field: lerp(a.$field, b.$field, g.fraction),)* };
                 $(
                     let h = self.grid.spacing_rad(g.index);
-                    (at.$hvalue, at.$hslope) = hermite(&self.$hvalue, &self.$hslope, g, h);
+                    (at.$hvalue, at.$hslope) = hermite_between(
+                        [a.$hvalue, b.$hvalue], [a.$hslope, b.$hslope], g.fraction, h);
                 )*
                 at
             }
@@ -370,33 +387,35 @@ pub struct AeroTables {
 
 impl AeroTables {
     /// (α grid in rad, C_L values).
-    pub fn cl_table(&self) -> (&[f64], &[f64]) {
-        (self.longitudinal.grid.points_rad(), &self.longitudinal.cl)
+    pub fn cl_table(&self) -> (&[f64], Vec<f64>) {
+        let lon = &self.longitudinal;
+        (lon.grid.points_rad(), lon.column(|n| n.cl))
     }
     /// (α grid in rad, C_D values).
-    pub fn cd_table(&self) -> (&[f64], &[f64]) {
-        (self.longitudinal.grid.points_rad(), &self.longitudinal.cd)
+    pub fn cd_table(&self) -> (&[f64], Vec<f64>) {
+        let lon = &self.longitudinal;
+        (lon.grid.points_rad(), lon.column(|n| n.cd))
     }
     /// (α grid in rad, C_m values).
-    pub fn cm_table(&self) -> (&[f64], &[f64]) {
-        (self.longitudinal.grid.points_rad(), &self.longitudinal.cm)
+    pub fn cm_table(&self) -> (&[f64], Vec<f64>) {
+        let lon = &self.longitudinal;
+        (lon.grid.points_rad(), lon.column(|n| n.cm))
     }
     /// (α grid in rad, C_Y_β per rad).
-    pub fn cy_beta_table(&self) -> (&[f64], &[f64]) {
-        (
-            self.lateral.grid.points_rad(),
-            &self.lateral.cy_beta_per_rad,
-        )
+    pub fn cy_beta_table(&self) -> (&[f64], Vec<f64>) {
+        let lat = &self.lateral;
+        (lat.grid.points_rad(), lat.column(|n| n.cy_beta_per_rad))
     }
     /// C_L(α) as the plant uses it (Hermite, see [`LongitudinalTables::at`]).
     #[inline]
     pub fn cl(&self, alpha_rad: f64) -> f64 {
         let lon = &self.longitudinal;
         let g = lon.grid.locate(alpha_rad);
-        hermite(
-            &lon.cl,
-            &lon.cl_alpha_per_rad,
-            g,
+        let (a, b) = lon.around(g);
+        hermite_between(
+            [a.cl, b.cl],
+            [a.cl_alpha_per_rad, b.cl_alpha_per_rad],
+            g.fraction,
             lon.grid.spacing_rad(g.index),
         )
         .0
@@ -404,10 +423,10 @@ impl AeroTables {
     /// C_D(α) (linear).
     #[inline]
     pub fn cd(&self, alpha_rad: f64) -> f64 {
-        interp(
-            &self.longitudinal.cd,
-            self.longitudinal.grid.locate(alpha_rad),
-        )
+        let lon = &self.longitudinal;
+        let g = lon.grid.locate(alpha_rad);
+        let (a, b) = lon.around(g);
+        lerp(a.cd, b.cd, g.fraction)
     }
     /// The α range (rad) over which the tables hold real data (`real_data = true`).
     pub fn alpha_valid_range_rad(&self) -> (f64, f64) {

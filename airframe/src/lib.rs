@@ -20,4 +20,4 @@ pub use airframe::{
 pub use atmosphere::{density_gradient_kgm4, isa, speed_of_sound_mps, Atmosphere};
 pub use commands::ActuatorCommands;
 pub use condition::TrimCondition;
-pub use table::{hermite, interp, Grid, GridPoint, TableError};
+pub use table::{hermite, hermite_between, interp, lerp, Grid, GridPoint, TableError};

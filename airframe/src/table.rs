@@ -166,16 +166,35 @@ pub fn interp(values: &[f64], at: GridPoint) -> f64 {
     let [v0, v1] = values[at.index..at.index + 2] else {
         unreachable!("a slice of two")
     };
-    v0 + at.fraction * (v1 - v0)
+    lerp(v0, v1, at.fraction)
+}
+
+/// The value a `fraction` of the way from `v0` to `v1`.
+#[inline]
+pub fn lerp(v0: f64, v1: f64, fraction: f64) -> f64 {
+    v0 + fraction * (v1 - v0)
 }
 
 /// Cubic Hermite interpolation through node values and node slopes (per unit of the
 /// grid), `h` the width of the located interval. Returns (value, slope).
 #[inline]
 pub fn hermite(values: &[f64], slopes: &[f64], at: GridPoint, h: f64) -> (f64, f64) {
-    let (i, f) = (at.index, at.fraction);
-    let (y0, y1) = (values[i], values[i + 1]);
-    let (m0, m1) = (slopes[i] * h, slopes[i + 1] * h);
+    let i = at.index;
+    hermite_between(
+        [values[i], values[i + 1]],
+        [slopes[i], slopes[i + 1]],
+        at.fraction,
+        h,
+    )
+}
+
+/// [`hermite`] on one interval of width `h`: the values `y` and slopes `m` at its two
+/// ends, at `fraction` of the way along it. Returns (value, slope).
+#[inline]
+pub fn hermite_between(y: [f64; 2], m: [f64; 2], fraction: f64, h: f64) -> (f64, f64) {
+    let [y0, y1] = y;
+    let (m0, m1) = (m[0] * h, m[1] * h);
+    let f = fraction;
     let f2 = f * f;
     let f3 = f2 * f;
     let value = (2.0 * f3 - 3.0 * f2 + 1.0) * y0

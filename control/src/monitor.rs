@@ -36,6 +36,7 @@
 //! Pure arithmetic on the sample: no allocation, no clock.
 
 use crate::law::{required, LawError, ParamSource};
+use crate::model::SinCos;
 use crate::MIN_AIRSPEED_MPS;
 
 const NAME: &str = "sensor monitors";
@@ -318,12 +319,13 @@ impl Persistence {
     }
 }
 
-/// The body-to-NED rotation of ZYX Euler angles, by rows.
+/// The body-to-NED rotation of ZYX Euler angles, by rows, the heading
+/// given by its sine and cosine.
 #[inline]
-fn rotation_euler(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
+fn rotation_euler(roll: f64, pitch: f64, heading: SinCos) -> [[f64; 3]; 3] {
     let (sf, cf) = roll.sin_cos();
     let (st, ct) = pitch.sin_cos();
-    let (sp, cp) = yaw.sin_cos();
+    let SinCos { sin: sp, cos: cp } = heading;
     [
         [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
         [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
@@ -331,11 +333,23 @@ fn rotation_euler(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
     ]
 }
 
-/// The ZYX yaw of a body-to-NED quaternion [w, x, y, z].
+/// The sine and cosine of the ZYX yaw ψ of a body-to-NED quaternion
+/// [w, x, y, z]: the quaternion gives cos θ (sin ψ, cos ψ) = (2(wz + xy),
+/// 1 − 2(y² + z²)), so no angle is formed; at θ = ±90°, where ψ is not
+/// defined, ψ = 0.
 #[inline]
-fn yaw_of(q: [f64; 4]) -> f64 {
+fn heading_of(q: [f64; 4]) -> SinCos {
     let [w, x, y, z] = q;
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+    let (a, b) = (2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
+    let n = (a * a + b * b).sqrt();
+    if n > 0.0 {
+        SinCos {
+            sin: a / n,
+            cos: b / n,
+        }
+    } else {
+        SinCos { sin: 0.0, cos: 1.0 }
+    }
 }
 
 /// The Euler rates (φ̇, θ̇) of body rates `w` at roll φ, pitch θ.
@@ -448,7 +462,7 @@ impl Monitors {
         rotation_euler(
             x.roll_rad + lead * phi_dot,
             x.pitch_rad + lead * theta_dot,
-            yaw_of(x.quaternion),
+            heading_of(x.quaternion),
         )
     }
 
@@ -734,6 +748,30 @@ mod tests {
 
     /// With the wind known, the synthesis returns the α, β, V the flight
     /// was built with, at any heading.
+    #[test]
+    fn the_heading_of_a_quaternion_is_its_yaw() {
+        // a ZYX quaternion built from the angles, independently of heading_of
+        for yaw_deg in [-179.0, -120.0, -45.0, 0.0, 30.0, 90.0, 150.0, 180.0] {
+            for (roll_deg, pitch_deg) in [(0.0, 0.0), (60.0, 10.0), (-170.0, -45.0), (20.0, 85.0)] {
+                let half = |a: f64| (0.5 * a * DEG).sin_cos();
+                let ((sf, cf), (st, ct), (sp, cp)) =
+                    (half(roll_deg), half(pitch_deg), half(yaw_deg));
+                let q = [
+                    cf * ct * cp + sf * st * sp,
+                    sf * ct * cp - cf * st * sp,
+                    cf * st * cp + sf * ct * sp,
+                    cf * ct * sp - sf * st * cp,
+                ];
+                let h = heading_of(q);
+                let (s, c) = (yaw_deg * DEG).sin_cos();
+                assert!(
+                    (h.sin - s).abs() < 1e-12 && (h.cos - c).abs() < 1e-12,
+                    "ψ {yaw_deg}°, φ {roll_deg}°, θ {pitch_deg}°: {h:?}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn the_synthesis_inverts_the_kinematics() {
         let wind = [8.0, -5.0, 1.0];

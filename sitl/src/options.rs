@@ -180,8 +180,8 @@ impl AirframeVariation {
         }
         // a constant added to the node values leaves the Hermite slopes,
         // so C_m(α) moves by exactly the offset between the nodes too
-        for cm in &mut af.aero.longitudinal.cm {
-            *cm += self.cm_offset;
+        for node in &mut af.aero.longitudinal.nodes {
+            node.cm += self.cm_offset;
         }
         let a = &mut af.actuators;
         for act in [&mut a.elevator, &mut a.aileron, &mut a.rudder] {

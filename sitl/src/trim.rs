@@ -90,9 +90,9 @@ pub fn trim(af: &Airframe, cond: &TrimCondition) -> Result<TrimPoint, TrimError>
             .points_rad()
             .iter()
             .zip(&lon.real_data)
-            .zip(&lon.cl)
+            .zip(&lon.nodes)
             .filter(|((_, &real), _)| real)
-            .map(|((&a, _), &cl)| (a, cl))
+            .map(|((&a, _), node)| (a, node.cl))
     };
     let cl_max = valid_nodes()
         .map(|(_, cl)| cl)
