@@ -2,10 +2,13 @@
 //! what the law, the allocator and the trim need — it does not hold the
 //! plant.
 
-use backstep_airframe::{ActuatorSpec, Airframe, TableError};
+use backstep_airframe::{ActuatorSpec, Airframe, LateralAt, TableError};
 
 use crate::actuator::ActuatorDynamics;
-use crate::model::{ControllerModel, EngineModel, LateralModel, LongitudinalModel, SurfaceLimits};
+use crate::model::{
+    ControllerModel, EngineModel, LateralModel, LateralNode, LongitudinalModel, LongitudinalNode,
+    SurfaceLimits,
+};
 
 /// Why an airframe cannot serve as the controller's model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -29,19 +32,20 @@ impl ControllerModel {
     pub fn from_airframe(af: &Airframe) -> Result<ControllerModel, ModelError> {
         let lon = &af.aero.longitudinal;
         let lat = &af.aero.lateral;
-        let column = |grid: &backstep_airframe::Grid, v: &[f64], table: &'static str| {
+        // a hand-built airframe may carry a table that does not fit its
+        // grid (a file's is checked as it is read)
+        let check = |grid: &backstep_airframe::Grid, v: &[f64], table: &'static str| {
             grid.check_column(v).map_err(|source| ModelError {
                 airframe: af.name.clone(),
                 table,
                 source,
-            })?;
-            Ok::<_, ModelError>(v.to_vec())
+            })
         };
-        let lon_col = |v: &[f64], t| column(&lon.grid, v, t);
-        let lat_col = |v: &[f64], t| column(&lat.grid, v, t);
-        let cy_beta = match &af.ideal {
-            Some(ideal) => vec![ideal.cy_beta_per_rad; lat.grid.len()],
-            None => lat.column(|n| n.cy_beta_per_rad),
+        check(&lon.grid, &lon.column(|n| n.cl), "longitudinal")?;
+        check(&lat.grid, &lat.column(|n| n.cy_beta_per_rad), "lateral")?;
+        let cy_beta = |n: &LateralAt| match &af.ideal {
+            Some(ideal) => ideal.cy_beta_per_rad,
+            None => n.cy_beta_per_rad,
         };
         let limits = |a: &ActuatorSpec| SurfaceLimits {
             min_rad: a.min_rad(),
@@ -68,29 +72,41 @@ impl ControllerModel {
             },
             longitudinal: LongitudinalModel {
                 grid: lon.grid.clone(),
-                cl: lon_col(&lon.column(|n| n.cl), "cl")?,
-                cl_alpha_per_rad: lon_col(&lon.column(|n| n.cl_alpha_per_rad), "cl_alpha")?,
-                cd: lon_col(&lon.column(|n| n.cd), "cd")?,
-                cm: lon_col(&lon.column(|n| n.cm), "cm")?,
-                cm_alpha_per_rad: lon_col(&lon.column(|n| n.cm_alpha_per_rad), "cm_alpha")?,
-                cm_q: lon_col(&lon.column(|n| n.cm_q), "cm_q")?,
-                cm_de_per_rad: lon_col(&lon.column(|n| n.cm_de_per_rad), "cm_de")?,
-                cl_de_per_rad: lon_col(&lon.column(|n| n.cl_de_per_rad), "cl_de")?,
-                cd_de_per_rad: lon_col(&lon.column(|n| n.cd_de_per_rad), "cd_de")?,
+                nodes: lon
+                    .nodes
+                    .iter()
+                    .map(|n| LongitudinalNode {
+                        cl: n.cl,
+                        cl_alpha_per_rad: n.cl_alpha_per_rad,
+                        cd: n.cd,
+                        cm: n.cm,
+                        cm_alpha_per_rad: n.cm_alpha_per_rad,
+                        cm_q: n.cm_q,
+                        cm_de_per_rad: n.cm_de_per_rad,
+                        cl_de_per_rad: n.cl_de_per_rad,
+                        cd_de_per_rad: n.cd_de_per_rad,
+                    })
+                    .collect(),
             },
             lateral: LateralModel {
                 grid: lat.grid.clone(),
-                cy_beta_per_rad: lat_col(&cy_beta, "cy_beta")?,
-                cl_beta_per_rad: lat_col(&lat.column(|n| n.cl_roll_beta_per_rad), "cl_beta")?,
-                cl_p: lat_col(&lat.column(|n| n.cl_roll_p), "cl_p")?,
-                cl_r: lat_col(&lat.column(|n| n.cl_roll_r), "cl_r")?,
-                cn_beta_per_rad: lat_col(&lat.column(|n| n.cn_beta_per_rad), "cn_beta")?,
-                cn_p: lat_col(&lat.column(|n| n.cn_p), "cn_p")?,
-                cn_r: lat_col(&lat.column(|n| n.cn_r), "cn_r")?,
-                cl_da_per_rad: lat_col(&lat.column(|n| n.cl_roll_da_per_rad), "cl_da")?,
-                cl_dr_per_rad: lat_col(&lat.column(|n| n.cl_roll_dr_per_rad), "cl_dr")?,
-                cn_da_per_rad: lat_col(&lat.column(|n| n.cn_da_per_rad), "cn_da")?,
-                cn_dr_per_rad: lat_col(&lat.column(|n| n.cn_dr_per_rad), "cn_dr")?,
+                nodes: lat
+                    .nodes
+                    .iter()
+                    .map(|n| LateralNode {
+                        cy_beta_per_rad: cy_beta(n),
+                        cl_beta_per_rad: n.cl_roll_beta_per_rad,
+                        cl_p: n.cl_roll_p,
+                        cl_r: n.cl_roll_r,
+                        cn_beta_per_rad: n.cn_beta_per_rad,
+                        cn_p: n.cn_p,
+                        cn_r: n.cn_r,
+                        cl_da_per_rad: n.cl_roll_da_per_rad,
+                        cl_dr_per_rad: n.cl_roll_dr_per_rad,
+                        cn_da_per_rad: n.cn_da_per_rad,
+                        cn_dr_per_rad: n.cn_dr_per_rad,
+                    })
+                    .collect(),
             },
             surfaces: [
                 limits(&af.actuators.elevator),

@@ -4,11 +4,12 @@
 //!
 //! It is built from an airframe file but is a separate object, so a study of
 //! model mismatch scales it ([`ModelScales`], the MDL_* parameters) without
-//! touching the plant. Its tables sit on the shared [`Grid`]: each grid is
-//! located once per evaluation, then every column on it is interpolated
-//! with the one [`interp`] / [`hermite`].
+//! touching the plant. Its tables sit on the shared [`Grid`], node by node:
+//! each grid is located once per evaluation, then every table is blended
+//! between the two nodes around α with the one [`lerp`] /
+//! [`hermite_between`].
 
-use backstep_airframe::{hermite, interp, Grid, GridPoint};
+use backstep_airframe::{hermite_between, lerp, Grid, GridPoint};
 use nalgebra::{Matrix3, Vector3};
 
 use crate::actuator::ActuatorDynamics;
@@ -63,34 +64,48 @@ pub struct EngineModel {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LongitudinalModel {
     pub grid: Grid,
-    pub cl: Vec<f64>,
-    pub cl_alpha_per_rad: Vec<f64>,
-    pub cd: Vec<f64>,
-    pub cm: Vec<f64>,
-    pub cm_alpha_per_rad: Vec<f64>,
-    pub cm_q: Vec<f64>,
-    pub cm_de_per_rad: Vec<f64>,
+    /// every table's value at each grid node, node by node
+    pub nodes: Vec<LongitudinalNode>,
+}
+
+/// The longitudinal tables at one grid node.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LongitudinalNode {
+    pub cl: f64,
+    pub cl_alpha_per_rad: f64,
+    pub cd: f64,
+    pub cm: f64,
+    pub cm_alpha_per_rad: f64,
+    pub cm_q: f64,
+    pub cm_de_per_rad: f64,
     /// elevator lift and drag (the trim's)
-    pub cl_de_per_rad: Vec<f64>,
-    pub cd_de_per_rad: Vec<f64>,
+    pub cl_de_per_rad: f64,
+    pub cd_de_per_rad: f64,
 }
 
 /// Lateral tables versus α (rad) on one grid, linear.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LateralModel {
     pub grid: Grid,
+    /// every table's value at each grid node, node by node
+    pub nodes: Vec<LateralNode>,
+}
+
+/// The lateral tables at one grid node.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LateralNode {
     /// ∂C_Y/∂β; C_Y(β) = C_Yβ(α) β
-    pub cy_beta_per_rad: Vec<f64>,
-    pub cl_beta_per_rad: Vec<f64>,
-    pub cl_p: Vec<f64>,
-    pub cl_r: Vec<f64>,
-    pub cn_beta_per_rad: Vec<f64>,
-    pub cn_p: Vec<f64>,
-    pub cn_r: Vec<f64>,
-    pub cl_da_per_rad: Vec<f64>,
-    pub cl_dr_per_rad: Vec<f64>,
-    pub cn_da_per_rad: Vec<f64>,
-    pub cn_dr_per_rad: Vec<f64>,
+    pub cy_beta_per_rad: f64,
+    pub cl_beta_per_rad: f64,
+    pub cl_p: f64,
+    pub cl_r: f64,
+    pub cn_beta_per_rad: f64,
+    pub cn_p: f64,
+    pub cn_r: f64,
+    pub cl_da_per_rad: f64,
+    pub cl_dr_per_rad: f64,
+    pub cn_da_per_rad: f64,
+    pub cn_dr_per_rad: f64,
 }
 
 /// Sine and cosine of one angle, computed once per step.
@@ -192,10 +207,6 @@ pub struct ControllerModel {
     pub actuators: Option<[ActuatorDynamics; 3]>,
 }
 
-fn scaled(v: &[f64], k: f64) -> Vec<f64> {
-    v.iter().map(|x| x * k).collect()
-}
-
 /// Where the C¹ Hermite curves of one grid are evaluated: the located
 /// point, the width of its interval and how far beyond the grid's ends the
 /// angle lies (zero on the grid), each found once for all the curves.
@@ -216,11 +227,11 @@ impl HermiteAt {
         }
     }
 
-    /// The curve through `values` with node `slopes` (value, slope),
-    /// continued beyond the grid along its end tangent.
+    /// The curve through the node values `y` with node slopes `m` (value,
+    /// slope), continued beyond the grid along its end tangent.
     #[inline]
-    fn tangent(&self, values: &[f64], slopes: &[f64]) -> (f64, f64) {
-        let (v, s) = hermite(values, slopes, self.at, self.width);
+    fn tangent(&self, y: [f64; 2], m: [f64; 2]) -> (f64, f64) {
+        let (v, s) = hermite_between(y, m, self.at.fraction, self.width);
         (v + s * self.beyond, s)
     }
 }
@@ -231,22 +242,19 @@ impl ControllerModel {
         let mut m = self.clone();
         m.mass_kg *= k.mass;
         m.inertia_kgm2 *= k.inertia;
-        let lon = &mut m.longitudinal;
-        lon.cl = scaled(&self.longitudinal.cl, k.lift);
-        lon.cl_alpha_per_rad = scaled(&self.longitudinal.cl_alpha_per_rad, k.lift);
-        lon.cm_de_per_rad = scaled(&self.longitudinal.cm_de_per_rad, k.control);
-        lon.cm = self
-            .longitudinal
-            .cm
-            .iter()
-            .map(|c| c + k.cm_offset)
-            .collect();
-        let lat = &mut m.lateral;
-        lat.cy_beta_per_rad = scaled(&self.lateral.cy_beta_per_rad, k.side_force);
-        lat.cl_da_per_rad = scaled(&self.lateral.cl_da_per_rad, k.control);
-        lat.cl_dr_per_rad = scaled(&self.lateral.cl_dr_per_rad, k.control);
-        lat.cn_da_per_rad = scaled(&self.lateral.cn_da_per_rad, k.control);
-        lat.cn_dr_per_rad = scaled(&self.lateral.cn_dr_per_rad, k.control);
+        for n in &mut m.longitudinal.nodes {
+            n.cl *= k.lift;
+            n.cl_alpha_per_rad *= k.lift;
+            n.cm_de_per_rad *= k.control;
+            n.cm += k.cm_offset;
+        }
+        for n in &mut m.lateral.nodes {
+            n.cy_beta_per_rad *= k.side_force;
+            n.cl_da_per_rad *= k.control;
+            n.cl_dr_per_rad *= k.control;
+            n.cn_da_per_rad *= k.control;
+            n.cn_dr_per_rad *= k.control;
+        }
         m
     }
 
@@ -260,28 +268,33 @@ impl ControllerModel {
         let a = lon.grid.locate(alpha_rad);
         let b = lat.grid.locate(alpha_rad);
         let curves = HermiteAt::new(&lon.grid, a, alpha_rad);
-        let (cl, cl_alpha_per_rad) = curves.tangent(&lon.cl, &lon.cl_alpha_per_rad);
-        let (cm, _) = curves.tangent(&lon.cm, &lon.cm_alpha_per_rad);
+        let (l0, l1) = (&lon.nodes[a.index], &lon.nodes[a.index + 1]);
+        let (r0, r1) = (&lat.nodes[b.index], &lat.nodes[b.index + 1]);
+        let lon_at = |f: fn(&LongitudinalNode) -> f64| lerp(f(l0), f(l1), a.fraction);
+        let lat_at = |f: fn(&LateralNode) -> f64| lerp(f(r0), f(r1), b.fraction);
+        let (cl, cl_alpha_per_rad) =
+            curves.tangent([l0.cl, l1.cl], [l0.cl_alpha_per_rad, l1.cl_alpha_per_rad]);
+        let (cm, _) = curves.tangent([l0.cm, l1.cm], [l0.cm_alpha_per_rad, l1.cm_alpha_per_rad]);
         AeroCoefficients {
             cl,
             cl_alpha_per_rad,
-            cd: interp(&lon.cd, a),
+            cd: lon_at(|n| n.cd),
             cm,
-            cm_q: interp(&lon.cm_q, a),
-            cm_de_per_rad: interp(&lon.cm_de_per_rad, a),
-            cl_de_per_rad: interp(&lon.cl_de_per_rad, a),
-            cd_de_per_rad: interp(&lon.cd_de_per_rad, a),
-            cy_beta_per_rad: interp(&lat.cy_beta_per_rad, b),
-            cl_beta_per_rad: interp(&lat.cl_beta_per_rad, b),
-            cl_p: interp(&lat.cl_p, b),
-            cl_r: interp(&lat.cl_r, b),
-            cn_beta_per_rad: interp(&lat.cn_beta_per_rad, b),
-            cn_p: interp(&lat.cn_p, b),
-            cn_r: interp(&lat.cn_r, b),
-            cl_da_per_rad: interp(&lat.cl_da_per_rad, b),
-            cl_dr_per_rad: interp(&lat.cl_dr_per_rad, b),
-            cn_da_per_rad: interp(&lat.cn_da_per_rad, b),
-            cn_dr_per_rad: interp(&lat.cn_dr_per_rad, b),
+            cm_q: lon_at(|n| n.cm_q),
+            cm_de_per_rad: lon_at(|n| n.cm_de_per_rad),
+            cl_de_per_rad: lon_at(|n| n.cl_de_per_rad),
+            cd_de_per_rad: lon_at(|n| n.cd_de_per_rad),
+            cy_beta_per_rad: lat_at(|n| n.cy_beta_per_rad),
+            cl_beta_per_rad: lat_at(|n| n.cl_beta_per_rad),
+            cl_p: lat_at(|n| n.cl_p),
+            cl_r: lat_at(|n| n.cl_r),
+            cn_beta_per_rad: lat_at(|n| n.cn_beta_per_rad),
+            cn_p: lat_at(|n| n.cn_p),
+            cn_r: lat_at(|n| n.cn_r),
+            cl_da_per_rad: lat_at(|n| n.cl_da_per_rad),
+            cl_dr_per_rad: lat_at(|n| n.cl_dr_per_rad),
+            cn_da_per_rad: lat_at(|n| n.cn_da_per_rad),
+            cn_dr_per_rad: lat_at(|n| n.cn_dr_per_rad),
         }
     }
 
