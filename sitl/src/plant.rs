@@ -136,8 +136,12 @@ pub struct Plant {
     /// Time at the last physics-rate change, and steps since (exact time without drift).
     time_base_s: f64,
     steps_since_base: u64,
-    /// Steps since start: the noise stream index.
-    step_index: u64,
+    /// Physics steps since the sensor-noise sequence started (the plant's
+    /// start or the last new seed): the noise stream index.
+    noise_step: u64,
+    /// Plant time the seed took effect at (0, or the last new seed): where
+    /// the noise and turbulence sequences started.
+    seeded_at_s: f64,
     /// Channel values captured when the active fault began.
     fault_held: Option<[f64; 3]>,
     /// `af.aero.alpha_valid_range_rad()`.
@@ -337,7 +341,8 @@ impl Plant {
             dt_s,
             time_base_s: 0.0,
             steps_since_base: 0,
-            step_index: 0,
+            noise_step: 0,
+            seeded_at_s: 0.0,
             fault_held: None,
         };
         plant.update_truth();
@@ -364,7 +369,7 @@ impl Plant {
             Model::Ideal(m) => m.step(&self.af, &cmd.omega_dot_stab_radps2, self.dt_s),
         }
         self.steps_since_base += 1;
-        self.step_index += 1;
+        self.noise_step += 1;
         self.update_truth();
         if self.opts.sensor_dynamics && self.model.has_sensor_dynamics() {
             let signals = self.true_signals();
@@ -377,6 +382,21 @@ impl Plant {
     pub fn advance(&mut self, cmd: &ActuatorCommands, duration_s: f64) {
         let n = (duration_s * self.opts.physics_hz).round().max(0.0) as u64;
         for _ in 0..n {
+            self.step(cmd);
+        }
+    }
+
+    /// Physics steps with `cmd` up to the frame time `until_s`: to the step nearest it,
+    /// the earlier one at a tie (a frame half-way between two steps, as 400 Hz frames on
+    /// 1 kHz physics are every other frame). Every frame-by-frame driver of the plant
+    /// steps it so, so that a frame reads the same physics step (and its noise) whoever
+    /// drives it.
+    pub fn advance_to(&mut self, cmd: &ActuatorCommands, until_s: f64) {
+        // ties within a millionth of a step count as ties (the frame times are sums
+        // and quotients that round)
+        const TIE_STEPS: f64 = 1e-6;
+        let steps = ((until_s - self.time_s()) / self.dt_s - 0.5 - TIE_STEPS).ceil();
+        for _ in 0..(steps.max(0.0) as u64) {
             self.step(cmd);
         }
     }
@@ -431,7 +451,7 @@ impl Plant {
             self.true_signals()
         };
         self.bias.add_to(&mut s);
-        add_noise(&mut s, &self.opts.noise, self.opts.seed, self.step_index);
+        add_noise(&mut s, &self.opts.noise, self.opts.seed, self.noise_step);
         s
     }
 
@@ -516,6 +536,13 @@ impl Plant {
         self.dt_s
     }
 
+    /// Plant time the current seed took effect at: 0, or the step of the last new seed
+    /// ([`Self::set_options`]). The noise and the turbulence are those a plant started
+    /// with this seed draws, counted from then.
+    pub fn seeded_at_s(&self) -> f64 {
+        self.seeded_at_s
+    }
+
     pub fn airframe(&self) -> &Airframe {
         &self.af
     }
@@ -527,6 +554,9 @@ impl Plant {
     /// Applies new options live (SIM_* changes) without resetting the state. A new
     /// physics rate re-discretises every subsystem; a new delay keeps the commands in
     /// flight (padding with the oldest or dropping the oldest); a new wind acts as a step gust.
+    /// A new seed restarts the sensor noise and the turbulence where a plant started with
+    /// that seed starts them: from this step on the readings carry the noise such a plant
+    /// draws from its first step ([`Self::seeded_at_s`] says when).
     ///
     /// # Errors
     /// [`PlantError::InvalidOption`], or a new [`crate::AirframeVariation`] (the aircraft
@@ -545,6 +575,10 @@ impl Plant {
         let disturbances_changed = opts.turbulence != self.opts.turbulence
             || opts.gust != self.opts.gust
             || opts.seed != self.opts.seed;
+        if opts.seed != self.opts.seed {
+            self.noise_step = 0;
+            self.seeded_at_s = self.time_s();
+        }
         if disturbances_changed {
             // Rebuilt at the current altitude, the turbulence restarting in its
             // stationary distribution (a jump, like a new wind) and the gust waiting for

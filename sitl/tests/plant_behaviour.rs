@@ -353,3 +353,70 @@ fn true_air_data_and_euler_angles_are_those_of_the_truth() {
         }
     }
 }
+
+/// The vane noise a reading carries (sensor dynamics off: reading − truth).
+fn vane_noise_rad(p: &Plant) -> [f64; 2] {
+    let (s, t) = (p.sensors(), p.truth());
+    [s.alpha_rad - t.alpha_rad(), s.beta_rad - t.beta_rad()]
+}
+
+/// A new seed set live restarts the noise: from that step on the readings
+/// carry the noise that a plant started with the seed draws from its first
+/// step — what a flight started then reads (a ground station's maneuver and
+/// `backstep fly`'s meet on it), not the seed's noise that far into it.
+#[test]
+fn a_new_seed_restarts_the_noise_a_plant_started_with_it_draws() {
+    // two differences of round-off-sized truths
+    const SAME_NOISE_RAD: f64 = 1e-12;
+    let opts = |seed| PlantOptions {
+        sensor_dynamics: false,
+        ..noisy_options(seed)
+    };
+    let mut flying = gam_plant(opts(1));
+    let trim = flying.trim_point().commands;
+    flying.advance(&trim, 1.234);
+    let seeded_at_s = flying.time_s();
+    flying.set_options(opts(7)).expect("valid");
+    assert_eq!(flying.seeded_at_s(), seeded_at_s);
+    let mut fresh = gam_plant(opts(7));
+    assert_eq!(fresh.seeded_at_s(), 0.0);
+    for step in 0..500 {
+        let (a, b) = (vane_noise_rad(&flying), vane_noise_rad(&fresh));
+        for (x, y) in a.iter().zip(&b) {
+            assert!(
+                (x - y).abs() < SAME_NOISE_RAD,
+                "step {step} after the new seed: noise {a:?}, a plant started with it {b:?}"
+            );
+        }
+        flying.step(&trim);
+        fresh.step(&trim);
+    }
+    // the same seed again is no new seed: the noise goes on
+    let before = fresh.clone();
+    fresh.set_options(opts(7)).expect("valid");
+    assert_eq!(fresh.seeded_at_s(), 0.0);
+    assert_eq!(vane_noise_rad(&fresh), vane_noise_rad(&before));
+}
+
+/// Frame-by-frame driving reads, at frame k of a loop of f Hz, the physics
+/// step nearest k/f, the earlier one at a tie: 400 Hz frames on 1 kHz
+/// physics read steps 0, 2, 5, 7, 10, …
+#[test]
+fn a_frame_reads_the_nearest_physics_step_the_earlier_at_a_tie() {
+    for loop_hz in [400u64, 300, 250, 1000] {
+        let mut plant = gam_plant(PlantOptions::default());
+        let trim = plant.trim_point().commands;
+        let physics_hz = plant.options().physics_hz as u64;
+        for k in 1..=2000u64 {
+            plant.advance_to(&trim, k as f64 / loop_hz as f64);
+            // round(p/q), ties down, in integers
+            let (p, q) = (physics_hz * k, loop_hz);
+            let nearest = (2 * p + q - 1) / (2 * q);
+            let step = plant.time_s() * physics_hz as f64;
+            assert!(
+                (step - nearest as f64).abs() < 1e-6,
+                "{loop_hz} Hz frame {k}: step {step}, nearest {nearest}"
+            );
+        }
+    }
+}

@@ -93,19 +93,23 @@ impl PlantModel for SitlPlant {
     }
 
     fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64) {
-        // Whole physics steps up to the frame time, self-correcting when the
-        // frame period is not a multiple of the physics step.
-        let steps = ((until_s - self.plant.time_s()) / self.plant.dt_s()).round();
-        for _ in 0..(steps.max(0.0) as u64) {
-            self.plant.step(cmd);
-        }
+        // whole physics steps up to the frame time, as `backstep fly` steps
+        // its plant (self-correcting when the frame period is not a multiple
+        // of the physics step)
+        self.plant.advance_to(cmd, until_s);
     }
 
-    fn apply_params(&mut self, params: &ParamSet) {
+    fn apply_params(&mut self, params: &ParamSet) -> Option<f64> {
         let opts = plant_options(params, self.seed);
-        if opts != *self.plant.options() {
-            if let Err(e) = self.plant.set_options(opts) {
+        if opts == *self.plant.options() {
+            return None;
+        }
+        let reseeded = opts.seed != self.plant.options().seed;
+        match self.plant.set_options(opts) {
+            Ok(()) => reseeded.then(|| self.plant.seeded_at_s()),
+            Err(e) => {
                 tracing::warn!("SIM_* options refused by the plant: {e}");
+                None
             }
         }
     }
@@ -150,8 +154,8 @@ impl<P: PlantModel> PlantModel for TracedPlant<P> {
         self.inner.advance(cmd, until_s);
     }
 
-    fn apply_params(&mut self, params: &ParamSet) {
-        self.inner.apply_params(params);
+    fn apply_params(&mut self, params: &ParamSet) -> Option<f64> {
+        self.inner.apply_params(params)
     }
 }
 
@@ -200,5 +204,82 @@ pub fn plant_sample(s: &SensorReadings, vane_time_s: f64) -> PlantSample {
         position_ned_m: s.position_ned_m,
         velocity_ned_mps: s.velocity_ned_mps,
         accel_body_mps2: s.accel_body_mps2,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::dialect::apm;
+    use crate::link::hil;
+    use crate::link::plant_link::{InProcessLink, PlantLink};
+
+    const LOOP_HZ: f64 = 400.0;
+
+    /// The default parameters with vane noise on its own (no sensor
+    /// dynamics: a reading is truth + noise) and `seed`.
+    fn noisy(seed: f32) -> ParamSet {
+        let mut p = ParamSet::defaults();
+        for (name, v) in [
+            ("SIM_SEED", seed),
+            ("SIM_NOISE_ALPHA", 0.05),
+            ("SIM_NOISE_BETA", 0.05),
+            ("SIM_SENS_DYN", 0.0),
+        ] {
+            p.set(name, v).expect(name);
+        }
+        p
+    }
+
+    fn vane_noise_rad(p: &Plant) -> [f64; 2] {
+        let (s, t) = (p.sensors(), p.truth());
+        [s.alpha_rad - t.alpha_rad(), s.beta_rad - t.beta_rad()]
+    }
+
+    /// A ground station that sets a new SIM_SEED on a flying sitl — on
+    /// whichever frame it lands, one half-way between physics steps or not —
+    /// gets from there the frames of a flight started with that seed (a
+    /// fresh plant stepped frame by frame, as `backstep fly` steps it): the
+    /// same time into the flight and the same vane noise at each.
+    #[test]
+    fn a_new_seed_mid_flight_gives_the_frames_of_a_flight_started_with_it() {
+        const SAME_TIME_S: f64 = 1e-9;
+        // differences of round-off-sized truths
+        const SAME_NOISE_RAD: f64 = 1e-12;
+        let af = Airframe::builtin("gam").expect("gam");
+        for frames_before in [487u64, 488] {
+            let plant =
+                SitlPlant::new(af.clone(), None, &noisy(1.0), &DEFAULT_TRIM).expect("plant");
+            let trim = plant.trim_point().commands;
+            let answer = hil::encode_actuators(&trim, 0, apm::MavModeFlag::empty());
+            let mut link = InProcessLink::new(plant, LOOP_HZ);
+            for _ in 0..frames_before {
+                link.send_actuators(&answer).expect("in process");
+            }
+            let at_s = link
+                .apply_params(&noisy(7.0))
+                .expect("a new seed restarts the noise");
+            assert!(at_s > 1.0, "restarted at {at_s} s");
+            let mut fresh = Plant::new(af.clone(), plant_options(&noisy(7.0), None), &DEFAULT_TRIM)
+                .expect("plant");
+            for k in 0..800u64 {
+                let flying = link.plant().plant();
+                let into_s = flying.time_s() - at_s;
+                assert!(
+                    (into_s - fresh.time_s()).abs() < SAME_TIME_S,
+                    "after frame {frames_before}, frame {k}: {into_s} s in, fresh {} s",
+                    fresh.time_s()
+                );
+                let (a, b) = (vane_noise_rad(flying), vane_noise_rad(&fresh));
+                for (x, y) in a.iter().zip(&b) {
+                    assert!(
+                        (x - y).abs() < SAME_NOISE_RAD,
+                        "after frame {frames_before}, frame {k}: noise {a:?}, fresh {b:?}"
+                    );
+                }
+                link.send_actuators(&answer).expect("in process");
+                fresh.advance_to(&trim, (k + 1) as f64 / LOOP_HZ);
+            }
+        }
     }
 }

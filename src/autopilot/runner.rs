@@ -131,7 +131,18 @@ pub fn run(
 
         // Network input, between two steps (never waits).
         if let Some(p) = ports.inbox.take_params() {
-            link.apply_params(&p);
+            if let Some(at_s) = link.apply_params(&p) {
+                // where a ground station's maneuver meets `backstep fly`'s
+                // noise: that of a flight started at this time
+                let text = format!(
+                    "noise of SIM_SEED {} from t = {at_s:.4} s",
+                    p.num("SIM_SEED")
+                );
+                tracing::info!("{text}");
+                for m in statustext(apm::MavSeverity::MAV_SEVERITY_INFO, &text) {
+                    ports.send_reply(m);
+                }
+            }
             sched.set_rates(&p);
             vehicle.apply_params(p);
         }

@@ -655,7 +655,8 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         let s = plant.sensors();
         // the plant's clock: with a physics rate that is not a multiple of
         // the loop rate (1 kHz / 400 Hz) control steps are 2 or 3 physics
-        // steps apart, as in the autopilot's own plant adapter
+        // steps apart (`Plant::advance_to`, as in the autopilot's own plant
+        // adapter)
         let t = s.time_s;
         let streaming = script.setpoints_stop_s.is_none_or(|stop| t < stop);
         // the stream a ground station sends: the timeline sampled at its rate
@@ -701,10 +702,7 @@ pub fn fly(setup: &Setup, keep: Keep, progress: &mut dyn FnMut(f64)) -> Result<F
         if final_step {
             break;
         }
-        let next_s = (k + 1) as f64 * dt;
-        while plant.time_s() < next_s - 0.5 * plant.dt_s() {
-            plant.step(&out.commands);
-        }
+        plant.advance_to(&out.commands, (k + 1) as f64 * dt);
         if k == next_progress {
             next_progress += progress_every;
             progress(t);

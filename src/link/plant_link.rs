@@ -52,7 +52,12 @@ pub trait PlantLink: Send {
 
     /// New parameters between two steps (an in-process plant applies its
     /// SIM_* options and follows LOOP_HZ; a remote plant has its own).
-    fn apply_params(&mut self, _params: &ParamSet) {}
+    /// `Some(t)`: a new seed restarted the plant's noise and turbulence at
+    /// simulated time `t` (the current frame's), and the frame schedule
+    /// with them.
+    fn apply_params(&mut self, _params: &ParamSet) -> Option<f64> {
+        None
+    }
 
     /// Whether the other end paces the simulation (the runner then answers
     /// as fast as it can instead of sleeping).
@@ -68,8 +73,11 @@ pub trait PlantModel: Send {
     fn sample(&self) -> PlantSample;
     /// Apply `cmd` and integrate until simulated time `until_s`.
     fn advance(&mut self, cmd: &ActuatorCommands, until_s: f64);
-    /// SIM_* options from the parameter set.
-    fn apply_params(&mut self, _params: &ParamSet) {}
+    /// SIM_* options from the parameter set; `Some(t)`: a new seed
+    /// restarted the noise and turbulence sequences at plant time `t`.
+    fn apply_params(&mut self, _params: &ParamSet) -> Option<f64> {
+        None
+    }
 }
 
 /// Frame `k` is at `k / frame_hz`: integer frame counts keep the schedule
@@ -98,6 +106,13 @@ impl FrameClock {
 
     fn next_time(&self) -> f64 {
         self.time_of(self.frame + 1)
+    }
+
+    /// Frames from now on are counted from `base_s`, the plant's time at
+    /// the current frame.
+    fn rebase(&mut self, base_s: f64) {
+        self.base_s = base_s;
+        self.base_frame = self.frame;
     }
 
     fn set_rate(&mut self, frame_hz: f64) {
@@ -144,11 +159,19 @@ impl<P: PlantModel> PlantLink for InProcessLink<P> {
         Ok(())
     }
 
-    fn apply_params(&mut self, params: &ParamSet) {
+    fn apply_params(&mut self, params: &ParamSet) -> Option<f64> {
         if let Some(hz) = params.get("LOOP_HZ") {
             self.clock.set_rate(f64::from(hz));
         }
-        self.plant.apply_params(params);
+        let seeded_at_s = self.plant.apply_params(params);
+        // A new seed restarts the sequences as a plant started then would
+        // draw them: the frames follow at whole frame periods from there,
+        // so each reads the physics step (and noise sample) that the frame
+        // as many periods into a fresh flight reads (`backstep fly`'s).
+        if let Some(t) = seeded_at_s {
+            self.clock.rebase(t);
+        }
+        seeded_at_s
     }
 }
 
