@@ -7,11 +7,20 @@ switches to AERO, streams BACKSTEP_SETPOINT on the timeline — each setpoint
 scheduled by the vehicle's own clock (time_boot_ms), so the timeline holds
 at any --speedup — and records BACKSTEP_CONTROLLER_STATE, ATTITUDE and
 VFR_HUD. Times in the script are seconds after the maneuver starts.
+
+The maneuver starts where the script's noise seed takes effect: SIM_SEED is
+set last, after the vehicle settled, and a new seed restarts the plant's
+sensor noise and turbulence as a plant started with it draws them (the
+vehicle says when: STATUSTEXT "noise of SIM_SEED n from t = T s"). So the
+flight sees, at each time of the script, the noise `backstep fly` sees at
+that time — and a noise-driven criterion (a max |u| over a quiet hold)
+measures the same noise on both.
 """
 
 import bisect
 import math
 import pathlib
+import re
 import time
 import tomllib
 
@@ -24,6 +33,9 @@ DEFAULT_SETPOINT_RATE_HZ = 100.0
 RECORD_RATES = {"SR_CTRL_STATE": 200.0, "SR_ATTITUDE": 100.0}
 FAILSAFE_MODE = 2
 AERO_MODE = 1
+SEED = "SIM_SEED"
+# the vehicle's word that a new seed took effect (src/autopilot/runner.rs)
+SEEDED_TEXT = re.compile(r"noise of SIM_SEED (\d+) from t = ([0-9.]+) s")
 ONE_TIME_CONSTANT = 1.0 - math.exp(-1.0)
 WAIT_S = 10.0
 
@@ -211,18 +223,28 @@ def set_mode(conn, custom_mode):
         raise RuntimeError(f"DO_SET_MODE {custom_mode} not accepted: {ack}")
 
 
-def prepare(conn, script, settle_s=1.0):
-    """Set the script's parameters, switch to AERO and let it settle; returns
-    (trim_alpha_rad, time_boot_ms after settling, parameters set)."""
+def prepare(conn, script, settle_s=1.0, seed_last=False):
+    """Set the script's parameters, switch to AERO and let it settle;
+    returns (trim_alpha_rad, time_boot_ms after settling, parameters set).
+    `seed_last`: the seed is left to [`start_noise`] (a vehicle that
+    already has it is given another one here, so that setting it then is a
+    new seed)."""
     if conn.wait_heartbeat(timeout=WAIT_S) is None:
         raise RuntimeError("no HEARTBEAT")
     current = fetch_all(conn)
     wanted = dict(script.parameters())
     wanted.update(RECORD_RATES)
+    if seed_last:
+        if SEED not in current:
+            raise RuntimeError(f"the vehicle has no parameter {SEED}")
+        wanted.setdefault(SEED, current[SEED])
     for name, value in sorted(wanted.items()):
         if name not in current:
             raise RuntimeError(f"the vehicle has no parameter {name}")
-        if abs(current[name] - value) > 1e-6 * max(1.0, abs(value)):
+        if seed_last and name == SEED:
+            if current[name] == value:
+                set_param(conn, name, value + 1.0 if value < 1.0 else value - 1.0)
+        elif abs(current[name] - value) > 1e-6 * max(1.0, abs(value)):
             set_param(conn, name, value)
     set_mode(conn, AERO_MODE)
 
@@ -240,10 +262,43 @@ def prepare(conn, script, settle_s=1.0):
     return trim_alpha, m.time_boot_ms, wanted
 
 
-def fly(conn, script, settle_s=1.0):
+def start_noise(conn, seed):
+    """Set SIM_SEED to `seed` (a new seed: see [`prepare`]); returns (the
+    vehicle's time in ms at which its noise restarted, the messages that
+    arrived meanwhile, in order)."""
+    conn.param_set_send(SEED, seed)
+    echoed, at_ms, held = False, None, []
+    deadline = time.time() + WAIT_S
+    while time.time() < deadline and not (echoed and at_ms is not None):
+        m = conn.recv_match(blocking=True, timeout=0.2)
+        if m is None:
+            continue
+        kind = m.get_type()
+        if kind == "PARAM_ERROR" and m.param_id == SEED:
+            raise RuntimeError(f"PARAM_SET {SEED} = {seed} refused: error {m.error}")
+        if kind == "PARAM_VALUE" and m.param_id == SEED and m.param_value == seed:
+            echoed = True
+        elif kind == "STATUSTEXT":
+            said = SEEDED_TEXT.fullmatch(m.text)
+            if said and float(said.group(1)) == seed:
+                at_ms = float(said.group(2)) * 1e3
+        else:
+            held.append(m)
+    if not echoed or at_ms is None:
+        raise RuntimeError(f"{SEED} = {seed}: no echo ({echoed}) or no restart of the noise ({at_ms})")
+    return at_ms, held
+
+
+def fly(conn, script, settle_s=1.0, seeded_start=True):
     """Fly `script` on a connected vehicle, streaming its setpoints; returns
-    (Record, trim_alpha_rad, parameters set, Timeline)."""
-    trim_alpha, t0_ms, wanted = prepare(conn, script, settle_s)
+    (Record, trim_alpha_rad, parameters set, Timeline). Its time 0 is where
+    the script's seed took effect ([`start_noise`]); `seeded_start=False`
+    (a plant in another process, which has its own noise): the end of the
+    settling."""
+    trim_alpha, t0_ms, wanted = prepare(conn, script, settle_s, seed_last=seeded_start)
+    held = []
+    if seeded_start:
+        t0_ms, held = start_noise(conn, wanted[SEED])
     timeline = Timeline(script.segments, (math.degrees(trim_alpha), 0.0, 0.0))
 
     rec = Record()
@@ -251,7 +306,7 @@ def fly(conn, script, settle_s=1.0):
     next_send = 0.0
     wall_deadline = time.time() + 60.0 + script.duration_s * 10
     while True:
-        m = conn.recv_match(blocking=True, timeout=0.5)
+        m = held.pop(0) if held else conn.recv_match(blocking=True, timeout=0.5)
         if time.time() > wall_deadline:
             raise RuntimeError("the maneuver did not finish in time")
         if m is None:
@@ -261,6 +316,8 @@ def fly(conn, script, settle_s=1.0):
         if tb is None or m.get_srcSystem() != 1:
             continue
         t = (tb - t0_ms) * 1e-3
+        if t < 0.0:
+            continue  # before the maneuver
         if kind == "BACKSTEP_CONTROLLER_STATE":
             rec.ctrl.append((t, m))
         elif kind == "ATTITUDE":

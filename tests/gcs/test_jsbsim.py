@@ -218,7 +218,8 @@ def _fly_f16(tmp_path_factory, airframe):
     autopilot = hc.start_autopilot(tmp, bridge.port, gcs_port, airframe)
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs_port}", source_system=255, source_component=190)
     try:
-        rec, trim_alpha, _, timeline = maneuver.fly(conn, script, settle_s=0.5)
+        # JSBSim draws its own noise: the flight starts when it settled
+        rec, trim_alpha, _, timeline = maneuver.fly(conn, script, settle_s=0.5, seeded_start=False)
     finally:
         conn.close()
         autopilot.kill()

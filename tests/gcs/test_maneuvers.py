@@ -32,25 +32,7 @@ def fly_verdicts(script_path, out_dir):
     return json.loads((out_dir / name / "summary.json").read_text())
 
 
-# noise-and-delay over MAVLink at 5×: in some runs the GCS-side flight reads
-# a noise-driven |u3| of 1.62 while holding β = 0 (fly: 0.95; bound 1.5),
-# the other criteria agreeing; seen since the disturbance estimate and the
-# sensor monitors joined the law. Not strict until the cause is found: a run
-# that agrees passes.
-NOT_YET_REPRODUCIBLE = {
-    "noise-and-delay": "GCS |u3| while holding β = 0 differs from fly's in some runs",
-}
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(strict=False, reason=NOT_YET_REPRODUCIBLE[n]))
-        if n in NOT_YET_REPRODUCIBLE
-        else n
-        for n in REALISTIC
-    ],
-)
+@pytest.mark.parametrize("name", REALISTIC)
 def test_maneuver_over_mavlink_matches_backstep_fly(name, tmp_path, dialect):
     script = maneuver.Script(MANEUVERS / f"{name}.toml")
     assert script.airframe == "gam"
