@@ -272,7 +272,7 @@ pub const SIM_OPTIONS: &[SimOptionSpec] = &[
         0.0,
         F32_EXACT_INT,
         "",
-        "Seed of the sensor-noise RNG (same seed, same noise)",
+        "Seed of the sensor-noise and turbulence RNG (same seed, same noise; a new seed restarts both)",
     ),
     opt(
         "SIM_PHYS_HZ",
