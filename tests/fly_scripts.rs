@@ -73,82 +73,19 @@ fn failsafe() {
     flies_as_expected("failsafe.toml");
 }
 
-/// The speed bleeds to 69 m/s at α 20° in a 90°/s roll: after the roll
-/// |β| settles (the script's criteria), and no surface command sits at its
-/// limit for more than 0.5 s at a time once p_s is back within 5°/s of zero
-/// (from run.csv, against the airframe's limits).
+/// The speed bleeds to 68 m/s at α 20° in a 90°/s roll: after the roll
+/// |β| settles and no surface command stays at its limit for more than
+/// 0.5 s (the script's criteria; the limit one is checked to be there).
 #[test]
 fn speed_bleed_ends_without_a_limit_cycle() {
-    const AT_LIMIT_MAX_S: f64 = 0.5;
-    const ROLL_ENDED_DPS: f64 = 5.0;
-    let dir = tempfile::tempdir().expect("tempdir");
-    let outputs = Outputs {
-        csv: true,
-        plots: false,
-        tlog: false,
-        summary: false,
-    };
-    let (outcome, setup, _) = fly_file(
-        &script("speed-bleed.toml"),
-        Some(dir.path()),
-        outputs,
-        &mut |_| {},
-    )
-    .expect("flies");
-    assert!(
-        outcome.as_expected(),
-        "{}",
-        backstep::fly::report::table(&outcome)
-    );
-    assert_eq!(outcome.expect, Expect::Pass);
-    let a = &setup.airframe.actuators;
-    let limits = [
-        (
-            "elevator_cmd_rad",
-            a.elevator.min_rad(),
-            a.elevator.max_rad(),
-        ),
-        ("aileron_cmd_rad", a.aileron.min_rad(), a.aileron.max_rad()),
-        ("rudder_cmd_rad", a.rudder.min_rad(), a.rudder.max_rad()),
-    ];
-    let csv = std::fs::read_to_string(dir.path().join("run.csv")).expect("run.csv");
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let col = |n: &str| header.iter().position(|h| *h == n).expect(n);
-    let (t_col, ps_col, ps_cmd_col) = (col("t_s"), col("ps_radps"), col("ps_cmd_radps"));
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().expect("a number")).collect())
-        .collect();
-    // the roll has ended: p_s commanded zero after having been commanded,
-    // and p_s within 5°/s of it
-    let rolled = rows
+    let o = flies_as_expected("speed-bleed.toml");
+    assert_eq!(o.expect, Expect::Pass);
+    let at_limit = o
+        .results
         .iter()
-        .position(|r| r[ps_cmd_col] > 1.0)
-        .expect("the script rolls");
-    let ended = rows[rolled..]
-        .iter()
-        .position(|r| r[ps_cmd_col] == 0.0 && r[ps_col].to_degrees().abs() < ROLL_ENDED_DPS)
-        .map(|i| i + rolled)
-        .expect("the roll ends");
-    for (name, min, max) in limits {
-        let c = col(name);
-        let mut since: Option<f64> = None;
-        let mut longest = 0.0_f64;
-        for r in &rows[ended..] {
-            let at_limit = r[c] <= min + 1e-9 || r[c] >= max - 1e-9;
-            if at_limit {
-                let s = *since.get_or_insert(r[t_col]);
-                longest = longest.max(r[t_col] - s);
-            } else {
-                since = None;
-            }
-        }
-        assert!(
-            longest <= AT_LIMIT_MAX_S,
-            "{name} at its limit for {longest} s after the roll ended at {} s",
-            rows[ended][t_col]
-        );
-    }
+        .find(|r| r.kind == backstep::fly::script::CriterionKind::SurfaceAtLimit)
+        .expect("the script bounds the time a surface stays at a limit");
+    assert!(at_limit.max <= 0.5, "{at_limit:?}");
 }
 
 /// The controller's model wrong, the plant gam: each script's criteria (no

@@ -92,6 +92,30 @@ fn estimate_signals(q: Quantity) -> (Signal, Signal) {
     }
 }
 
+/// The surface-command signals a surface_at_limit quantity names, with
+/// their place in [`SurfaceLimits`].
+fn surface_signals(q: Quantity) -> &'static [(Signal, usize)] {
+    const ALL: [(Signal, usize); 3] = [
+        (Signal::Elevator, 0),
+        (Signal::Aileron, 1),
+        (Signal::Rudder, 2),
+    ];
+    match q {
+        Quantity::Elevator => &ALL[0..1],
+        Quantity::Aileron => &ALL[1..2],
+        Quantity::Rudder => &ALL[2..3],
+        _ => &ALL,
+    }
+}
+
+fn surface_name(s: Signal) -> &'static str {
+    match s {
+        Signal::Elevator => "elevator",
+        Signal::Aileron => "aileron",
+        _ => "rudder",
+    }
+}
+
 /// The signals [`evaluate`] reads for `spec` (a test holds the two in
 /// step: evaluating on these columns alone gives the same result).
 pub fn columns_of(spec: &CriterionSpec) -> Columns {
@@ -127,6 +151,9 @@ pub fn columns_of(spec: &CriterionSpec) -> Columns {
         }
         CriterionKind::MaxU => c.with(u_signal(spec.quantity)),
         CriterionKind::FailsafeDelay => c.with(Signal::Mode),
+        CriterionKind::SurfaceAtLimit => surface_signals(spec.quantity)
+            .iter()
+            .fold(c, |c, (s, _)| c.with(*s)),
         CriterionKind::EstimationError => {
             let (x, xh) = estimate_signals(spec.quantity);
             c.with(x).with(xh)
@@ -161,6 +188,57 @@ pub struct TrimValues {
     pub airspeed_mps: f64,
 }
 
+/// The limits (min, max) of the elevator, aileron and rudder commands
+/// (rad), from the airframe: what surface_at_limit calls a limit.
+pub type SurfaceLimits = [(f64, f64); 3];
+
+/// A command this close (rad) to a limit is at it: the controller clamps
+/// to the limit exactly, so this only absorbs the limits' own rounding.
+pub const AT_LIMIT_TOL_RAD: f64 = 1e-9;
+
+/// What a flight is judged against besides its trace: the trim point and
+/// the surfaces' limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightConstants {
+    pub trim: TrimValues,
+    pub surface_limits_rad: SurfaceLimits,
+}
+
+impl FlightConstants {
+    /// The trim point and the limits of `airframe`'s surfaces.
+    pub fn new(trim: TrimValues, airframe: &backstep_airframe::Airframe) -> Self {
+        let a = &airframe.actuators;
+        let lim = |s: &backstep_airframe::ActuatorSpec| (s.min_rad(), s.max_rad());
+        FlightConstants {
+            trim,
+            surface_limits_rad: [lim(&a.elevator), lim(&a.aileron), lim(&a.rudder)],
+        }
+    }
+}
+
+/// The longest unbroken run of samples in `w` at which `at_limit` holds:
+/// (last − first sample time of the run, its first sample time); (0, None)
+/// when no sample is at a limit.
+fn longest_run(
+    t: &[f64],
+    w: std::ops::Range<usize>,
+    at_limit: impl Fn(usize) -> bool,
+) -> (f64, Option<f64>) {
+    let mut best = (0.0, None);
+    let mut since = None;
+    for i in w {
+        if at_limit(i) {
+            let s = *since.get_or_insert(t[i]);
+            if best.1.is_none() || t[i] - s > best.0 {
+                best = (t[i] - s, Some(s));
+            }
+        } else {
+            since = None;
+        }
+    }
+    best
+}
+
 /// One criterion's verdict.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CriterionResult {
@@ -188,7 +266,8 @@ pub fn unit_of(kind: CriterionKind, q: Quantity) -> (&'static str, f64) {
         CriterionKind::RiseTime
         | CriterionKind::RollTimeConstant
         | CriterionKind::FailsafeDelay
-        | CriterionKind::DetectionDelay => ("s", 1.0),
+        | CriterionKind::DetectionDelay
+        | CriterionKind::SurfaceAtLimit => ("s", 1.0),
         CriterionKind::MaxU => ("rad/s²", 1.0),
         _ => match q {
             Quantity::Ps | Quantity::QS | Quantity::RS => ("deg/s", RAD2DEG),
@@ -273,7 +352,8 @@ pub fn overshoot_fraction(y: &[f64], y_final: f64, delta: f64, w: std::ops::Rang
 }
 
 /// Evaluate one criterion on a trace.
-pub fn evaluate(spec: &CriterionSpec, tr: &Trace, trim: &TrimValues) -> CriterionResult {
+pub fn evaluate(spec: &CriterionSpec, tr: &Trace, flight: &FlightConstants) -> CriterionResult {
+    let trim = &flight.trim;
     let (unit, scale) = unit_of(spec.kind, spec.quantity);
     let t = tr.get(Signal::Time);
     let w = window(t, spec.from_s, spec.to_s);
@@ -378,6 +458,27 @@ pub fn evaluate(spec: &CriterionSpec, tr: &Trace, trim: &TrimValues) -> Criterio
                 let (x, xh) = estimate_signals(spec.quantity);
                 max_abs_diff(t, tr.get(x), tr.get(xh), w)
             }
+            CriterionKind::SurfaceAtLimit => {
+                let mut worst: (f64, Option<f64>, Signal) = (0.0, None, Signal::Elevator);
+                for &(s, k) in surface_signals(spec.quantity) {
+                    let (min, max) = flight.surface_limits_rad[k];
+                    let x = tr.get(s);
+                    // a NaN command is at no limit; the divergence check
+                    // reports it
+                    let (d, at) = longest_run(t, w.clone(), |i| {
+                        x[i] <= min + AT_LIMIT_TOL_RAD || x[i] >= max - AT_LIMIT_TOL_RAD
+                    });
+                    if at.is_some() && (worst.1.is_none() || d > worst.0) {
+                        worst = (d, at, s);
+                    }
+                }
+                let (d, at, s) = worst;
+                note = Some(match at {
+                    Some(a) => format!("{} from {a:.3} s", surface_name(s)),
+                    None => "no surface at a limit in the window".into(),
+                });
+                (d, at)
+            }
             CriterionKind::DetectionDelay => {
                 let bit = 1u32 << sensor_of(spec.quantity).index();
                 let failed = tr.get(Signal::Failed);
@@ -427,6 +528,15 @@ mod tests {
     use super::*;
 
     const DT: f64 = 1e-3;
+    /// The surfaces' limits of the test flights (rad).
+    const LIMITS: SurfaceLimits = [(-0.5, 0.5), (-0.4, 0.3), (-0.5, 0.5)];
+
+    fn flight() -> FlightConstants {
+        FlightConstants {
+            trim: TrimValues::default(),
+            surface_limits_rad: LIMITS,
+        }
+    }
 
     fn spec(kind: CriterionKind, q: Quantity, from_s: f64, max: f64) -> CriterionSpec {
         CriterionSpec {
@@ -467,7 +577,7 @@ mod tests {
     #[test]
     fn each_criterion_reads_only_the_columns_it_names() {
         let tr = step_trace(1.0, 3.0, |t| 1.0 - (-t / 0.3).exp());
-        let trim = TrimValues::default();
+        let trim = flight();
         let kinds = [
             CriterionKind::TrackingError,
             CriterionKind::Overshoot,
@@ -477,6 +587,7 @@ mod tests {
             CriterionKind::MaxU,
             CriterionKind::EstimationError,
             CriterionKind::FailsafeDelay,
+            CriterionKind::SurfaceAtLimit,
         ];
         let quantities = [
             Quantity::Alpha,
@@ -491,6 +602,8 @@ mod tests {
             Quantity::Q,
             Quantity::R,
             Quantity::Mode,
+            Quantity::Surfaces,
+            Quantity::Rudder,
         ];
         for kind in kinds {
             for q in quantities {
@@ -521,7 +634,7 @@ mod tests {
     fn first_order_response_gives_its_time_constant_and_rise_time() {
         let tau = 0.4;
         let tr = step_trace(1.0, 5.0, |t| 1.0 - (-t / tau).exp());
-        let trim = TrimValues::default();
+        let trim = flight();
         let tc = evaluate(
             &spec(CriterionKind::RollTimeConstant, Quantity::Ps, 1.0, 1.0),
             &tr,
@@ -560,7 +673,7 @@ mod tests {
         let os = evaluate(
             &spec(CriterionKind::Overshoot, Quantity::Alpha, 0.5, 20.0),
             &tr,
-            &TrimValues::default(),
+            &flight(),
         );
         let expected = 100.0 * (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp();
         assert!(
@@ -572,7 +685,7 @@ mod tests {
         let tight = evaluate(
             &spec(CriterionKind::Overshoot, Quantity::Alpha, 0.5, 10.0),
             &tr,
-            &TrimValues::default(),
+            &flight(),
         );
         assert!(!tight.pass);
     }
@@ -583,7 +696,7 @@ mod tests {
         let r = evaluate(
             &spec(CriterionKind::RiseTime, Quantity::Alpha, 1.0, 10.0),
             &tr,
-            &TrimValues::default(),
+            &flight(),
         );
         assert!(!r.pass);
         assert!(r.measured.is_infinite());
@@ -596,7 +709,7 @@ mod tests {
         let r = evaluate(
             &spec(CriterionKind::Overshoot, Quantity::Alpha, 2.0, 10.0),
             &tr,
-            &TrimValues::default(),
+            &flight(),
         );
         assert!(!r.pass);
         assert!(r.note.unwrap_or_default().contains("no change"));
@@ -614,7 +727,7 @@ mod tests {
         let r = evaluate(
             &spec(CriterionKind::TrackingError, Quantity::Alpha, 0.0, 1.0),
             &tr,
-            &TrimValues::default(),
+            &flight(),
         );
         assert!((r.measured - 0.01 * RAD2DEG).abs() < 1e-9, "{r:?}");
         assert!(r
@@ -629,9 +742,12 @@ mod tests {
         for a in tr.get_mut(Signal::Alpha).iter_mut() {
             *a = 0.05;
         }
-        let trim = TrimValues {
-            alpha_rad: 0.04,
-            ..TrimValues::default()
+        let trim = FlightConstants {
+            trim: TrimValues {
+                alpha_rad: 0.04,
+                ..TrimValues::default()
+            },
+            ..flight()
         };
         let mut s = spec(CriterionKind::MaxAbs, Quantity::Alpha, 0.0, 1.0);
         s.about = About::Trim;
@@ -645,7 +761,7 @@ mod tests {
         let r = evaluate(
             &spec(CriterionKind::FailsafeDelay, Quantity::Mode, 1.0, 0.6),
             &tr,
-            &TrimValues::default(),
+            &flight(),
         );
         assert!((r.measured - 0.5).abs() < 1e-9, "{r:?}");
         assert!(r.pass);
@@ -658,9 +774,97 @@ mod tests {
         let r = evaluate(
             &spec(CriterionKind::MaxU, Quantity::Q, 0.0, 1e9),
             &tr,
-            &TrimValues::default(),
+            &flight(),
         );
         assert!(!r.pass);
         assert_eq!(r.at_s, Some(0.5));
+    }
+
+    /// A trace of `n` samples DT apart whose surface commands are `surf(t)`.
+    fn surface_trace(t_end: f64, surf: impl Fn(f64) -> [f64; 3]) -> Trace {
+        let n = (t_end / DT).round() as usize + 1;
+        let mut tr = Trace::with_capacity(n);
+        for k in 0..n {
+            let t = k as f64 * DT;
+            let [e, a, r] = surf(t);
+            let row = Signal::ALL.map(|s| match s {
+                Signal::Time => t,
+                Signal::Elevator => e,
+                Signal::Aileron => a,
+                Signal::Rudder => r,
+                _ => 0.0,
+            });
+            tr.push(&row);
+        }
+        tr
+    }
+
+    fn at_limit(q: Quantity, from_s: f64, max: f64, tr: &Trace) -> CriterionResult {
+        evaluate(
+            &spec(CriterionKind::SurfaceAtLimit, q, from_s, max),
+            tr,
+            &flight(),
+        )
+    }
+
+    /// The rudder sits at +0.5 rad from 1.0 to 1.2 s and again from 2.0 to
+    /// 2.6 s, the elevator at −0.5 rad from 3.0 to 3.1 s: the longest run
+    /// is the rudder's second, 0.6 s, and its start is reported.
+    #[test]
+    fn the_longest_run_at_a_limit_is_measured_from_its_first_to_its_last_sample() {
+        let tr = surface_trace(4.0, |t| {
+            let r = if (1.0..=1.2).contains(&t) || (2.0..=2.6 + 1e-9).contains(&t) {
+                0.5
+            } else {
+                0.1
+            };
+            let e = if (3.0..=3.1).contains(&t) { -0.5 } else { 0.0 };
+            [e, 0.0, r]
+        });
+        let r = at_limit(Quantity::Surfaces, 0.0, 0.5, &tr);
+        assert!((r.measured - 0.6).abs() < 1.5 * DT, "{r:?}");
+        assert!(!r.pass);
+        assert!((r.at_s.expect("a run") - 2.0).abs() < 1.5 * DT, "{r:?}");
+        assert!(r.note.unwrap_or_default().contains("rudder"));
+        let e = at_limit(Quantity::Elevator, 0.0, 0.5, &tr);
+        assert!((e.measured - 0.1).abs() < 1.5 * DT, "{e:?}");
+        assert!(e.pass);
+        // a run that began before the window counts from the window's start
+        let late = at_limit(Quantity::Rudder, 2.5, 0.5, &tr);
+        assert!((late.measured - 0.1).abs() < 1.5 * DT, "{late:?}");
+    }
+
+    /// Banging from one limit to the other is one run at the limits; a
+    /// command short of a limit, as on the aileron's asymmetric range
+    /// (−0.4..0.3 rad), is at none.
+    #[test]
+    fn switching_between_the_limits_is_staying_at_them() {
+        let tr = surface_trace(2.0, |t| {
+            let bang = if (t / 0.05).floor() as i64 % 2 == 0 {
+                0.5
+            } else {
+                -0.5
+            };
+            [0.0, if t < 1.0 { 0.35 } else { 0.29 }, bang]
+        });
+        let r = at_limit(Quantity::Rudder, 0.0, 1.0, &tr);
+        assert!((r.measured - 2.0).abs() < 1.5 * DT, "{r:?}");
+        assert!(!r.pass);
+        // 0.35 rad lies beyond the aileron's +0.3 limit: at it for 1 s;
+        // 0.29 rad is inside
+        let a = at_limit(Quantity::Aileron, 0.0, 1.0, &tr);
+        assert!((a.measured - (1.0 - DT)).abs() < 1.5 * DT, "{a:?}");
+        assert!(a.pass);
+    }
+
+    /// No surface at a limit: 0 s, and the note says so.
+    #[test]
+    fn no_surface_at_a_limit_measures_zero() {
+        let tr = surface_trace(1.0, |_| [0.1, -0.1, 0.2]);
+        let r = at_limit(Quantity::Surfaces, 0.0, 0.0, &tr);
+        assert_eq!(r.measured, 0.0);
+        assert!(r.pass);
+        assert_eq!(r.at_s, None);
+        assert!(r.note.unwrap_or_default().contains("no surface"));
     }
 }

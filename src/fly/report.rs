@@ -4,7 +4,7 @@
 
 use serde_json::{json, Value};
 
-use super::metrics::{evaluate, CriterionResult};
+use super::metrics::{evaluate, CriterionResult, FlightConstants};
 use super::runner::{Flight, Setup};
 use super::script::Expect;
 
@@ -26,12 +26,12 @@ pub struct Outcome {
 impl Outcome {
     pub fn judge(setup: &Setup, flight: &Flight) -> Outcome {
         let trace = &flight.trace;
-        let trim = flight.trim_values();
+        let constants = FlightConstants::new(flight.trim_values(), &setup.airframe);
         let results = setup
             .script
             .criteria
             .iter()
-            .map(|c| evaluate(c, trace, &trim))
+            .map(|c| evaluate(c, trace, &constants))
             .collect();
         Outcome {
             name: setup.script.name.clone(),

@@ -485,6 +485,7 @@ fn trace_row(
     }
     let [ps, qs, rs] = c.omega_stab_radps;
     let [u1, u2, u3] = c.u_stab_radps2;
+    let [elevator, aileron, rudder] = c.surfaces_rad;
     let mut set = |sig: Signal, v: f64| row[sig.index()] = v;
     set(Signal::Time, s.time_s);
     set(Signal::CmdAlpha, out.setpoint.alpha_rad);
@@ -501,6 +502,9 @@ fn trace_row(
     set(Signal::U1, u1);
     set(Signal::U2, u2);
     set(Signal::U3, u3);
+    set(Signal::Elevator, elevator);
+    set(Signal::Aileron, aileron);
+    set(Signal::Rudder, rudder);
     set(Signal::Mode, f64::from(custom_mode(out.mode, out.law)));
     set(Signal::Law, f64::from(out.law.code()));
     set(Signal::Failed, f64::from(out.failed));

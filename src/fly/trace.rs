@@ -48,6 +48,10 @@ pub enum Signal {
     /// the sensors the monitors have failed: bit `Sensor::index` set for
     /// each (docs/faults.md)
     Failed,
+    /// the surface commands: deflections within the limits (rad)
+    Elevator,
+    Aileron,
+    Rudder,
 }
 
 /// How many signals there are.
@@ -55,7 +59,7 @@ pub const SIGNALS: usize = Signal::ALL.len();
 
 impl Signal {
     /// The one list of signals, in the order of a [`Trace`]'s columns.
-    pub const ALL: [Signal; 29] = [
+    pub const ALL: [Signal; 32] = [
         Signal::Time,
         Signal::CmdAlpha,
         Signal::CmdBeta,
@@ -85,6 +89,9 @@ impl Signal {
         Signal::ResBeta,
         Signal::ResGyro,
         Signal::Failed,
+        Signal::Elevator,
+        Signal::Aileron,
+        Signal::Rudder,
     ];
 
     /// Its position in [`Signal::ALL`].

@@ -26,6 +26,12 @@ FAILSAFE_MODE = 2
 AERO_MODE = 1
 ONE_TIME_CONSTANT = 1.0 - math.exp(-1.0)
 WAIT_S = 10.0
+# The built-in airframes' files (airframe/airframes/NAME.toml).
+AIRFRAMES = pathlib.Path(__file__).resolve().parents[2] / "airframe" / "airframes"
+SURFACES = ("elevator", "aileron", "rudder")
+# A normalised surface command this close to a limit is at it (the telemetry
+# carries float32: 1e-6 is well above its rounding of a limit near ±1).
+AT_LIMIT_TOL = 1e-6
 
 
 class Script:
@@ -45,6 +51,21 @@ class Script:
         self.rate_hz = float(stream.get("rate_hz", DEFAULT_SETPOINT_RATE_HZ))
         self.segments = r.get("segment", [])
         self.criteria = r.get("criterion", [])
+
+    def surface_limits(self):
+        """surface -> (min, max) of its normalised command, from the
+        airframe file: deflection = normalised × max(|min_deg|, |max_deg|),
+        within min_deg..max_deg."""
+        builtin = AIRFRAMES / f"{self.airframe}.toml"
+        path = builtin if builtin.exists() else self.path.parent / self.airframe
+        with open(path, "rb") as f:
+            actuators = tomllib.load(f)["actuators"]
+        limits = {}
+        for s in SURFACES:
+            lo, hi = float(actuators[s]["min_deg"]), float(actuators[s]["max_deg"])
+            full_scale = max(abs(lo), abs(hi))
+            limits[s] = (lo / full_scale, hi / full_scale)
+        return limits
 
     def parameters(self):
         """NAME -> value the script asks for: its .parm file, its inline
@@ -282,7 +303,7 @@ def fly(conn, script, settle_s=1.0):
 class Trace:
     """Column arrays from the telemetry (SI), criteria's view of a flight."""
 
-    def __init__(self, rec, timeline, trim_alpha):
+    def __init__(self, rec, timeline, trim_alpha, surface_limits=None):
         c = rec.ctrl
         self.t = [t for t, _ in c]
         self.alpha = [m.alpha for _, m in c]
@@ -294,6 +315,9 @@ class Trace:
         self.beta_hat = [m.beta_hat for _, m in c]
         self.u = [[m.u1 for _, m in c], [m.u2 for _, m in c], [m.u3 for _, m in c]]
         self.mode = [m.mode for _, m in c]
+        # the surface commands (normalised) and their limits
+        self.surfaces = {s: [getattr(m, s) for _, m in c] for s in SURFACES}
+        self.surface_limits = surface_limits
         # the setpoint the law was given: the timeline, or the failsafe's hold
         cmd = []
         for (t, m) in c:
@@ -378,6 +402,20 @@ def evaluate(c, tr):
     elif kind == "max_u":
         x = tr.u[{"p": 0, "q": 1, "r": 2}[sig]]
         v = max(abs(x[i]) for i in w)
+    elif kind == "surface_at_limit":
+        if tr.surface_limits is None:
+            raise ValueError("surface_at_limit needs the trace's surface limits")
+        v = 0.0
+        for s in (SURFACES if sig == "surfaces" else (sig,)):
+            lo, hi = tr.surface_limits[s]
+            x = tr.surfaces[s]
+            since = None
+            for i in w:
+                if x[i] <= lo + AT_LIMIT_TOL or x[i] >= hi - AT_LIMIT_TOL:
+                    since = tr.t[i] if since is None else since
+                    v = max(v, tr.t[i] - since)
+                else:
+                    since = None
     elif kind == "estimation_error":
         x, xh = {"alpha": (tr.alpha, tr.alpha_hat), "beta": (tr.beta, tr.beta_hat)}[sig]
         v = max(abs(x[i] - xh[i]) for i in w) * deg

@@ -17,7 +17,7 @@ import maneuver
 MANEUVERS = conftest.ROOT / "tests" / "maneuvers"
 # Scripts on the realistic plant; the ideal-airframe paper scripts run at
 # 10 kHz, which a sitl paced for a ground station does not aim at.
-REALISTIC = ["alpha-steps", "roll-doublet", "high-alpha", "noise-and-delay", "failsafe"]
+REALISTIC = ["alpha-steps", "roll-doublet", "high-alpha", "noise-and-delay", "failsafe", "speed-bleed"]
 SPEEDUP = os.environ.get("BACKSTEP_GCS_SPEEDUP", "5")
 
 
@@ -72,7 +72,14 @@ def test_maneuver_over_mavlink_matches_backstep_fly(name, tmp_path, dialect):
         sitl.proc.wait(timeout=10)
     assert len(rec.ctrl) > script.duration_s * 100, f"only {len(rec.ctrl)} controller-state messages"
 
-    trace = maneuver.Trace(rec, timeline, trim_alpha)
+    # a script that keeps its setpoint stream going never sees FAILSAFE; when
+    # it does, this ground station fell behind (a loaded machine), and the
+    # verdicts below would compare a failsafe recovery with fly's flight
+    if script.stop_s is None:
+        lapsed = [t for t, m in rec.ctrl if m.mode == maneuver.FAILSAFE_MODE]
+        assert not lapsed, (f"FAILSAFE at {lapsed[0]:.2f} s: the ground station's setpoint stream "
+                            f"lapsed (it fell behind the vehicle at --speedup {SPEEDUP})")
+    trace = maneuver.Trace(rec, timeline, trim_alpha, script.surface_limits())
     report = []
     mismatches = []
     for c, fly_c in zip(script.criteria, summary["criteria"]):

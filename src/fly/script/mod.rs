@@ -201,6 +201,10 @@ pub enum CriterionKind {
     /// value the sensor measures has moved that much since `from_s`)
     /// until the monitors fail the sensor, s.
     DetectionDelay,
+    /// The longest time a surface command stays at one of its limits
+    /// without a break (switching between the two limits counts as staying
+    /// there), s.
+    SurfaceAtLimit,
 }
 
 impl CriterionKind {
@@ -215,6 +219,7 @@ impl CriterionKind {
             CriterionKind::EstimationError => "estimation_error",
             CriterionKind::FailsafeDelay => "failsafe_delay",
             CriterionKind::DetectionDelay => "detection_delay",
+            CriterionKind::SurfaceAtLimit => "surface_at_limit",
         }
     }
 }
@@ -248,6 +253,11 @@ pub enum Quantity {
     AlphaVane,
     BetaVane,
     Gyro,
+    /// the surface commands (surface_at_limit): all three, or one
+    Surfaces,
+    Elevator,
+    Aileron,
+    Rudder,
 }
 
 impl Quantity {
@@ -270,6 +280,10 @@ impl Quantity {
             Quantity::AlphaVane => "alpha_vane",
             Quantity::BetaVane => "beta_vane",
             Quantity::Gyro => "gyro",
+            Quantity::Surfaces => "surfaces",
+            Quantity::Elevator => "elevator",
+            Quantity::Aileron => "aileron",
+            Quantity::Rudder => "rudder",
         }
     }
 }
@@ -459,6 +473,26 @@ max = 0.5
     fn a_criterion_on_the_wrong_signal_is_refused() {
         let e = err(&GOOD.replace("kind = \"tracking_error\"", "kind = \"roll_time_constant\""));
         assert_eq!(e.field, "criterion[0].signal", "{e}");
+    }
+
+    #[test]
+    fn a_surface_at_limit_criterion_names_surfaces() {
+        let text = GOOD.replace("kind = \"tracking_error\"", "kind = \"surface_at_limit\"");
+        let e = err(&text);
+        assert_eq!(e.field, "criterion[0].signal", "{e}");
+        assert!(
+            e.message.contains("surfaces, elevator, aileron, rudder"),
+            "{e}"
+        );
+        for q in ["surfaces", "rudder"] {
+            let s = parse(
+                &text.replace("signal = \"alpha\"", &format!("signal = \"{q}\"")),
+                "good.toml",
+            )
+            .expect("parses");
+            assert_eq!(s.criteria[0].kind, CriterionKind::SurfaceAtLimit);
+            assert_eq!(s.criteria[0].quantity.name(), q);
+        }
     }
 
     #[test]

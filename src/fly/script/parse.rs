@@ -315,6 +315,7 @@ fn build_criterion(
         K::EstimationError => &[Q::Alpha, Q::Beta, Q::QS, Q::RS],
         K::FailsafeDelay => &[Q::Mode],
         K::DetectionDelay => &[Q::AlphaVane, Q::BetaVane, Q::Gyro],
+        K::SurfaceAtLimit => &[Q::Surfaces, Q::Elevator, Q::Aileron, Q::Rudder],
     };
     if !ok_signals.contains(&r.signal) {
         let names: Vec<&str> = ok_signals.iter().map(|q| q.name()).collect();
