@@ -8,7 +8,7 @@
 //!
 //! A missing answer or frame is a [`LinkError::Timeout`], never a hang.
 
-use std::io::Write;
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::time::{Duration, Instant};
 
@@ -198,10 +198,104 @@ impl ReadTimeout {
     }
 }
 
+/// How long a read of the plant link polls the socket before it blocks.
+///
+/// Each end of the lockstep exchange waits for the other's answer, which
+/// comes within some tens of microseconds (one plant frame or one control
+/// step). A blocking read costs a sleep and a wake-up on each side of every
+/// frame, and waking a process on the other core is most of a frame's round
+/// trip on a two-core machine. A read that finds nothing therefore polls
+/// with non-blocking reads for up to this long before it blocks (with the
+/// read's timeout); [`SpinReader`] says when it does not.
+const LINK_SPIN: Duration = Duration::from_micros(50);
+
+/// After a poll that ran its whole [`LINK_SPIN`] without data, this many
+/// reads block at once before one polls again.
+const LINK_SPIN_BACKOFF: u32 = 64;
+
+/// The reading end of the plant link: a read that finds nothing polls for up
+/// to [`LINK_SPIN`], then blocks.
+///
+/// Polling pays only while the other end runs on another core and answers
+/// within the poll. When it does not — a paced plant sleeping until its next
+/// frame is due, a link gone quiet, or a busy machine where both ends share
+/// one core and the poll would only keep the other end from running — the
+/// poll runs out, and the next [`LINK_SPIN_BACKOFF`] reads block at once.
+/// What it costs is CPU while waiting: at most [`LINK_SPIN`] per frame and
+/// side while the polls succeed, one [`LINK_SPIN`] in every
+/// [`LINK_SPIN_BACKOFF`] + 1 reads while they do not (at 400 Hz in real time,
+/// 0.03 % of a core). Where there is no non-blocking receive (not unix),
+/// every read blocks.
+#[derive(Debug)]
+struct SpinReader {
+    stream: TcpStream,
+    /// Reads left that block without polling.
+    blocking_left: u32,
+}
+
+impl SpinReader {
+    fn new(stream: TcpStream) -> Self {
+        Self {
+            stream,
+            blocking_left: 0,
+        }
+    }
+
+    /// Non-blocking reads until data (or an error) arrives, or until
+    /// [`LINK_SPIN`] has passed (`None`).
+    #[cfg(unix)]
+    fn poll(&self, buf: &mut [u8]) -> Option<std::io::Result<usize>> {
+        use std::os::fd::AsRawFd;
+        let fd = self.stream.as_raw_fd();
+        let mut started = None;
+        loop {
+            // SAFETY: recv writes at most buf.len() bytes into buf, which is
+            // valid and exclusively borrowed for the call
+            let n =
+                unsafe { libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), libc::MSG_DONTWAIT) };
+            match usize::try_from(n) {
+                Ok(n) => return Some(Ok(n)),
+                Err(_) => {
+                    let e = std::io::Error::last_os_error();
+                    if !matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted
+                    ) {
+                        return Some(Err(e));
+                    }
+                }
+            }
+            let t0 = *started.get_or_insert_with(Instant::now);
+            if t0.elapsed() >= LINK_SPIN {
+                return None;
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    #[cfg(not(unix))]
+    fn poll(&self, _buf: &mut [u8]) -> Option<std::io::Result<usize>> {
+        None
+    }
+}
+
+impl Read for SpinReader {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.blocking_left > 0 {
+            self.blocking_left -= 1;
+        } else if let Some(r) = self.poll(buf) {
+            return r;
+        } else {
+            self.blocking_left = LINK_SPIN_BACKOFF;
+        }
+        self.stream.read(buf)
+    }
+}
+
 /// Reads frames until `want` accepts one or `timeout` passes (a tenth
 /// more at most, see [`ReadTimeout`]).
 fn read_until<T>(
-    reader: &mut MavlinkReader<TcpStream>,
+    reader: &mut MavlinkReader<SpinReader>,
     read_timeout: &mut ReadTimeout,
     timeout: Duration,
     what: &str,
@@ -216,7 +310,7 @@ fn read_until<T>(
                 timeout.as_secs_f64()
             )));
         }
-        read_timeout.bound(reader.get_ref(), left, timeout)?;
+        read_timeout.bound(&reader.get_ref().stream, left, timeout)?;
         match dialect::read_one(reader) {
             Ok(Some(r)) => {
                 if let Some(v) = want(r.msg) {
@@ -236,7 +330,7 @@ fn read_until<T>(
 /// The autopilot's end of the TCP plant link.
 pub struct TcpPlantClient {
     writer: TcpStream,
-    reader: MavlinkReader<TcpStream>,
+    reader: MavlinkReader<SpinReader>,
     read_timeout: ReadTimeout,
     seq: u8,
     timeout: Duration,
@@ -267,7 +361,7 @@ impl TcpPlantClient {
             }
         };
         stream.set_nodelay(true)?;
-        let reader = MavlinkReader::new(stream.try_clone()?);
+        let reader = MavlinkReader::new(SpinReader::new(stream.try_clone()?));
         Ok(Self {
             writer: stream,
             reader,
@@ -361,7 +455,7 @@ pub fn serve_plant<P: PlantModel>(
     let stream = accept_with_timeout(listener, cfg.accept_timeout)?;
     stream.set_nodelay(true)?;
     let mut writer = stream.try_clone()?;
-    let mut reader = MavlinkReader::new(stream);
+    let mut reader = MavlinkReader::new(SpinReader::new(stream));
     let mut read_timeout = ReadTimeout::default();
     let mut seq = 0u8;
     let mut clock = FrameClock::new(cfg.frame_hz);
@@ -560,6 +654,43 @@ mod tests {
         // α grew at 0.5 rad/s for 0.49 s
         let last = hil::decode_sensors(&here[49]);
         assert!((last.alpha_rad - 0.245).abs() < 1e-5, "{}", last.alpha_rad);
+    }
+
+    /// Data already there is read by the poll; data that comes after the
+    /// poll has given up is read by the blocking read that follows, and the
+    /// reads after that block at once until the backoff has run out; the
+    /// other end closing is an end of file.
+    #[test]
+    fn the_spinning_read_polls_then_blocks_and_backs_off() {
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        let mut peer = TcpStream::connect(listener.local_addr().expect("addr")).expect("connect");
+        let (stream, _) = listener.accept().expect("accept");
+        stream
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .expect("timeout");
+        let mut r = SpinReader::new(stream);
+        let mut buf = [0u8; 16];
+
+        peer.write_all(b"now").expect("write");
+        // the bytes may take a moment to arrive: the poll or the read finds them
+        let n = r.read(&mut buf).expect("read");
+        assert_eq!(&buf[..n], b"now");
+
+        r.blocking_left = 0; // whichever found "now", the next read polls first
+        let late = std::thread::spawn(move || {
+            // well past LINK_SPIN
+            std::thread::sleep(Duration::from_millis(50));
+            peer.write_all(b"late").expect("write");
+            peer
+        });
+        let n = r.read(&mut buf).expect("read");
+        assert_eq!(&buf[..n], b"late");
+        assert_eq!(r.blocking_left, LINK_SPIN_BACKOFF, "the poll gave up");
+        let peer = late.join().expect("writer");
+
+        drop(peer);
+        assert_eq!(r.read(&mut buf).expect("end of file"), 0);
+        assert_eq!(r.blocking_left, LINK_SPIN_BACKOFF - 1, "read at once");
     }
 
     #[test]
