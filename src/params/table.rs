@@ -132,8 +132,6 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     real("INDI_KI", 20.0, 0.0, 1000.0, "1/s^3", "INDI outer-loop integral gain (alpha and beta)"),
     real("INDI_K_PS", 4.0, 0.0, 100.0, "1/s", "INDI roll-rate gain"),
     real("INDI_FILT_WN", 40.0, 1.0, 1000.0, "rad/s", "INDI gyro-derivative filter natural frequency (zeta 0.7)"),
-    real("INDI_ACT_TAU", 0.05, 0.0, 1.0, "s", "INDI actuator model time constant (synchronises the surface estimate)"),
-    real("INDI_ACT_RATE", 150.0, 0.0, 10000.0, "deg/s", "INDI actuator model rate limit (0 = none)"),
     real("INDI_DELAY", 0.02, 0.0, 0.15, "s", "INDI model of the computer delay before the actuators"),
     real("INDI_G", 1.0, 0.0, 2.0, "-", "INDI increment gain (1 = full inversion)"),
     real("INDI_AERO_SYNC", 1.0, 0.0, 1.0, "-", "INDI weight of the model's moment change over the filter lag (0 = textbook)"),

@@ -29,10 +29,11 @@
 //! ω̇̂_b is the derivative state of a second-order low-pass H(s) =
 //! ω_f² / (s² + 2 ζ_f ω_f s + ω_f²) (ζ_f = 0.7, ω_f = INDI_FILT_WN) run on
 //! the body gyros. δ̄0 is the surface position the measured acceleration
-//! belongs to: the law's own past commands through a first-order model of
-//! the actuators — a pure delay INDI_DELAY for the computer's, a rate limit
-//! INDI_ACT_RATE and a first-order lag INDI_ACT_TAU, in the plant's order
-//! (gam's surfaces move at most 150°/s; a model that moves faster, or
+//! belongs to: the law's own past commands delayed by INDI_DELAY (the
+//! computer's delay), then through the controller's actuator model
+//! ([`crate::actuator::ActuatorModel`], the airframe file's position limits,
+//! rate limits and first-order lags, in the plant's order: gam's surfaces
+//! move at most 150°/s, the rudder 100°/s; a model that moves faster, or
 //! lags before it limits, believes in deflections the aircraft never had,
 //! and the α steps limit-cycle) — and then the same H — the usual
 //! synchronisation, without which the increment loop integrates against a
@@ -43,9 +44,11 @@
 
 use nalgebra::Vector3;
 
+use crate::actuator::{ActuatorDynamics, ActuatorModel};
 use crate::allocation::{clamp_to_limits, solve3_structured, Inertia};
 use crate::frames;
 use crate::law::{required, ControlLaw, LawCommand, LawError, LawInput, ParamSource};
+use crate::model::SurfaceLimits;
 use crate::reference::{AlphaBetaPrefilters, PrefilterGains};
 use crate::{Measurements, Setpoint};
 
@@ -70,10 +73,6 @@ pub struct IndiGains {
     pub k_ps: f64,
     /// ω_f of the gyro-derivative filter (rad/s)
     pub filter_wn_radps: f64,
-    /// first-order actuator model for δ̄0 (s)
-    pub act_tau_s: f64,
-    /// its rate limit (rad/s; 0: none)
-    pub act_rate_radps: f64,
     /// the computer delay before the actuators (s; up to 63 samples)
     pub delay_s: f64,
     /// increment gain G (1: full inversion)
@@ -100,8 +99,6 @@ impl IndiGains {
             ki: v("INDI_KI")?,
             k_ps: v("INDI_K_PS")?,
             filter_wn_radps: v("INDI_FILT_WN")?,
-            act_tau_s: v("INDI_ACT_TAU")?,
-            act_rate_radps: v("INDI_ACT_RATE")?.to_radians(),
             delay_s: v("INDI_DELAY")?,
             gain: v("INDI_G")?,
             aero_sync: v("INDI_AERO_SYNC")?,
@@ -162,10 +159,11 @@ pub struct Indi {
     refs: AlphaBetaPrefilters,
     /// H on the body gyros: x_dot = ω̇̂_b
     gyro: Filter2,
-    /// the actuator model's states: the rate-limited command and δ as
-    /// the surfaces have it
-    rate_limited: Vector3<f64>,
-    actuator: Vector3<f64>,
+    /// δ as the surfaces have it, from the delayed commands
+    actuators: ActuatorModel,
+    /// the model's surface limits and actuator dynamics at the computed
+    /// step (no dynamics: the surfaces are where they are commanded)
+    pending_actuators: Option<([SurfaceLimits; 3], Option<[ActuatorDynamics; 3]>)>,
     /// H on the actuator model: x = δ̄0
     delta0: Filter2,
     /// H on the model's moment M̂0
@@ -198,8 +196,8 @@ impl Indi {
             gains: *gains,
             refs: AlphaBetaPrefilters::new(gains.prefilter, dt),
             gyro: Filter2::default(),
-            rate_limited: Vector3::zeros(),
-            actuator: Vector3::zeros(),
+            actuators: ActuatorModel::at_rest([0.0; 3]),
+            pending_actuators: None,
             delta0: Filter2::default(),
             moment: Filter2::default(),
             command: Vector3::zeros(),
@@ -225,8 +223,7 @@ impl Indi {
     /// than at the first command.
     pub fn reset_surfaces(&mut self, surfaces_rad: [f64; 3]) {
         let d = Vector3::from(surfaces_rad);
-        self.actuator = d;
-        self.rate_limited = d;
+        self.actuators = ActuatorModel::at_rest(surfaces_rad);
         self.delta0 = Filter2 {
             x: d,
             x_dot: Vector3::zeros(),
@@ -326,6 +323,7 @@ impl ControlLaw for Indi {
             None => self.command.into(),
         };
         self.pending = (wb, Vector3::from(cmd), d_int, moment0);
+        self.pending_actuators = Some((x.model.surfaces, x.model.actuators));
         signals.copy_from_slice(&[
             ra.r,
             ra.r_dot,
@@ -365,21 +363,13 @@ impl ControlLaw for Indi {
         self.head = (self.head + 1) % HISTORY;
         self.history[self.head] = cmd;
         let lag = ((g.delay_s * g.loop_hz).round().max(0.0) as usize).min(HISTORY - 1);
-        let delayed = self.history[(self.head + HISTORY - lag) % HISTORY];
-        let k = if g.act_tau_s > 0.0 {
-            1.0 - (-dt / g.act_tau_s).exp()
-        } else {
-            1.0
+        let delayed: [f64; 3] = self.history[(self.head + HISTORY - lag) % HISTORY].into();
+        self.actuators = match &self.pending_actuators {
+            Some((limits, Some(dynamics))) => self.actuators.next(&delayed, limits, dynamics, dt),
+            _ => ActuatorModel::at_rest(delayed),
         };
-        // as the plant's: rate limit, then the first-order lag
-        let mut d = delayed - self.rate_limited;
-        if g.act_rate_radps > 0.0 {
-            let max = g.act_rate_radps * dt;
-            d = d.map(|v| v.clamp(-max, max));
-        }
-        self.rate_limited += d;
-        self.actuator += (self.rate_limited - self.actuator) * k;
-        self.delta0 = self.delta0.step(&self.actuator, g.filter_wn_radps, dt);
+        let position = Vector3::from(self.actuators.position_rad());
+        self.delta0 = self.delta0.step(&position, g.filter_wn_radps, dt);
         self.refs.advance(sp.alpha_rad, sp.beta_rad);
     }
 }
@@ -396,8 +386,6 @@ mod tests {
             ki: 0.0,
             k_ps,
             filter_wn_radps: 40.0,
-            act_tau_s: 0.05,
-            act_rate_radps: 0.0,
             delay_s: 0.0,
             gain: 1.0,
             aero_sync: 1.0,
