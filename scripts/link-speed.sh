@@ -38,14 +38,14 @@ flight() {
   PLANT_PID=$!
   local port=
   for _ in $(seq 200); do
-    port=$(sed -n 's/^LISTENING plant=127\.0\.0\.1:\([0-9]*\).*/\1/p' "$dir/plant.out")
+    port=$(sed -n 's/^LISTENING plant=127\.0\.0\.1:\([0-9]*\).*/\1/p' "$dir/plant.out" 2>/dev/null)
     [ -n "$port" ] && break
     sleep 0.05
   done
   [ -n "$port" ] || { echo "link-speed.sh: $bin plant did not listen" >&2; exit 1; }
   timeout $((DURATION * 2 + 30)) "$bin" autopilot --plant "127.0.0.1:$port" \
     --params "$dir/none.parm" --tcp-port 0 --udp-out 127.0.0.1:9 >"$dir/autopilot.out" 2>&1
-  wait "$PLANT_PID"
+  wait "$PLANT_PID" || true
   PLANT_PID=
   sed -n 's/.*(\([0-9.]*\)x real time).*/\1/p' "$dir/plant.out" >"$OUT/x"
 }

@@ -202,35 +202,40 @@ impl ReadTimeout {
 ///
 /// Each end of the lockstep exchange waits for the other's answer, which
 /// comes within some tens of microseconds (one plant frame or one control
-/// step). A blocking read costs a sleep and a wake-up on each side of every
-/// frame, and waking a process on the other core is most of a frame's round
-/// trip on a two-core machine. A read that finds nothing therefore polls
-/// with non-blocking reads for up to this long before it blocks (with the
-/// read's timeout); [`SpinReader`] says when it does not.
+/// step, with the system calls around it). A blocking read costs a sleep and
+/// a wake-up on each side of every frame, and waking a process on the other
+/// core is most of a frame's round trip on a two-core machine. A read that
+/// finds nothing therefore polls with non-blocking reads for up to this long
+/// before it blocks (with the read's timeout); [`SpinReader`] says when it
+/// does not. 20 µs is too short for the answers of a 400 Hz exchange on the
+/// project's machine (most polls would run out), 50 µs catches nearly all.
 const LINK_SPIN: Duration = Duration::from_micros(50);
 
-/// After a poll that ran its whole [`LINK_SPIN`] without data, this many
-/// reads block at once before one polls again.
-const LINK_SPIN_BACKOFF: u32 = 64;
+/// The most reads that block at once after polls that ran out.
+const LINK_SPIN_BACKOFF_MAX: u32 = 64;
 
 /// The reading end of the plant link: a read that finds nothing polls for up
 /// to [`LINK_SPIN`], then blocks.
 ///
 /// Polling pays only while the other end runs on another core and answers
 /// within the poll. When it does not — a paced plant sleeping until its next
-/// frame is due, a link gone quiet, or a busy machine where both ends share
-/// one core and the poll would only keep the other end from running — the
-/// poll runs out, and the next [`LINK_SPIN_BACKOFF`] reads block at once.
-/// What it costs is CPU while waiting: at most [`LINK_SPIN`] per frame and
-/// side while the polls succeed, one [`LINK_SPIN`] in every
-/// [`LINK_SPIN_BACKOFF`] + 1 reads while they do not (at 400 Hz in real time,
-/// 0.03 % of a core). Where there is no non-blocking receive (not unix),
-/// every read blocks.
+/// frame is due, a link gone quiet, a busy machine where both ends share one
+/// core and the poll would only keep the other end from running — the poll
+/// runs out, and the next reads block at once: 1 after one poll that ran
+/// out, 2 after two in a row, doubling up to [`LINK_SPIN_BACKOFF_MAX`]; a
+/// poll that finds its data starts the count again. One late answer thus
+/// costs one blocking read, a link that is never quick one poll in every
+/// [`LINK_SPIN_BACKOFF_MAX`] + 1 reads. What it costs is CPU while waiting:
+/// at most [`LINK_SPIN`] per frame and side while the polls succeed, about
+/// 0.03 % of a core at 400 Hz in real time when they do not. Where there is
+/// no non-blocking receive (not unix), every read blocks.
 #[derive(Debug)]
 struct SpinReader {
     stream: TcpStream,
     /// Reads left that block without polling.
     blocking_left: u32,
+    /// Polls in a row that ran out (the next back-off is 2^(n−1) reads).
+    polls_run_out: u32,
 }
 
 impl SpinReader {
@@ -238,6 +243,7 @@ impl SpinReader {
         Self {
             stream,
             blocking_left: 0,
+            polls_run_out: 0,
         }
     }
 
@@ -284,9 +290,12 @@ impl Read for SpinReader {
         if self.blocking_left > 0 {
             self.blocking_left -= 1;
         } else if let Some(r) = self.poll(buf) {
+            self.polls_run_out = 0;
             return r;
         } else {
-            self.blocking_left = LINK_SPIN_BACKOFF;
+            // 1, 2, 4, … reads, at most LINK_SPIN_BACKOFF_MAX
+            self.polls_run_out = (self.polls_run_out + 1).min(u32::BITS - 1);
+            self.blocking_left = (1u32 << (self.polls_run_out - 1)).min(LINK_SPIN_BACKOFF_MAX);
         }
         self.stream.read(buf)
     }
@@ -657,9 +666,10 @@ mod tests {
     }
 
     /// Data already there is read by the poll; data that comes after the
-    /// poll has given up is read by the blocking read that follows, and the
-    /// reads after that block at once until the backoff has run out; the
-    /// other end closing is an end of file.
+    /// poll has run out is read by the blocking read that follows, and the
+    /// back-off doubles with each poll in a row that runs out, up to its
+    /// most, and starts again after a poll that finds its data; the other
+    /// end closing is an end of file.
     #[test]
     fn the_spinning_read_polls_then_blocks_and_backs_off() {
         let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
@@ -671,26 +681,57 @@ mod tests {
         let mut r = SpinReader::new(stream);
         let mut buf = [0u8; 16];
 
-        peer.write_all(b"now").expect("write");
         // the bytes may take a moment to arrive: the poll or the read finds them
+        peer.write_all(b"now").expect("write");
         let n = r.read(&mut buf).expect("read");
         assert_eq!(&buf[..n], b"now");
 
-        r.blocking_left = 0; // whichever found "now", the next read polls first
-        let late = std::thread::spawn(move || {
-            // well past LINK_SPIN
-            std::thread::sleep(Duration::from_millis(50));
-            peer.write_all(b"late").expect("write");
+        // each later write comes well past LINK_SPIN: every poll runs out
+        let (tx, rx) = std::sync::mpsc::channel::<&'static [u8]>();
+        let writer = std::thread::spawn(move || {
+            for bytes in rx {
+                std::thread::sleep(Duration::from_millis(100));
+                peer.write_all(bytes).expect("write");
+            }
             peer
         });
-        let n = r.read(&mut buf).expect("read");
-        assert_eq!(&buf[..n], b"late");
-        assert_eq!(r.blocking_left, LINK_SPIN_BACKOFF, "the poll gave up");
-        let peer = late.join().expect("writer");
+        // one write through the writer, read back
+        fn via(
+            r: &mut SpinReader,
+            tx: &std::sync::mpsc::Sender<&'static [u8]>,
+            bytes: &'static [u8],
+            wait: Duration,
+        ) {
+            tx.send(bytes).expect("writer");
+            std::thread::sleep(wait);
+            let mut buf = [0u8; 16];
+            let n = r.read(&mut buf).expect("read");
+            assert_eq!(&buf[..n], bytes);
+        }
+        let late = |r: &mut SpinReader| via(r, &tx, b"late", Duration::ZERO);
+        let mut backoffs = Vec::new();
+        for _ in 0..9 {
+            // this read polls first
+            r.blocking_left = 0;
+            late(&mut r);
+            backoffs.push(r.blocking_left);
+        }
+        assert_eq!(backoffs, [1, 2, 4, 8, 16, 32, 64, 64, 64]);
+        // the reads of the back-off block at once
+        late(&mut r);
+        assert_eq!(r.blocking_left, 63);
+        // a poll that finds its data (already there) starts the count again
+        r.blocking_left = 0;
+        via(&mut r, &tx, b"soon", Duration::from_millis(400));
+        assert_eq!(r.polls_run_out, 0);
+        late(&mut r);
+        assert_eq!(r.blocking_left, 1);
 
+        drop(tx);
+        let peer = writer.join().expect("writer");
         drop(peer);
         assert_eq!(r.read(&mut buf).expect("end of file"), 0);
-        assert_eq!(r.blocking_left, LINK_SPIN_BACKOFF - 1, "read at once");
+        assert_eq!(r.blocking_left, 0, "read at once");
     }
 
     #[test]
