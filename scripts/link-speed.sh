@@ -11,13 +11,13 @@
 #
 #   bash scripts/link-speed.sh                      # this build, 5 flights of 20 s
 #   RUNS=9 DURATION=10 bash scripts/link-speed.sh /tmp/old/backstep target/release/backstep
-set -euo pipefail
+set -uo pipefail
 cd "$(dirname "$0")/.."
 
 RUNS=${RUNS:-5}
 DURATION=${DURATION:-20}
 if [ "$#" -eq 0 ]; then
-  cargo build --release --quiet --bin backstep
+  cargo build --release --quiet --bin backstep || exit 1
   set -- target/release/backstep
 fi
 OUT=$(mktemp -d)
@@ -43,8 +43,10 @@ flight() {
     sleep 0.05
   done
   [ -n "$port" ] || { echo "link-speed.sh: $bin plant did not listen" >&2; exit 1; }
-  timeout $((DURATION * 2 + 30)) "$bin" autopilot --plant "127.0.0.1:$port" \
-    --params "$dir/none.parm" --tcp-port 0 --udp-out 127.0.0.1:9 >"$dir/autopilot.out" 2>&1
+  if ! timeout $((DURATION * 2 + 30)) "$bin" autopilot --plant "127.0.0.1:$port" \
+    --params "$dir/none.parm" --tcp-port 0 --udp-out 127.0.0.1:9 >"$dir/autopilot.out" 2>&1; then
+    echo "link-speed.sh: $bin autopilot failed: $(tail -n 2 "$dir/autopilot.out")" >&2
+  fi
   wait "$PLANT_PID" || true
   PLANT_PID=
   sed -n 's/.*(\([0-9.]*\)x real time).*/\1/p' "$dir/plant.out" >"$OUT/x"
