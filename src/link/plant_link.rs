@@ -218,17 +218,23 @@ const LINK_SPIN_BACKOFF_MAX: u32 = 64;
 /// to [`LINK_SPIN`], then blocks.
 ///
 /// Polling pays only while the other end runs on another core and answers
-/// within the poll. When it does not — a paced plant sleeping until its next
-/// frame is due, a link gone quiet, a busy machine where both ends share one
-/// core and the poll would only keep the other end from running — the poll
-/// runs out, and the next reads block at once: 1 after one poll that ran
-/// out, 2 after two in a row, doubling up to [`LINK_SPIN_BACKOFF_MAX`]; a
-/// poll that finds its data starts the count again. One late answer thus
-/// costs one blocking read, a link that is never quick one poll in every
-/// [`LINK_SPIN_BACKOFF_MAX`] + 1 reads. What it costs is CPU while waiting:
-/// at most [`LINK_SPIN`] per frame and side while the polls succeed, about
-/// 0.03 % of a core at 400 Hz in real time when they do not. Where there is
-/// no non-blocking receive (not unix), every read blocks.
+/// within the poll, and while this thread has a core to itself. When the
+/// other end does not answer in time — a paced plant sleeping until its next
+/// frame is due, a link gone quiet — the poll runs out. When the thread has
+/// been preempted since it last looked (the kernel's count of involuntary
+/// context switches moved), the machine is busy: a poll would use up the
+/// thread's share of the CPU and lose it the scheduler's preference for
+/// threads that sleep, or keep the other end from running on a shared core;
+/// it does not poll and counts that as a poll that ran out. Either way the
+/// next reads block at once: 1 after one poll that ran out, 2 after two in
+/// a row, doubling up to [`LINK_SPIN_BACKOFF_MAX`]; a poll that finds its
+/// data starts the count again. One late answer thus costs one blocking
+/// read, a link that is never quick (or a machine that is always busy) one
+/// poll in every [`LINK_SPIN_BACKOFF_MAX`] + 1 reads. What it costs is CPU
+/// while waiting: at most [`LINK_SPIN`] per frame and side while the polls
+/// succeed, about 0.03 % of a core at 400 Hz in real time when they do not,
+/// and one `getrusage` call per poll. Where the preemptions cannot be read
+/// (not Linux), every read blocks.
 #[derive(Debug)]
 struct SpinReader {
     stream: TcpStream,
@@ -236,6 +242,8 @@ struct SpinReader {
     blocking_left: u32,
     /// Polls in a row that ran out (the next back-off is 2^(n−1) reads).
     polls_run_out: u32,
+    /// The thread's involuntary context switches when it last looked.
+    preemptions: std::ffi::c_long,
 }
 
 impl SpinReader {
@@ -244,12 +252,21 @@ impl SpinReader {
             stream,
             blocking_left: 0,
             polls_run_out: 0,
+            preemptions: preemptions(),
         }
+    }
+
+    /// Whether the thread has been preempted since the last look.
+    fn preempted(&mut self) -> bool {
+        let now = preemptions();
+        let moved = now != self.preemptions;
+        self.preemptions = now;
+        moved
     }
 
     /// Non-blocking reads until data (or an error) arrives, or until
     /// [`LINK_SPIN`] has passed (`None`).
-    #[cfg(unix)]
+    #[cfg(target_os = "linux")]
     fn poll(&self, buf: &mut [u8]) -> Option<std::io::Result<usize>> {
         use std::os::fd::AsRawFd;
         let fd = self.stream.as_raw_fd();
@@ -279,17 +296,38 @@ impl SpinReader {
         }
     }
 
-    #[cfg(not(unix))]
+    #[cfg(not(target_os = "linux"))]
     fn poll(&self, _buf: &mut [u8]) -> Option<std::io::Result<usize>> {
         None
     }
+}
+
+/// The calling thread's involuntary context switches so far (0 where they
+/// cannot be read, where [`SpinReader::poll`] does not poll either).
+#[cfg(target_os = "linux")]
+fn preemptions() -> std::ffi::c_long {
+    // SAFETY: getrusage writes one rusage struct into the zeroed one it is given
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut u) } != 0 {
+        return 0;
+    }
+    u.ru_nivcsw
+}
+
+#[cfg(not(target_os = "linux"))]
+fn preemptions() -> std::ffi::c_long {
+    0
 }
 
 impl Read for SpinReader {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         if self.blocking_left > 0 {
             self.blocking_left -= 1;
-        } else if let Some(r) = self.poll(buf) {
+        } else if let Some(r) = if self.preempted() {
+            None
+        } else {
+            self.poll(buf)
+        } {
             self.polls_run_out = 0;
             return r;
         } else {
@@ -722,7 +760,12 @@ mod tests {
         assert_eq!(r.blocking_left, 63);
         // a poll that finds its data (already there) starts the count again
         r.blocking_left = 0;
-        via(&mut r, &tx, b"soon", Duration::from_millis(400));
+        tx.send(b"soon").expect("writer");
+        std::thread::sleep(Duration::from_millis(400));
+        // (a preemption of this thread on a busy machine would skip the poll)
+        r.preemptions = preemptions();
+        let n = r.read(&mut buf).expect("read");
+        assert_eq!(&buf[..n], b"soon");
         assert_eq!(r.polls_run_out, 0);
         late(&mut r);
         assert_eq!(r.blocking_left, 1);
