@@ -212,7 +212,7 @@ impl ReadTimeout {
 const LINK_SPIN: Duration = Duration::from_micros(50);
 
 /// The most reads that block at once after polls that ran out.
-const LINK_SPIN_BACKOFF_MAX: u32 = 64;
+const LINK_SPIN_BACKOFF_MAX: u32 = 1024;
 
 /// The reading end of the plant link: a read that finds nothing polls for up
 /// to [`LINK_SPIN`], then blocks.
@@ -232,9 +232,9 @@ const LINK_SPIN_BACKOFF_MAX: u32 = 64;
 /// read, a link that is never quick (or a machine that is always busy) one
 /// poll in every [`LINK_SPIN_BACKOFF_MAX`] + 1 reads. What it costs is CPU
 /// while waiting: at most [`LINK_SPIN`] per frame and side while the polls
-/// succeed, about 0.03 % of a core at 400 Hz in real time when they do not,
-/// and one `getrusage` call per poll. Where the preemptions cannot be read
-/// (not Linux), every read blocks.
+/// succeed, 20 µs a second at 400 Hz in real time when they do not, and one
+/// `getrusage` call per poll. Where the preemptions cannot be read (not
+/// Linux), every read blocks.
 #[derive(Debug)]
 struct SpinReader {
     stream: TcpStream,
@@ -748,16 +748,19 @@ mod tests {
         }
         let late = |r: &mut SpinReader| via(r, &tx, b"late", Duration::ZERO);
         let mut backoffs = Vec::new();
-        for _ in 0..9 {
+        for _ in 0..13 {
             // this read polls first
             r.blocking_left = 0;
             late(&mut r);
             backoffs.push(r.blocking_left);
         }
-        assert_eq!(backoffs, [1, 2, 4, 8, 16, 32, 64, 64, 64]);
+        assert_eq!(
+            backoffs,
+            [1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 1024, 1024]
+        );
         // the reads of the back-off block at once
         late(&mut r);
-        assert_eq!(r.blocking_left, 63);
+        assert_eq!(r.blocking_left, 1023);
         // a poll that finds its data (already there) starts the count again
         r.blocking_left = 0;
         tx.send(b"soon").expect("writer");
