@@ -8,7 +8,7 @@
 //!
 //! A missing answer or frame is a [`LinkError::Timeout`], never a hang.
 
-use std::io::Write;
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::time::{Duration, Instant};
 
@@ -221,10 +221,151 @@ impl ReadTimeout {
     }
 }
 
+/// How long a read of the plant link polls the socket before it blocks.
+///
+/// Each end of the lockstep exchange waits for the other's answer, which
+/// comes within some tens of microseconds (one plant frame or one control
+/// step, with the system calls around it). A blocking read costs a sleep and
+/// a wake-up on each side of every frame, and waking a process on the other
+/// core is most of a frame's round trip on a two-core machine. A read that
+/// finds nothing therefore polls with non-blocking reads for up to this long
+/// before it blocks (with the read's timeout); [`SpinReader`] says when it
+/// does not. 20 µs is too short for the answers of a 400 Hz exchange on the
+/// project's machine (most polls would run out), 50 µs catches nearly all.
+const LINK_SPIN: Duration = Duration::from_micros(50);
+
+/// The most reads that block at once after polls that ran out.
+const LINK_SPIN_BACKOFF_MAX: u32 = 1024;
+
+/// The reading end of the plant link: a read that finds nothing polls for up
+/// to [`LINK_SPIN`], then blocks.
+///
+/// Polling pays only while the other end runs on another core and answers
+/// within the poll, and while this thread has a core to itself. When the
+/// other end does not answer in time — a paced plant sleeping until its next
+/// frame is due, a link gone quiet — the poll runs out. When the thread has
+/// been preempted since it last looked (the kernel's count of involuntary
+/// context switches moved), the machine is busy: a poll would use up the
+/// thread's share of the CPU and lose it the scheduler's preference for
+/// threads that sleep, or keep the other end from running on a shared core;
+/// it does not poll and counts that as a poll that ran out. Either way the
+/// next reads block at once: 1 after one poll that ran out, 2 after two in
+/// a row, doubling up to [`LINK_SPIN_BACKOFF_MAX`]; a poll that finds its
+/// data starts the count again. One late answer thus costs one blocking
+/// read, a link that is never quick (or a machine that is always busy) one
+/// poll in every [`LINK_SPIN_BACKOFF_MAX`] + 1 reads. What it costs is CPU
+/// while waiting: at most [`LINK_SPIN`] per frame and side while the polls
+/// succeed, 20 µs a second at 400 Hz in real time when they do not, and one
+/// `getrusage` call per poll. Where the preemptions cannot be read (not
+/// Linux), every read blocks.
+#[derive(Debug)]
+struct SpinReader {
+    stream: TcpStream,
+    /// Reads left that block without polling.
+    blocking_left: u32,
+    /// Polls in a row that ran out (the next back-off is 2^(n−1) reads).
+    polls_run_out: u32,
+    /// The thread's involuntary context switches when it last looked.
+    preemptions: std::ffi::c_long,
+}
+
+impl SpinReader {
+    fn new(stream: TcpStream) -> Self {
+        Self {
+            stream,
+            blocking_left: 0,
+            polls_run_out: 0,
+            preemptions: preemptions(),
+        }
+    }
+
+    /// Whether the thread has been preempted since the last look.
+    fn preempted(&mut self) -> bool {
+        let now = preemptions();
+        let moved = now != self.preemptions;
+        self.preemptions = now;
+        moved
+    }
+
+    /// Non-blocking reads until data (or an error) arrives, or until
+    /// [`LINK_SPIN`] has passed (`None`).
+    #[cfg(target_os = "linux")]
+    fn poll(&self, buf: &mut [u8]) -> Option<std::io::Result<usize>> {
+        use std::os::fd::AsRawFd;
+        let fd = self.stream.as_raw_fd();
+        let mut started = None;
+        loop {
+            // SAFETY: recv writes at most buf.len() bytes into buf, which is
+            // valid and exclusively borrowed for the call
+            let n =
+                unsafe { libc::recv(fd, buf.as_mut_ptr().cast(), buf.len(), libc::MSG_DONTWAIT) };
+            match usize::try_from(n) {
+                Ok(n) => return Some(Ok(n)),
+                Err(_) => {
+                    let e = std::io::Error::last_os_error();
+                    if !matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted
+                    ) {
+                        return Some(Err(e));
+                    }
+                }
+            }
+            let t0 = *started.get_or_insert_with(Instant::now);
+            if t0.elapsed() >= LINK_SPIN {
+                return None;
+            }
+            std::hint::spin_loop();
+        }
+    }
+
+    #[cfg(not(target_os = "linux"))]
+    fn poll(&self, _buf: &mut [u8]) -> Option<std::io::Result<usize>> {
+        None
+    }
+}
+
+/// The calling thread's involuntary context switches so far (0 where they
+/// cannot be read, where [`SpinReader::poll`] does not poll either).
+#[cfg(target_os = "linux")]
+fn preemptions() -> std::ffi::c_long {
+    // SAFETY: getrusage writes one rusage struct into the zeroed one it is given
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut u) } != 0 {
+        return 0;
+    }
+    u.ru_nivcsw
+}
+
+#[cfg(not(target_os = "linux"))]
+fn preemptions() -> std::ffi::c_long {
+    0
+}
+
+impl Read for SpinReader {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.blocking_left > 0 {
+            self.blocking_left -= 1;
+        } else if let Some(r) = if self.preempted() {
+            None
+        } else {
+            self.poll(buf)
+        } {
+            self.polls_run_out = 0;
+            return r;
+        } else {
+            // 1, 2, 4, … reads, at most LINK_SPIN_BACKOFF_MAX
+            self.polls_run_out = (self.polls_run_out + 1).min(u32::BITS - 1);
+            self.blocking_left = (1u32 << (self.polls_run_out - 1)).min(LINK_SPIN_BACKOFF_MAX);
+        }
+        self.stream.read(buf)
+    }
+}
+
 /// Reads frames until `want` accepts one or `timeout` passes (a tenth
 /// more at most, see [`ReadTimeout`]).
 fn read_until<T>(
-    reader: &mut MavlinkReader<TcpStream>,
+    reader: &mut MavlinkReader<SpinReader>,
     read_timeout: &mut ReadTimeout,
     timeout: Duration,
     what: &str,
@@ -239,7 +380,7 @@ fn read_until<T>(
                 timeout.as_secs_f64()
             )));
         }
-        read_timeout.bound(reader.get_ref(), left, timeout)?;
+        read_timeout.bound(&reader.get_ref().stream, left, timeout)?;
         match dialect::read_one(reader) {
             Ok(Some(r)) => {
                 if let Some(v) = want(r.msg) {
@@ -259,7 +400,7 @@ fn read_until<T>(
 /// The autopilot's end of the TCP plant link.
 pub struct TcpPlantClient {
     writer: TcpStream,
-    reader: MavlinkReader<TcpStream>,
+    reader: MavlinkReader<SpinReader>,
     read_timeout: ReadTimeout,
     seq: u8,
     timeout: Duration,
@@ -290,7 +431,7 @@ impl TcpPlantClient {
             }
         };
         stream.set_nodelay(true)?;
-        let reader = MavlinkReader::new(stream.try_clone()?);
+        let reader = MavlinkReader::new(SpinReader::new(stream.try_clone()?));
         Ok(Self {
             writer: stream,
             reader,
@@ -384,7 +525,7 @@ pub fn serve_plant<P: PlantModel>(
     let stream = accept_with_timeout(listener, cfg.accept_timeout)?;
     stream.set_nodelay(true)?;
     let mut writer = stream.try_clone()?;
-    let mut reader = MavlinkReader::new(stream);
+    let mut reader = MavlinkReader::new(SpinReader::new(stream));
     let mut read_timeout = ReadTimeout::default();
     let mut seq = 0u8;
     let mut clock = FrameClock::new(cfg.frame_hz);
@@ -583,6 +724,83 @@ mod tests {
         // α grew at 0.5 rad/s for 0.49 s
         let last = hil::decode_sensors(&here[49]);
         assert!((last.alpha_rad - 0.245).abs() < 1e-5, "{}", last.alpha_rad);
+    }
+
+    /// Data already there is read by the poll; data that comes after the
+    /// poll has run out is read by the blocking read that follows, and the
+    /// back-off doubles with each poll in a row that runs out, up to its
+    /// most, and starts again after a poll that finds its data; the other
+    /// end closing is an end of file.
+    #[test]
+    fn the_spinning_read_polls_then_blocks_and_backs_off() {
+        let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+        let mut peer = TcpStream::connect(listener.local_addr().expect("addr")).expect("connect");
+        let (stream, _) = listener.accept().expect("accept");
+        stream
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .expect("timeout");
+        let mut r = SpinReader::new(stream);
+        let mut buf = [0u8; 16];
+
+        // the bytes may take a moment to arrive: the poll or the read finds them
+        peer.write_all(b"now").expect("write");
+        let n = r.read(&mut buf).expect("read");
+        assert_eq!(&buf[..n], b"now");
+
+        // each later write comes well past LINK_SPIN: every poll runs out
+        let (tx, rx) = std::sync::mpsc::channel::<&'static [u8]>();
+        let writer = std::thread::spawn(move || {
+            for bytes in rx {
+                std::thread::sleep(Duration::from_millis(100));
+                peer.write_all(bytes).expect("write");
+            }
+            peer
+        });
+        // one write through the writer, read back
+        fn via(
+            r: &mut SpinReader,
+            tx: &std::sync::mpsc::Sender<&'static [u8]>,
+            bytes: &'static [u8],
+            wait: Duration,
+        ) {
+            tx.send(bytes).expect("writer");
+            std::thread::sleep(wait);
+            let mut buf = [0u8; 16];
+            let n = r.read(&mut buf).expect("read");
+            assert_eq!(&buf[..n], bytes);
+        }
+        let late = |r: &mut SpinReader| via(r, &tx, b"late", Duration::ZERO);
+        let mut backoffs = Vec::new();
+        for _ in 0..13 {
+            // this read polls first
+            r.blocking_left = 0;
+            late(&mut r);
+            backoffs.push(r.blocking_left);
+        }
+        assert_eq!(
+            backoffs,
+            [1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 1024, 1024]
+        );
+        // the reads of the back-off block at once
+        late(&mut r);
+        assert_eq!(r.blocking_left, 1023);
+        // a poll that finds its data (already there) starts the count again
+        r.blocking_left = 0;
+        tx.send(b"soon").expect("writer");
+        std::thread::sleep(Duration::from_millis(400));
+        // (a preemption of this thread on a busy machine would skip the poll)
+        r.preemptions = preemptions();
+        let n = r.read(&mut buf).expect("read");
+        assert_eq!(&buf[..n], b"soon");
+        assert_eq!(r.polls_run_out, 0);
+        late(&mut r);
+        assert_eq!(r.blocking_left, 1);
+
+        drop(tx);
+        let peer = writer.join().expect("writer");
+        drop(peer);
+        assert_eq!(r.read(&mut buf).expect("end of file"), 0);
+        assert_eq!(r.blocking_left, 0, "read at once");
     }
 
     #[test]
