@@ -398,3 +398,48 @@ fn turbulence() {
         holding.measured
     );
 }
+
+/// run.csv's surface commands are what the vehicle sent the actuators: across
+/// the law change of an attitude failure (NORMAL → DIRECT) they move by no
+/// more than the bumpless slew (FD_SLEW per control step) until FD_SLEW_S has
+/// passed, however far apart the two laws' own commands are. A slow slew
+/// (5°/s) makes the difference plain: the laws move the surfaces faster.
+#[test]
+fn the_logged_surface_command_is_the_slewed_one_across_a_law_change() {
+    use backstep::fly::runner::{fly, Keep};
+    let setup = backstep::fly::cli::load(
+        &script("fault-attitude-nan.toml"),
+        &[("FD_SLEW".to_string(), 5.0)],
+    )
+    .expect("loads");
+    let keep = Keep {
+        records: true,
+        tlog: false,
+    };
+    let flight = fly(&setup, keep, &mut |_| {}).expect("flies");
+    let r = &flight.records;
+    let change = (1..r.len())
+        .find(|&k| r[k].active_law != r[k - 1].active_law)
+        .expect("the attitude failure changes the law");
+    let dt = 1.0 / setup.loop_hz;
+    let step_rad = f64::from(setup.params.req("FD_SLEW")).to_radians() * dt;
+    let slew_steps = (f64::from(setup.params.req("FD_SLEW_S")) / dt).floor() as usize;
+    // the slew is exact to rounding: normalised commands, back to radians
+    const ROUNDING_RAD: f64 = 1e-9;
+    let mut largest = 0.0_f64;
+    for k in change..(change + slew_steps).min(r.len()) {
+        for i in 0..3 {
+            let jump = (r[k].surf_cmd[i] - r[k - 1].surf_cmd[i]).abs();
+            largest = largest.max(jump);
+            assert!(
+                jump <= step_rad + ROUNDING_RAD,
+                "t {:.4} s, surface {i}: the logged command moved {:.4}° in one step \
+                 (slew {:.4}°)",
+                r[k].t_s,
+                jump.to_degrees(),
+                step_rad.to_degrees()
+            );
+        }
+    }
+    assert!(largest > 0.0, "the surfaces moved across the law change");
+}

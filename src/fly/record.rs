@@ -42,7 +42,8 @@ pub struct Record {
     pub airspeed_meas: f64,
     /// u = ω̇_s after saturation
     pub u: [f64; 3],
-    /// elevator, aileron, rudder commanded and actual (rad)
+    /// elevator, aileron, rudder: commanded (what the vehicle sent the
+    /// actuators, after a law change's slew) and actual (rad)
     pub surf_cmd: [f64; 3],
     pub surf_pos: [f64; 3],
     pub throttle: f64,

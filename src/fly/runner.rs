@@ -776,7 +776,17 @@ fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &Driver
         pitch_meas: s.pitch_rad,
         airspeed_meas: s.airspeed_mps,
         u: c.u_stab_radps2,
-        surf_cmd: c.surfaces_rad,
+        // what the vehicle sent the actuators (the law's command after the
+        // bumpless slew of a law change), not the law's own
+        surf_cmd: {
+            let a = &plant.airframe().actuators;
+            let k = &out.commands;
+            [
+                a.elevator.norm_to_rad(k.elevator_norm),
+                a.aileron.norm_to_rad(k.aileron_norm),
+                a.rudder.norm_to_rad(k.rudder_norm),
+            ]
+        },
         surf_pos: plant.effector_positions_rad(),
         throttle: out.commands.throttle,
     }
