@@ -134,7 +134,25 @@ pub struct MonitorGains {
     pub pitch_gate_rad: f64,
     /// time constant of the wind estimate (s)
     pub wind_tau_s: f64,
+    /// the turbulence schedule of the air-data thresholds
+    pub turbulence: TurbulenceSchedule,
     pub loop_hz: f64,
+}
+
+/// How the air-data thresholds follow the turbulence (FD_TURB_*): each
+/// residual's high-frequency part (what is left after a low-pass over
+/// `high_pass_s`), in m/s, has its mean square taken over `power_tau_s`;
+/// a sensor's threshold is the larger of its own and `k` times the rms
+/// of the *other* air-data sensors' parts (docs/faults.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurbulenceSchedule {
+    /// threshold per rms of the gusts' high-frequency part (0: fixed
+    /// thresholds)
+    pub k: f64,
+    /// the low-pass whose remainder is the high-frequency part (s)
+    pub high_pass_s: f64,
+    /// the mean square's time constant (s)
+    pub power_tau_s: f64,
 }
 
 impl MonitorGains {
@@ -166,6 +184,11 @@ impl MonitorGains {
             gyro_washout_s: v("FD_G_WASHOUT")?,
             pitch_gate_rad: deg("FD_PITCH_GATE")?,
             wind_tau_s: v("FD_WIND_TAU")?,
+            turbulence: TurbulenceSchedule {
+                k: v("FD_TURB_K")?,
+                high_pass_s: v("FD_TURB_HP")?,
+                power_tau_s: v("FD_TURB_TAU")?,
+            },
             loop_hz: v("LOOP_HZ")?,
         })
     }
@@ -216,6 +239,38 @@ pub struct Residuals {
     pub gyro_observer_radps: f64,
 }
 
+/// The air-data thresholds in force at this sample, scheduled on the
+/// turbulence (NaN while the residuals are not judged).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AirDataLimits {
+    /// on |α vane − α synthesised| (rad)
+    pub alpha_rad: f64,
+    /// on |β vane − β synthesised| (rad)
+    pub beta_rad: f64,
+    /// on |airspeed − airspeed synthesised| (m/s)
+    pub airspeed_mps: f64,
+}
+
+impl AirDataLimits {
+    fn not_judged() -> Self {
+        Self {
+            alpha_rad: f64::NAN,
+            beta_rad: f64::NAN,
+            airspeed_mps: f64::NAN,
+        }
+    }
+
+    /// The threshold of an air-data sensor (NaN for another).
+    pub fn of(&self, s: Sensor) -> f64 {
+        match s {
+            Sensor::AlphaVane => self.alpha_rad,
+            Sensor::BetaVane => self.beta_rad,
+            Sensor::Airspeed => self.airspeed_mps,
+            Sensor::Gyro | Sensor::Attitude => f64::NAN,
+        }
+    }
+}
+
 /// This sample's verdicts: per sensor, the fault if it is not trusted.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Verdicts {
@@ -240,6 +295,8 @@ impl Verdicts {
 pub struct MonitorOutput {
     pub verdicts: Verdicts,
     pub residuals: Residuals,
+    /// the air-data thresholds the residuals were judged against
+    pub limits: AirDataLimits,
     pub synthesis: AirSynthesis,
     /// [roll, pitch] (rad): the measured attitude while it is healthy,
     /// carried on by the gyros' Euler rates from the last healthy sample
@@ -318,6 +375,47 @@ impl Persistence {
     }
 }
 
+/// The air-data sensors whose thresholds the turbulence schedules, in
+/// [`Sensor`]'s order.
+const AIR_DATA: [Sensor; 3] = [Sensor::AlphaVane, Sensor::BetaVane, Sensor::Airspeed];
+
+/// The gusts one air-data residual shows: the mean square (m²/s²) of its
+/// high-frequency part. A gust's angle is a Dryden process with a
+/// high-frequency tail (Φ ∝ ω⁻²); a stuck, drifting or biased sensor
+/// adds nothing there, and a residual beyond its threshold does not feed
+/// it, so a fault inflates no threshold through it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct GustPower {
+    /// the residual's low-frequency part, over FD_TURB_HP
+    slow: LowPass,
+    /// the mean square of the rest, over FD_TURB_TAU
+    power: LowPass,
+    /// the last mean square; 0 before any sample
+    mean_square: f64,
+}
+
+impl GustPower {
+    fn new(s: &TurbulenceSchedule, dt_s: f64) -> Self {
+        Self {
+            slow: LowPass::new(s.high_pass_s, dt_s, s.high_pass_s),
+            power: LowPass::new(s.power_tau_s, dt_s, s.power_tau_s),
+            mean_square: 0.0,
+        }
+    }
+
+    /// One residual sample, in its units, and what one unit is in m/s
+    /// (the airspeed for an angle, 1 for the airspeed); a non-finite one
+    /// leaves the estimate as it was.
+    #[inline]
+    fn step(&mut self, residual: f64, mps_per_unit: f64) {
+        let fast = (residual - self.slow.step(residual)) * mps_per_unit;
+        let ms = self.power.step(fast * fast);
+        if ms.is_finite() {
+            self.mean_square = ms;
+        }
+    }
+}
+
 /// The body-to-NED rotation of ZYX Euler angles, by rows.
 #[inline]
 fn rotation_euler(roll: f64, pitch: f64, yaw: f64) -> [[f64; 3]; 3] {
@@ -384,6 +482,12 @@ pub struct Monitors {
     vane_beta: LowPass,
     res_gyro_observer: LowPass,
     res_gyro: LowPass,
+    /// the gusts the α, β and airspeed residuals show ([`AIR_DATA`]'s
+    /// order)
+    gusts: [GustPower; 3],
+    /// which of them lend their gusts to the others' thresholds: the
+    /// sensors not failed at the last sample
+    gusts_lent: [bool; 3],
     /// pitch propagated from the gyros, washed out toward the measured one
     theta_gyro_rad: Option<f64>,
     /// [roll, pitch]: measured, or carried on by the gyros
@@ -409,6 +513,8 @@ impl Monitors {
             res_airspeed: res,
             res_gyro_observer: res,
             res_gyro: res,
+            gusts: [GustPower::new(&gains.turbulence, dt_s); 3],
+            gusts_lent: [true; 3],
             theta_gyro_rad: None,
             attitude_rad: [f64::NAN; 2],
             persist: [Persistence::default(); Sensor::ALL.len()],
@@ -421,9 +527,16 @@ impl Monitors {
         if gains != self.gains {
             let wind = self.wind_ned_mps;
             let theta = self.theta_gyro_rad;
+            let gusts = (self.gusts, self.gusts_lent);
+            let same_gusts =
+                gains.turbulence == self.gains.turbulence && gains.loop_hz == self.gains.loop_hz;
             *self = Self::new(gains);
             self.wind_ned_mps = wind;
             self.theta_gyro_rad = theta;
+            if same_gusts {
+                // the turbulence is still there: its estimate goes on
+                (self.gusts, self.gusts_lent) = gusts;
+            }
         }
     }
 
@@ -547,6 +660,13 @@ impl Monitors {
         residuals.alpha_rad = self.res_alpha.step(x.alpha_rad - alpha_lagged);
         residuals.beta_rad = self.res_beta.step(x.beta_rad - beta_lagged);
         residuals.airspeed_mps = self.res_airspeed.step(x.airspeed_mps - syn.airspeed_mps);
+        // the gusts are measured from the first sample, the residuals
+        // judged only once the wind estimate has settled
+        let raw = [
+            residuals.alpha_rad,
+            residuals.beta_rad,
+            residuals.airspeed_mps,
+        ];
         if !self.wind_settled() {
             // the synthesis is as good as the wind estimate: no verdict
             // on it before its starting mean is complete
@@ -554,17 +674,33 @@ impl Monitors {
             residuals.beta_rad = f64::NAN;
             residuals.airspeed_mps = f64::NAN;
         }
-        for (sensor, r, t) in [
-            (Sensor::AlphaVane, residuals.alpha_rad, g.alpha),
-            (Sensor::BetaVane, residuals.beta_rad, g.beta),
-            (Sensor::Airspeed, residuals.airspeed_mps, g.airspeed),
-        ] {
+        // an angle's residual in m/s of gust: times the airspeed
+        let airspeed = if faults[Sensor::Airspeed.index()].is_none() {
+            x.airspeed_mps
+        } else {
+            syn.airspeed_mps
+        };
+        let mps_per_unit = [airspeed, airspeed, 1.0];
+        let limits = self.air_data_limits(mps_per_unit);
+        let judged = [
+            residuals.alpha_rad,
+            residuals.beta_rad,
+            residuals.airspeed_mps,
+        ];
+        let persist = [g.alpha.persist_s, g.beta.persist_s, g.airspeed.persist_s];
+        for (i, sensor) in AIR_DATA.into_iter().enumerate() {
             // a NaN residual (no synthesis) is no evidence either way
-            let exceeded = r.abs() > t.limit;
-            let persisted = self.persist[sensor.index()].step(exceeded, dt, t.persist_s);
+            let exceeded = judged[i].abs() > limits.of(sensor);
+            let persisted = self.persist[sensor.index()].step(exceeded, dt, persist[i]);
             if persisted && faults[sensor.index()].is_none() {
                 faults[sensor.index()] = Some(Fault::Residual);
             }
+            // a residual beyond its threshold is a fault's evidence, not
+            // the turbulence's: it does not feed the gust estimate
+            if !exceeded && faults[sensor.index()].is_none() {
+                self.gusts[i].step(raw[i], mps_per_unit[i]);
+            }
+            self.gusts_lent[i] = faults[sensor.index()].is_none();
         }
 
         // the gyros against the attitude
@@ -595,8 +731,33 @@ impl Monitors {
         MonitorOutput {
             verdicts,
             residuals,
+            limits,
             synthesis: syn,
             attitude_rad: self.attitude_rad,
+        }
+    }
+
+    /// The air-data thresholds of this sample: each sensor's own
+    /// (FD_A_RES, FD_B_RES, FD_V_RES), or FD_TURB_K times the rms gust
+    /// the *other* air-data sensors not failed show, the larger. No
+    /// sensor's fault can raise its own threshold.
+    fn air_data_limits(&self, mps_per_unit: [f64; 3]) -> AirDataLimits {
+        let g = &self.gains;
+        let own = [g.alpha.limit, g.beta.limit, g.airspeed.limit];
+        let [alpha_rad, beta_rad, airspeed_mps] = [0, 1, 2].map(|i| {
+            let (sum, n) = (0..3)
+                .filter(|&j| j != i && self.gusts_lent[j])
+                .fold((0.0, 0.0), |(sum, n), j| {
+                    (sum + self.gusts[j].mean_square, n + 1.0)
+                });
+            let scheduled = g.turbulence.k * (sum / n).sqrt() / mps_per_unit[i];
+            // none lent, or no airspeed to scale by (NaN): the own threshold
+            own[i].max(scheduled)
+        });
+        AirDataLimits {
+            alpha_rad,
+            beta_rad,
+            airspeed_mps,
         }
     }
 
@@ -619,6 +780,13 @@ impl Monitors {
         ] {
             f.reset();
         }
+        for gust in &mut self.gusts {
+            // the turbulence's estimate holds; its high-pass restarts
+            gust.slow.reset();
+        }
+        for (i, sensor) in AIR_DATA.into_iter().enumerate() {
+            self.gusts_lent[i] = faults[sensor.index()].is_none();
+        }
         self.persist = [Persistence::default(); Sensor::ALL.len()];
         self.theta_gyro_rad = None;
         residuals.alpha_rad = f64::NAN;
@@ -629,6 +797,7 @@ impl Monitors {
         MonitorOutput {
             verdicts: Verdicts { faults },
             residuals,
+            limits: AirDataLimits::not_judged(),
             synthesis: syn,
             attitude_rad: self.attitude_rad,
         }
@@ -698,6 +867,11 @@ mod tests {
             gyro_washout_s: 2.0,
             pitch_gate_rad: 70.0 * DEG,
             wind_tau_s: 60.0,
+            turbulence: TurbulenceSchedule {
+                k: 30.0,
+                high_pass_s: 0.3,
+                power_tau_s: 2.0,
+            },
             loop_hz: 400.0,
         }
     }
@@ -850,6 +1024,73 @@ mod tests {
             "{} deg",
             raw / DEG
         );
+    }
+
+    /// Gusts on the β vane and the airspeed (a 4 Hz flutter of 0.5° and of
+    /// 1.5 m/s: high-frequency turbulence) raise the α threshold above its
+    /// floor, to no more than FD_TURB_K times their unfiltered rms; the α
+    /// residual, calm, stays below it.
+    #[test]
+    fn gusts_on_the_other_sensors_raise_a_threshold() {
+        let g = gains();
+        let mut m = Monitors::new(g);
+        let dt = 1.0 / g.loop_hz;
+        let (beta_amp, v_amp) = (0.5 * DEG, 1.5);
+        let w = 2.0 * std::f64::consts::PI * 4.0;
+        let mut last = None;
+        for k in 0..2000 {
+            let t = k as f64 * dt;
+            let mut x = flight(0.05, 0.0, 0.05, 0.0, [0.0; 3]);
+            x.beta_rad += beta_amp * (w * t).sin();
+            x.airspeed_mps += v_amp * (w * t).cos();
+            let out = m.step(&x, true);
+            assert_eq!(out.verdicts, Verdicts::default(), "at {t} s");
+            last = Some(out.limits);
+        }
+        let limits = last.expect("stepped");
+        // the gusts in m/s: β × V and the airspeed's own, each of rms
+        // amplitude/√2; the α threshold is K × the rms of the two
+        let v = 170.0;
+        let rms = ((v * beta_amp).powi(2) / 2.0 + v_amp.powi(2) / 2.0) / 2.0;
+        let ceiling = g.turbulence.k * rms.sqrt() / v;
+        assert!(
+            limits.alpha_rad > 3.0 * g.alpha.limit && limits.alpha_rad < ceiling,
+            "α threshold {} deg (floor {}, ceiling {})",
+            limits.alpha_rad / DEG,
+            g.alpha.limit / DEG,
+            ceiling / DEG
+        );
+    }
+
+    /// A drifting α vane cannot raise its own threshold: in still air it
+    /// is found when it would be with fixed thresholds (FD_TURB_K = 0),
+    /// its threshold at the floor until then.
+    #[test]
+    fn a_fault_does_not_raise_its_own_threshold() {
+        let found = |k: f64| {
+            let mut g = gains();
+            g.turbulence.k = k;
+            let mut m = Monitors::new(g);
+            let dt = 1.0 / g.loop_hz;
+            let onset = 1.5;
+            for n in 0..2000 {
+                let t = n as f64 * dt;
+                let mut x = flight(0.05, 0.0, 0.05, 0.0, [2.0, 1.0, 0.0]);
+                x.alpha_rad += 0.5 * DEG * (t - onset).max(0.0);
+                let out = m.step(&x, true);
+                if out.verdicts.of(Sensor::AlphaVane).is_some() {
+                    return t - onset;
+                }
+                if t > 1.0 {
+                    assert_eq!(out.limits.alpha_rad, g.alpha.limit, "at {t} s");
+                }
+            }
+            panic!("the drift is not found");
+        };
+        let scheduled = found(30.0);
+        let fixed = found(0.0);
+        assert!(scheduled < 1.0, "found after {scheduled} s");
+        assert!((scheduled - fixed).abs() < 0.5 / 400.0, "{scheduled} vs {fixed}");
     }
 
     /// A gyro stuck at zero while the aircraft pitches up at 5°/s: the

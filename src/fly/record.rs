@@ -51,6 +51,9 @@ pub struct Record {
     /// airspeed synthesised (m/s), pitch − pitch from the gyros (rad), gyro
     /// q − observer q̂_s (rad/s)
     pub residuals: [f64; 5],
+    /// the thresholds the α, β (rad) and airspeed (m/s) residuals are
+    /// judged against, scheduled on the turbulence (NaN while not judged)
+    pub limits: [f64; 3],
 }
 
 impl Default for Record {
@@ -80,6 +83,7 @@ impl Default for Record {
             surf_pos: [0.0; 3],
             throttle: 0.0,
             residuals: [0.0; 5],
+            limits: [0.0; 3],
         }
     }
 }
@@ -131,6 +135,9 @@ impl Record {
         "fd_airspeed_res_mps",
         "fd_gyro_res_rad",
         "fd_gyro_obs_res_radps",
+        "fd_alpha_lim_rad",
+        "fd_beta_lim_rad",
+        "fd_airspeed_lim_mps",
     ];
 
     /// Every column name for a law publishing `law`.
@@ -142,7 +149,7 @@ impl Record {
     }
 
     /// The values of the columns after the law's, in [`Self::TAIL`]'s order.
-    fn tail(&self) -> [f64; 33] {
+    fn tail(&self) -> [f64; 36] {
         let w = &self.omega_body_true;
         let s = &self.omega_stab_true;
         let m = &self.omega_body_meas;
@@ -180,6 +187,9 @@ impl Record {
             self.residuals[2],
             self.residuals[3],
             self.residuals[4],
+            self.limits[0],
+            self.limits[1],
+            self.limits[2],
         ]
     }
 
@@ -243,7 +253,7 @@ mod tests {
         let mut r = Record {
             t_s: 1.5,
             throttle: 0.25,
-            residuals: [0.0, 0.0, 0.0, 0.0, 0.125],
+            limits: [0.0, 0.0, 0.125],
             ..Record::default()
         };
         r.law[1] = 0.1 + 0.2;

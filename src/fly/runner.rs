@@ -754,6 +754,10 @@ fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &Driver
                 r.gyro_observer_radps,
             ]
         }),
+        limits: out.monitor.map_or([f64::NAN; 3], |m| {
+            let l = m.limits;
+            [l.alpha_rad, l.beta_rad, l.airspeed_mps]
+        }),
         held: f64::from(u8::from(matches!(c.status, ControlStatus::HeldLastGood(_)))),
         cmd: [
             out.setpoint.alpha_rad,
@@ -824,6 +828,11 @@ mod tests {
             monitor: Some(MonitorOutput {
                 verdicts: Default::default(),
                 residuals: crate::control::monitor::Residuals::default(),
+                limits: crate::control::monitor::AirDataLimits {
+                    alpha_rad: 0.4,
+                    beta_rad: 0.4,
+                    airspeed_mps: 10.0,
+                },
                 synthesis: crate::control::monitor::AirSynthesis {
                     alpha_rad: 0.1,
                     beta_rad: 0.0,

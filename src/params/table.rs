@@ -169,4 +169,8 @@ pub const CONTROL_PARAMS: &[ParamSpec] = &[
     real("FD_RECOVER_S", 0.0, 0.0, 1.0e4, "s", "a failed sensor healthy this long is trusted again (0: only a reset)"),
     real("FD_SLEW", 150.0, 1.0, 1.0e4, "deg/s", "surface rate limit across a law transition (bumpless)"),
     real("FD_SLEW_S", 0.5, 0.0, 10.0, "s", "how long after a law transition the surface rate limit applies"),
+    // --- turbulence schedule of the air-data thresholds (docs/faults.md)
+    real("FD_TURB_K", 30.0, 0.0, 1000.0, "-", "air-data thresholds at least this x the rms gust (high-frequency residual) the other air-data sensors show (0: fixed)"),
+    real("FD_TURB_HP", 0.3, 0.01, 10.0, "s", "the residuals' part faster than a low-pass over this is the gusts' high-frequency part"),
+    real("FD_TURB_TAU", 2.0, 0.01, 100.0, "s", "time constant of the gusts' mean square (not fed by a residual beyond its threshold)"),
 ];
