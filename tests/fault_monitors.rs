@@ -97,3 +97,109 @@ fn no_false_detection_on_realistic_maneuvers_with_and_without_noise() {
         100.0 * margin
     );
 }
+
+/// Seeds of turbulence flown per level below.
+const TURBULENCE_SEEDS: u32 = 40;
+
+/// Light and moderate turbulence (MIL-F-8785C at 1000 m) is wind that the
+/// vanes and the pitot feel and the inertial synthesis does not: the
+/// residuals reach several degrees. With the default FD_* parameters the
+/// thresholds follow the turbulence, and no sensor is failed over
+/// `TURBULENCE_SEEDS` seeds of each level of tests/maneuvers/turbulence.toml
+/// (α steps to 12° and a 5 m/s vertical gust). The smallest margin is
+/// printed.
+#[test]
+fn no_false_detection_in_light_and_moderate_turbulence() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/maneuvers/turbulence.toml");
+    let defaults = ParamSet::defaults();
+    let mut worst: Option<(f64, String)> = None;
+    for (level, name) in [(1.0, "light"), (2.0, "moderate")] {
+        for seed in 1..=TURBULENCE_SEEDS {
+            let set = [
+                ("SIM_TURB".to_string(), level),
+                ("SIM_SEED".to_string(), seed as f32),
+            ];
+            let setup = load(&path, &set).expect("script loads");
+            for row in ["FD_A_RES", "FD_B_RES", "FD_V_RES", "FD_TURB_K"] {
+                assert_eq!(setup.params.num(row), defaults.num(row), "{row} as shipped");
+            }
+            let keep = Keep {
+                records: true,
+                tlog: false,
+            };
+            let flight = fly(&setup, keep, &mut |_| {}).expect("flies");
+            let what = format!("{name} turbulence, seed {seed}");
+            let failed = flight.records.iter().find(|r| r.failed != 0.0);
+            assert!(
+                failed.is_none(),
+                "{what}: false detection at t = {} s (failed sensors {})",
+                failed.map_or(0.0, |r| r.t_s),
+                failed.map_or(0.0, |r| r.failed)
+            );
+            for (i, sensor) in ["alpha vane", "beta vane", "airspeed"].iter().enumerate() {
+                // run.csv's α, β, airspeed residuals and their thresholds
+                let peak = flight
+                    .records
+                    .iter()
+                    .map(|r| r.residuals[i].abs() / r.limits[i])
+                    .filter(|v| v.is_finite())
+                    .fold(0.0, f64::max);
+                let margin = 1.0 - peak;
+                if worst.as_ref().is_none_or(|(m, _)| margin < *m) {
+                    worst = Some((margin, format!("{sensor} on {what}")));
+                }
+            }
+        }
+    }
+    let (margin, at) = worst.expect("flown");
+    println!(
+        "turbulence: smallest margin {:.0} % of the threshold ({at})",
+        100.0 * margin
+    );
+}
+
+/// A failed vane in moderate turbulence is still found and the flight
+/// goes on to its end on what is left: the α vane reading NaN (next
+/// step) and the β vane stuck (its residual grows with the true β's
+/// excursions; within 3 s) during the maneuvers of their fault scripts,
+/// with the turbulence of five seeds added.
+#[test]
+fn a_vane_fault_in_moderate_turbulence_is_found() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/maneuvers");
+    // (script, the sensor's failed bit, the latest detection after the
+    // fault at 3 s)
+    for (script, bit, within_s) in [
+        ("fault-alpha-nan.toml", 1.0, 1.0 / 400.0),
+        ("fault-beta-stuck.toml", 2.0, 3.0),
+    ] {
+        for seed in 1..=5 {
+            let set = [
+                ("SIM_TURB".to_string(), 2.0),
+                ("SIM_SEED".to_string(), seed as f32),
+            ];
+            let setup = load(&dir.join(script), &set).expect("script loads");
+            let keep = Keep {
+                records: true,
+                tlog: false,
+            };
+            let flight = fly(&setup, keep, &mut |_| {}).expect("flies");
+            let what = format!("{script}, moderate turbulence, seed {seed}");
+            assert!(
+                flight.divergence.is_none(),
+                "{what}: {:?}",
+                flight.divergence
+            );
+            let first = flight
+                .records
+                .iter()
+                .find(|r| r.failed != 0.0)
+                .unwrap_or_else(|| panic!("{what}: not found"));
+            assert_eq!(first.failed, bit, "{what}: the faulty vane alone");
+            let after = first.t_s - 3.0;
+            assert!(
+                (0.0..=within_s).contains(&after),
+                "{what}: found {after} s after the fault"
+            );
+        }
+    }
+}

@@ -1090,7 +1090,10 @@ mod tests {
         let scheduled = found(30.0);
         let fixed = found(0.0);
         assert!(scheduled < 1.0, "found after {scheduled} s");
-        assert!((scheduled - fixed).abs() < 0.5 / 400.0, "{scheduled} vs {fixed}");
+        assert!(
+            (scheduled - fixed).abs() < 0.5 / 400.0,
+            "{scheduled} vs {fixed}"
+        );
     }
 
     /// A gyro stuck at zero while the aircraft pitches up at 5°/s: the
