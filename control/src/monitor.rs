@@ -10,6 +10,12 @@
 //!   attitude, the NED inertial velocity and the wind estimate
 //!   ([`AirSynthesis`]); a stuck, drifting, biased or spiking vane parts
 //!   from its synthesised twin;
+//! - **thresholds that follow the turbulence**: a gust is wind the vanes
+//!   and the pitot feel and the synthesis does not, so each air-data
+//!   threshold is at least FD_TURB_K times the rms of the fast part of the
+//!   *other* air-data residuals (the gusts' ω⁻² tail, which a stuck,
+//!   drifting or biased sensor lacks); no sensor's fault raises its own
+//!   threshold ([`AirDataLimits`]);
 //! - **gyro against attitude**: the pitch attitude propagated from the
 //!   gyros (washed out toward the measured attitude) parts from the
 //!   measured pitch when a gyro sticks or spikes. The gyro is blamed: the
