@@ -223,6 +223,26 @@ fn flies_as_expected_with_a_fault(name: &str) {
 }
 
 #[test]
+fn fault_airspeed_drift() {
+    flies_as_expected_with_a_fault("fault-airspeed-drift.toml");
+}
+
+#[test]
+fn fault_airspeed_nan() {
+    flies_as_expected_with_a_fault("fault-airspeed-nan.toml");
+}
+
+#[test]
+fn fault_airspeed_spike() {
+    flies_as_expected_with_a_fault("fault-airspeed-spike.toml");
+}
+
+#[test]
+fn fault_airspeed_stuck() {
+    flies_as_expected_with_a_fault("fault-airspeed-stuck.toml");
+}
+
+#[test]
 fn fault_alpha_drift() {
     flies_as_expected_with_a_fault("fault-alpha-drift.toml");
 }
@@ -292,6 +312,10 @@ fn every_shipped_script_has_a_test_here() {
     let tested = [
         "alpha-steps.toml",
         "failsafe.toml",
+        "fault-airspeed-drift.toml",
+        "fault-airspeed-nan.toml",
+        "fault-airspeed-spike.toml",
+        "fault-airspeed-stuck.toml",
         "fault-alpha-drift.toml",
         "fault-alpha-dropout.toml",
         "fault-alpha-nan.toml",

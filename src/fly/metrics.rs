@@ -69,6 +69,7 @@ fn sensor_of(q: Quantity) -> Sensor {
     match q {
         Quantity::AlphaVane => Sensor::AlphaVane,
         Quantity::BetaVane => Sensor::BetaVane,
+        Quantity::AirspeedSensor => Sensor::Airspeed,
         _ => Sensor::Gyro,
     }
 }

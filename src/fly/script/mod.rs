@@ -247,6 +247,7 @@ pub enum Quantity {
     /// the sensors the monitors fail (detection_delay)
     AlphaVane,
     BetaVane,
+    AirspeedSensor,
     Gyro,
 }
 
@@ -269,6 +270,7 @@ impl Quantity {
             Quantity::BetaTrue => "beta_true",
             Quantity::AlphaVane => "alpha_vane",
             Quantity::BetaVane => "beta_vane",
+            Quantity::AirspeedSensor => "airspeed_sensor",
             Quantity::Gyro => "gyro",
         }
     }

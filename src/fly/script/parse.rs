@@ -314,7 +314,7 @@ fn build_criterion(
         K::MaxU => &[Q::P, Q::Q, Q::R],
         K::EstimationError => &[Q::Alpha, Q::Beta, Q::QS, Q::RS],
         K::FailsafeDelay => &[Q::Mode],
-        K::DetectionDelay => &[Q::AlphaVane, Q::BetaVane, Q::Gyro],
+        K::DetectionDelay => &[Q::AlphaVane, Q::BetaVane, Q::AirspeedSensor, Q::Gyro],
     };
     if !ok_signals.contains(&r.signal) {
         let names: Vec<&str> = ok_signals.iter().map(|q| q.name()).collect();
