@@ -246,7 +246,7 @@ pub struct Residuals {
 }
 
 /// The air-data thresholds in force at this sample, scheduled on the
-/// turbulence (NaN while the residuals are not judged).
+/// turbulence (NaN past the pitch gate, where nothing is judged).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AirDataLimits {
     /// on |α vane − α synthesised| (rad)
