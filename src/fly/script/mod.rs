@@ -252,6 +252,7 @@ pub enum Quantity {
     /// the sensors the monitors fail (detection_delay)
     AlphaVane,
     BetaVane,
+    AirspeedSensor,
     Gyro,
     /// the surface commands (surface_at_limit): all three, or one
     Surfaces,
@@ -279,6 +280,7 @@ impl Quantity {
             Quantity::BetaTrue => "beta_true",
             Quantity::AlphaVane => "alpha_vane",
             Quantity::BetaVane => "beta_vane",
+            Quantity::AirspeedSensor => "airspeed_sensor",
             Quantity::Gyro => "gyro",
             Quantity::Surfaces => "surfaces",
             Quantity::Elevator => "elevator",
