@@ -52,6 +52,8 @@ pub const LINK_ID: u8 = 0;
 pub const UNITS_PER_S: u64 = 100_000;
 /// 2015-01-01 00:00:00 GMT in Unix seconds.
 const EPOCH_2015_UNIX_S: u64 = 1_420_070_400;
+/// The largest timestamp a signature carries (48 bits).
+pub const MAX_TIMESTAMP: u64 = (1 << 48) - 1;
 /// A stream not seen before may start this far behind the local timestamp.
 pub const NEW_STREAM_SLACK: u64 = 60 * UNITS_PER_S;
 /// How far ahead of the last used timestamp the persisted bound is set.
@@ -383,12 +385,19 @@ impl Signing {
     ///
     /// # Errors
     /// The bound cannot be written: the frame is not signed (sending it
-    /// would let a restart reuse its timestamp).
+    /// would let a restart reuse its timestamp). The timestamp is past
+    /// [`MAX_TIMESTAMP`] (a peer's frames carried it there): the frame is
+    /// not signed, since the 48-bit field would carry it wrapped round.
     pub fn sign(&mut self, raw: &mut MAVLinkV2MessageRaw, now: u64) -> std::io::Result<bool> {
         let Some(key) = self.key.clone() else {
             return Ok(false);
         };
         let t = self.next.max(now);
+        if t > MAX_TIMESTAMP {
+            return Err(std::io::Error::other(
+                "the signing timestamp reached the end of its 48-bit field",
+            ));
+        }
         self.reserve(t)?;
         self.next = t + 1;
         *raw.signature_link_id_mut() = LINK_ID;
@@ -427,10 +436,17 @@ impl Signing {
         Ok(())
     }
 
-    /// SETUP_SIGNING from a link that is `trusted`: the new key (all zeros:
-    /// signing off), saved to the key file when there is one, and the local
-    /// timestamp at least `initial_timestamp`. Returns what to tell the
-    /// ground stations.
+    /// SETUP_SIGNING from a link that is `trusted`: the new key, saved to
+    /// the key file when there is one, and the local timestamp at least
+    /// `initial_timestamp`; an all-zero key with a zero timestamp turns
+    /// signing off (the message's definition). Refused, changing nothing:
+    /// an untrusted link, an `initial_timestamp` past the 48-bit field
+    /// ([`MAX_TIMESTAMP`]: frames would carry it truncated, a timestamp
+    /// going backwards), an all-zero key with a timestamp (neither a key
+    /// anyone could keep secret nor the "off" request). The last timestamp
+    /// of every stream is kept across a new key, so a frame accepted
+    /// before it is still a replay after. Returns what to tell the ground
+    /// stations.
     pub fn setup(&mut self, data: &apm::SETUP_SIGNING_DATA, trusted: bool) -> (bool, String) {
         if !trusted {
             return (
@@ -438,7 +454,22 @@ impl Signing {
                 "SETUP_SIGNING refused: not a trusted link (sign it with the current key)".into(),
             );
         }
+        if data.initial_timestamp > MAX_TIMESTAMP {
+            return (
+                false,
+                format!(
+                    "SETUP_SIGNING refused: initial_timestamp {} past the 48-bit field",
+                    data.initial_timestamp
+                ),
+            );
+        }
         let key = SigningKey::from_bytes(data.secret_key);
+        if key.is_zero() && data.initial_timestamp != 0 {
+            return (
+                false,
+                "SETUP_SIGNING refused: an all-zero key turns signing off only with initial_timestamp 0".into(),
+            );
+        }
         let saved = match &self.key_file {
             Some(p) => match write_atomic(p, &format!("{}\n", key.to_hex())) {
                 Ok(()) => format!(
@@ -455,7 +486,6 @@ impl Signing {
             None => "not saved: no --signing-key file".into(),
         };
         self.next = self.next.max(data.initial_timestamp);
-        self.streams.clear();
         if key.is_zero() {
             self.key = None;
             (true, format!("signing off ({saved})"))
@@ -762,11 +792,102 @@ mod tests {
         assert!(s.next >= 5 * UNITS_PER_S);
         let off = apm::SETUP_SIGNING_DATA {
             secret_key: [0; KEY_LEN],
+            initial_timestamp: 0,
             ..data
         };
         let (ok, text) = s.setup(&off, true);
         assert!(ok && !s.is_on() && text.contains("off"), "{text}");
         assert_eq!(SigningKey::load(&key_file).expect("saved"), None);
+    }
+
+    fn setup_data(key: [u8; KEY_LEN], initial_timestamp: u64) -> apm::SETUP_SIGNING_DATA {
+        apm::SETUP_SIGNING_DATA {
+            initial_timestamp,
+            target_system: 1,
+            target_component: 1,
+            secret_key: key,
+        }
+    }
+
+    /// The timestamp `s` signs a HEARTBEAT with at local time `now`.
+    fn signed_timestamp(s: &mut Signing, now: u64) -> std::io::Result<u64> {
+        let mut raw = MAVLinkV2MessageRaw::new();
+        raw.serialize_message_with_dialect_for_signing(
+            mavlink::MavHeader::default(),
+            &dialect::LinkDialect,
+            &Msg::Std(apm::MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA::default())),
+        )
+        .expect("encodes");
+        assert!(s.sign(&mut raw, now)?, "signing on");
+        Ok(raw.signature_timestamp())
+    }
+
+    #[test]
+    fn an_all_zero_key_turns_signing_off_only_with_a_zero_timestamp() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let key_file = dir.path().join("key");
+        std::fs::write(&key_file, vector_key().to_hex()).expect("write");
+        let mut s = Signing::new(
+            SigningSetup {
+                key: Some(vector_key()),
+                key_file: Some(key_file.clone()),
+                timestamp_file: None,
+            },
+            0,
+        )
+        .expect("no file");
+        let (ok, text) = s.setup(&setup_data([0; KEY_LEN], 5 * UNITS_PER_S), true);
+        assert!(!ok && text.contains("initial_timestamp 0"), "{text}");
+        assert!(s.is_on(), "still signing");
+        assert_eq!(
+            SigningKey::load(&key_file).expect("kept"),
+            Some(vector_key())
+        );
+        let (ok, text) = s.setup(&setup_data([0; KEY_LEN], 0), true);
+        assert!(ok && !s.is_on(), "{text}");
+    }
+
+    #[test]
+    fn an_initial_timestamp_past_48_bits_is_refused_and_signed_timestamps_keep_rising() {
+        let wall = 100_000 * UNITS_PER_S;
+        let mut s = signing(Some(vector_key()), wall);
+        let before = signed_timestamp(&mut s, wall).expect("signed");
+        for t in [MAX_TIMESTAMP + 1, 1 << 48 | 5, u64::MAX] {
+            let (ok, text) = s.setup(&setup_data(*vector_key().bytes(), t), true);
+            assert!(!ok && text.contains("48-bit"), "{t}: {text}");
+        }
+        let after = signed_timestamp(&mut s, wall).expect("signed");
+        assert_eq!(
+            after,
+            before + 1,
+            "the timestamp on the wire went on from {before}"
+        );
+        // the last timestamp the field holds is taken, and is the last one signed
+        let (ok, text) = s.setup(&setup_data(*vector_key().bytes(), MAX_TIMESTAMP), true);
+        assert!(ok, "{text}");
+        assert_eq!(
+            signed_timestamp(&mut s, wall).expect("signed"),
+            MAX_TIMESTAMP
+        );
+        let e = signed_timestamp(&mut s, wall).expect_err("no 49th bit");
+        assert!(e.to_string().contains("48-bit"), "{e}");
+    }
+
+    #[test]
+    fn a_frame_accepted_before_a_new_key_is_still_a_replay_after_it() {
+        let sig = decode_one(&hex_bytes(PYMAVLINK_SIGNED))
+            .signature
+            .expect("signed");
+        let mut s = signing(Some(vector_key()), VECTOR_TIMESTAMP);
+        assert_eq!(s.check(Some(&sig), VECTOR_TIMESTAMP), Check::Valid);
+        // the same key again, as a ground station re-sending its setup
+        let (ok, text) = s.setup(&setup_data(*vector_key().bytes(), 0), true);
+        assert!(ok, "{text}");
+        assert_eq!(s.check(Some(&sig), VECTOR_TIMESTAMP), Check::Replayed);
+        // off and on again
+        assert!(s.setup(&setup_data([0; KEY_LEN], 0), true).0);
+        assert!(s.setup(&setup_data(*vector_key().bytes(), 0), true).0);
+        assert_eq!(s.check(Some(&sig), VECTOR_TIMESTAMP), Check::Replayed);
     }
 
     #[test]

@@ -975,6 +975,30 @@ mod tests {
     }
 
     #[test]
+    fn setup_signing_is_handed_to_the_link_only_when_addressed_to_us() {
+        let mut r = router();
+        let setup = |target_system, target_component| {
+            apm::MavMessage::SETUP_SIGNING(apm::SETUP_SIGNING_DATA {
+                initial_timestamp: 7,
+                target_system,
+                target_component,
+                secret_key: [3; 32],
+            })
+        };
+        for (sys, comp) in [(1, 1), (0, 0), (1, 0), (0, 1)] {
+            let steps = handle(&mut r, setup(sys, comp));
+            let [Routed::SetupSigning(d)] = steps.as_slice() else {
+                panic!("{sys}/{comp}: one SetupSigning step expected, got {steps:?}")
+            };
+            assert_eq!((d.initial_timestamp, d.secret_key), (7, [3; 32]));
+        }
+        for (sys, comp) in [(2, 1), (1, 2), (2, 0), (0, 2)] {
+            let steps = handle(&mut r, setup(sys, comp));
+            assert!(steps.is_empty(), "{sys}/{comp}: {steps:?}");
+        }
+    }
+
+    #[test]
     fn a_setpoint_for_us_is_handed_on_stamped_with_its_arrival() {
         let mut r = router();
         let now = Instant::now();

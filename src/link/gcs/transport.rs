@@ -383,9 +383,7 @@ impl Hub {
             }
             Err(e) => {
                 if let Some(n) = self.timestamp_errors.note_at(Instant::now()) {
-                    tracing::error!(
-                        "signing timestamp not saved ({e}); frame not sent ({n} more not logged)"
-                    );
+                    tracing::error!("frame not signed ({e}); not sent ({n} more not logged)");
                 }
                 self.stats.dropped_out.fetch_add(1, Ordering::Relaxed);
                 Vec::new()
