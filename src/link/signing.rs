@@ -30,7 +30,8 @@
 //!   key, or — signing off — a ground station on the same machine
 //!   (loopback), as a USB link is trusted on a flight controller. A key set
 //!   by SETUP_SIGNING is saved to the key file when there is one; an
-//!   all-zero key turns signing off (a key file of zeros: off at start).
+//!   all-zero key with a zero `initial_timestamp` turns signing off (a key
+//!   file of zeros: off at start).
 
 use std::collections::HashMap;
 use std::hash::Hash;
