@@ -272,7 +272,7 @@ fn check_steps(msg: &Msg, steps: &[Routed]) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(cases(50_000))]
+    #![proptest_config(cases(100_000))]
 
     /// Sequences of messages, as valid frames through the decoder, into one
     /// router: PARAM_SETs during list downloads, commands interleaved.
@@ -362,8 +362,9 @@ proptest! {
 }
 
 proptest! {
-    // a parse and validation is ~0.25 ms: fewer cases keep the suite short
-    #![proptest_config(cases(20_000))]
+    // a parse and validation is ~0.25 ms: the bounded run's 10⁵ cases
+    // are ~25 s of CPU, the suite's longest target
+    #![proptest_config(cases(100_000))]
 
     /// The built-in airframe file with bytes replaced, inserted or cut:
     /// no panic; a file that loads passes its own validation.
