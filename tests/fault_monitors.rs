@@ -38,6 +38,23 @@ fn thresholds(p: &ParamSet) -> [(&'static str, f64); 4] {
     ]
 }
 
+/// A script flown with every control step's record kept.
+fn fly_recorded(setup: &backstep::fly::runner::Setup) -> backstep::fly::runner::Flight {
+    let keep = Keep {
+        records: true,
+        tlog: false,
+    };
+    fly(setup, keep, &mut |_| {}).expect("flies")
+}
+
+fn assert_flown_to_the_end(flight: &backstep::fly::runner::Flight, what: &str) {
+    assert!(
+        flight.divergence.is_none(),
+        "{what}: {:?}",
+        flight.divergence
+    );
+}
+
 #[test]
 fn no_false_detection_on_realistic_maneuvers_with_and_without_noise() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/maneuvers");
@@ -53,17 +70,9 @@ fn no_false_detection_on_realistic_maneuvers_with_and_without_noise() {
                 o.noise.beta_deg = o.noise.beta_deg.max(VANE_NOISE_DEG);
                 o.noise.gyro_dps = o.noise.gyro_dps.max(GYRO_NOISE_DPS);
             }
-            let keep = Keep {
-                records: true,
-                tlog: false,
-            };
-            let flight = fly(&setup, keep, &mut |_| {}).expect("flies");
+            let flight = fly_recorded(&setup);
             let what = format!("{name}, seed {seed}");
-            assert!(
-                flight.divergence.is_none(),
-                "{what}: {:?}",
-                flight.divergence
-            );
+            assert_flown_to_the_end(&flight, &what);
             let failed = flight.records.iter().find(|r| r.failed != 0.0);
             assert!(
                 failed.is_none(),
@@ -123,11 +132,7 @@ fn no_false_detection_in_light_and_moderate_turbulence() {
             for row in ["FD_A_RES", "FD_B_RES", "FD_V_RES", "FD_TURB_K"] {
                 assert_eq!(setup.params.num(row), defaults.num(row), "{row} as shipped");
             }
-            let keep = Keep {
-                records: true,
-                tlog: false,
-            };
-            let flight = fly(&setup, keep, &mut |_| {}).expect("flies");
+            let flight = fly_recorded(&setup);
             let what = format!("{name} turbulence, seed {seed}");
             let failed = flight.records.iter().find(|r| r.failed != 0.0);
             assert!(
@@ -178,17 +183,9 @@ fn a_vane_fault_in_moderate_turbulence_is_found() {
                 ("SIM_SEED".to_string(), seed as f32),
             ];
             let setup = load(&dir.join(script), &set).expect("script loads");
-            let keep = Keep {
-                records: true,
-                tlog: false,
-            };
-            let flight = fly(&setup, keep, &mut |_| {}).expect("flies");
+            let flight = fly_recorded(&setup);
             let what = format!("{script}, moderate turbulence, seed {seed}");
-            assert!(
-                flight.divergence.is_none(),
-                "{what}: {:?}",
-                flight.divergence
-            );
+            assert_flown_to_the_end(&flight, &what);
             let first = flight
                 .records
                 .iter()
