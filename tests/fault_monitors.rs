@@ -47,6 +47,16 @@ fn fly_recorded(setup: &backstep::fly::runner::Setup) -> backstep::fly::runner::
     fly(setup, keep, &mut |_| {}).expect("flies")
 }
 
+fn assert_no_sensor_failed(flight: &backstep::fly::runner::Flight, what: &str) {
+    let failed = flight.records.iter().find(|r| r.failed != 0.0);
+    assert!(
+        failed.is_none(),
+        "{what}: false detection at t = {} s (failed sensors {})",
+        failed.map_or(0.0, |r| r.t_s),
+        failed.map_or(0.0, |r| r.failed)
+    );
+}
+
 fn assert_flown_to_the_end(flight: &backstep::fly::runner::Flight, what: &str) {
     assert!(
         flight.divergence.is_none(),
@@ -73,13 +83,7 @@ fn no_false_detection_on_realistic_maneuvers_with_and_without_noise() {
             let flight = fly_recorded(&setup);
             let what = format!("{name}, seed {seed}");
             assert_flown_to_the_end(&flight, &what);
-            let failed = flight.records.iter().find(|r| r.failed != 0.0);
-            assert!(
-                failed.is_none(),
-                "{what}: false detection at t = {} s (failed sensors {})",
-                failed.map_or(0.0, |r| r.t_s),
-                failed.map_or(0.0, |r| r.failed)
-            );
+            assert_no_sensor_failed(&flight, &what);
             let limits = thresholds(&setup.params);
             for (i, (sensor, limit)) in limits.iter().enumerate() {
                 // run.csv's residuals: α, β, airspeed, gyro (pitch), …
@@ -134,13 +138,7 @@ fn no_false_detection_in_light_and_moderate_turbulence() {
             }
             let flight = fly_recorded(&setup);
             let what = format!("{name} turbulence, seed {seed}");
-            let failed = flight.records.iter().find(|r| r.failed != 0.0);
-            assert!(
-                failed.is_none(),
-                "{what}: false detection at t = {} s (failed sensors {})",
-                failed.map_or(0.0, |r| r.t_s),
-                failed.map_or(0.0, |r| r.failed)
-            );
+            assert_no_sensor_failed(&flight, &what);
             for (i, sensor) in ["alpha vane", "beta vane", "airspeed"].iter().enumerate() {
                 // run.csv's α, β, airspeed residuals and their thresholds
                 let peak = flight

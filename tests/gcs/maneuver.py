@@ -200,6 +200,7 @@ class Record:
 
 
 def recv(conn, types, timeout=WAIT_S, cond=None):
+    """The first message of `types` within `timeout` (None if none)."""
     deadline = time.time() + timeout
     while time.time() < deadline:
         m = conn.recv_match(type=types, blocking=True, timeout=0.2)

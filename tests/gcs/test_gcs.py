@@ -7,18 +7,9 @@ import time
 from pymavlink import mavutil
 
 import conftest
+from maneuver import recv
 
 WAIT_S = 10.0
-
-
-def recv(conn, types, timeout=WAIT_S, cond=None):
-    """The first message of `types` within `timeout` (None if none)."""
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        m = conn.recv_match(type=types, blocking=True, timeout=0.2)
-        if m is not None and (cond is None or cond(m)):
-            return m
-    return None
 
 
 def test_project_dialect_generates_with_ardupilotmega_without_id_collisions(dialect):

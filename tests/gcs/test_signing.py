@@ -13,22 +13,13 @@ import pytest
 from pymavlink import mavutil
 
 import conftest
+from maneuver import recv
 
 WAIT_S = 10.0
 KEY = hashlib.sha256(b"backstep signing test key").digest()
 OTHER_KEY = hashlib.sha256(b"not the vehicle's key").digest()
 IFLAG_SIGNED = 0x01
 REAL32 = 9
-
-
-def recv(conn, types, timeout=WAIT_S, cond=None):
-    """The first message of `types` within `timeout` (None if none)."""
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        m = conn.recv_match(type=types, blocking=True, timeout=0.2)
-        if m is not None and (cond is None or cond(m)):
-            return m
-    return None
 
 
 def collect(conn, seconds, types=None):
