@@ -11,6 +11,8 @@
 //! `controller_step_moving` changes every angle, the airspeed, the altitude
 //! and the setpoints at every step, as in flight with the 6-DOF plant: no
 //! value repeats, and nothing decays into subnormals.
+// the platform's trigonometry, an independent reference to the project's
+#![allow(clippy::disallowed_methods)]
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 

@@ -1,7 +1,7 @@
 //! `backstep-airframe`: the data the controller and the plant both read, and nothing
 //! else — airframe files (mass, geometry, engine, actuators, sensor dynamics,
 //! aerodynamic tables) with their validation, the ISA atmosphere, and the project's one
-//! table interpolation. It knows no equations of motion and no control law.
+//! table interpolation and trigonometry. It knows no equations of motion and no control law.
 //!
 //! Units: SI, angles in rad, except `_deg`-suffixed fields at the human edge (the
 //! airframe files). Frames: body x forward, y right, z down.
@@ -11,6 +11,7 @@ pub mod atmosphere;
 pub mod commands;
 pub mod condition;
 pub mod table;
+pub mod trig;
 
 pub use airframe::{
     ActuatorSpec, Actuators, AeroTables, Airframe, AirframeError, AirframeKind, EngineSpec,

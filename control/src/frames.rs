@@ -1,12 +1,13 @@
 //! Stability ↔ body axes (rotation by α about body y; DESIGN.md §2):
 //! p_s = p cos α + r sin α, q_s = q, r_s = −p sin α + r cos α.
 
+use backstep_airframe::trig;
 use nalgebra::{Matrix3, Vector3};
 
 /// R_bs: stability-axis vector → body-axis vector.
 #[inline]
 pub fn stab_to_body(alpha_rad: f64) -> Matrix3<f64> {
-    let (s, c) = alpha_rad.sin_cos();
+    let (s, c) = trig::sin_cos(alpha_rad);
     stab_to_body_sc(s, c)
 }
 
@@ -48,7 +49,7 @@ pub fn body_accel_from_stab(
     omega_stab: &Vector3<f64>,
     omega_dot_stab: &Vector3<f64>,
 ) -> Vector3<f64> {
-    let (s, c) = alpha_rad.sin_cos();
+    let (s, c) = trig::sin_cos(alpha_rad);
     body_accel_from_stab_sc(s, c, alpha_dot_radps, omega_stab, omega_dot_stab)
 }
 

@@ -13,6 +13,10 @@
 //!                 └──► named signals (run.csv, telemetry, plots, criteria)
 //! ```
 
+// unit tests may take the platform's trigonometry as an independent
+// reference (clippy.toml keeps it out of the code they test)
+#![cfg_attr(test, allow(clippy::disallowed_methods))]
+
 pub mod actuator;
 pub mod air;
 pub mod allocation;

@@ -9,6 +9,7 @@
 //! between the two nodes around α with the one [`lerp`] /
 //! [`hermite_between`].
 
+use backstep_airframe::trig;
 use backstep_airframe::{hermite_between, lerp, Grid, GridPoint};
 use nalgebra::{Matrix3, Vector3};
 
@@ -118,7 +119,7 @@ pub struct SinCos {
 impl SinCos {
     #[inline]
     pub fn of(angle_rad: f64) -> Self {
-        let (sin, cos) = angle_rad.sin_cos();
+        let (sin, cos) = trig::sin_cos(angle_rad);
         Self { sin, cos }
     }
 }

@@ -44,6 +44,7 @@
 use crate::law::{required, LawError, ParamSource};
 use crate::model::SinCos;
 use crate::MIN_AIRSPEED_MPS;
+use backstep_airframe::trig;
 
 const NAME: &str = "sensor monitors";
 
@@ -427,8 +428,8 @@ impl GustPower {
 /// given by its sine and cosine.
 #[inline]
 fn rotation_euler(roll: f64, pitch: f64, heading: SinCos) -> [[f64; 3]; 3] {
-    let (sf, cf) = roll.sin_cos();
-    let (st, ct) = pitch.sin_cos();
+    let (sf, cf) = trig::sin_cos(roll);
+    let (st, ct) = trig::sin_cos(pitch);
     let SinCos { sin: sp, cos: cp } = heading;
     [
         [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
@@ -459,18 +460,18 @@ fn heading_of(q: [f64; 4]) -> SinCos {
 /// The Euler rates (φ̇, θ̇) of body rates `w` at roll φ, pitch θ.
 #[inline]
 fn euler_rates(w: [f64; 3], roll: f64, pitch: f64) -> (f64, f64) {
-    let (sf, cf) = roll.sin_cos();
+    let (sf, cf) = trig::sin_cos(roll);
     let [p, q, r] = w;
     let theta_dot = q * cf - r * sf;
-    let phi_dot = p + pitch.tan() * (q * sf + r * cf);
+    let phi_dot = p + trig::tan(pitch) * (q * sf + r * cf);
     (phi_dot, theta_dot)
 }
 
 /// The air velocity in body axes of airspeed `v` at α, β.
 #[inline]
 fn air_velocity_body(v: f64, alpha: f64, beta: f64) -> [f64; 3] {
-    let (sa, ca) = alpha.sin_cos();
-    let (sb, cb) = beta.sin_cos();
+    let (sa, ca) = trig::sin_cos(alpha);
+    let (sb, cb) = trig::sin_cos(beta);
     [v * ca * cb, v * sb, v * sa * cb]
 }
 
@@ -479,8 +480,8 @@ fn air_velocity_body(v: f64, alpha: f64, beta: f64) -> [f64; 3] {
 fn air_data_of(vb: [f64; 3]) -> AirSynthesis {
     let v = (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]).sqrt();
     AirSynthesis {
-        alpha_rad: vb[2].atan2(vb[0]),
-        beta_rad: (vb[1] / v).clamp(-1.0, 1.0).asin(),
+        alpha_rad: trig::atan2(vb[2], vb[0]),
+        beta_rad: trig::asin((vb[1] / v).clamp(-1.0, 1.0)),
         airspeed_mps: v,
     }
 }

@@ -16,6 +16,7 @@
 //! and the thrust's moment being small), and α is the first root of the
 //! lift balance on the model's grid, refined by bisection.
 
+use backstep_airframe::trig;
 use backstep_airframe::ActuatorCommands;
 pub use backstep_airframe::TrimCondition;
 
@@ -82,13 +83,13 @@ impl ControllerModel {
         let balance = |a: f64| {
             let c = self.coefficients(a);
             let mut elevator = 0.0;
-            let mut thrust = qbar_s * c.cd / a.cos();
+            let mut thrust = qbar_s * c.cd / trig::cos(a);
             for _ in 0..ELEVATOR_ITERATIONS {
                 elevator = -(c.cm + self.z_thrust_m * thrust / qbar_s_c) / c.cm_de_per_rad;
-                thrust = qbar_s * (c.cd + c.cd_de_per_rad * elevator) / a.cos();
+                thrust = qbar_s * (c.cd + c.cd_de_per_rad * elevator) / trig::cos(a);
             }
             let lift = qbar_s * (c.cl + c.cl_de_per_rad * elevator);
-            (elevator, thrust, lift + thrust * a.sin() - weight_n)
+            (elevator, thrust, lift + thrust * trig::sin(a) - weight_n)
         };
         let excess = |a: f64| balance(a).2;
         let no_lift = || TrimError::NoLiftSolution {

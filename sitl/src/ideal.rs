@@ -10,7 +10,8 @@
 //! frozen at the trim condition.
 
 use crate::aero::body_force_coefficients;
-use crate::state::{AircraftState, EffectorPositions};
+use crate::state::{quaternion, AircraftState, EffectorPositions};
+use backstep_airframe::trig;
 use backstep_airframe::Airframe;
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -37,7 +38,7 @@ impl IdealState {
 
     /// Body rates: p = p_s cos α − r_s sin α, q = q_s, r = p_s sin α + r_s cos α.
     pub fn omega_body_radps(&self) -> [f64; 3] {
-        let (s, c) = self.alpha_rad.sin_cos();
+        let (s, c) = trig::sin_cos(self.alpha_rad);
         [
             self.p_s_radps * c - self.r_s_radps * s,
             self.q_s_radps,
@@ -93,8 +94,8 @@ impl IdealModel {
         let m = af.mass.mass_kg;
         let v = condition.airspeed_mps;
         let qbar_s_n = 0.5 * condition.density_kgm3 * v * v * af.geometry.s_ref_m2;
-        let (sin_theta, cos_theta) = condition.theta_rad.sin_cos();
-        let (sin_phi, cos_phi) = condition.phi_rad.sin_cos();
+        let (sin_theta, cos_theta) = trig::sin_cos(condition.theta_rad);
+        let (sin_phi, cos_phi) = trig::sin_cos(condition.phi_rad);
         IdealModel {
             condition,
             mass_kg: m,
@@ -112,8 +113,8 @@ impl IdealModel {
 
     /// f_α and f_β of eqs. 5–9 at `s` (the module docs).
     pub fn flow(&self, af: &Airframe, s: &IdealState) -> IdealFlow {
-        let (sa, ca) = s.alpha_rad.sin_cos();
-        let (sb, cb) = s.beta_rad.sin_cos();
+        let (sa, ca) = trig::sin_cos(s.alpha_rad);
+        let (sb, cb) = trig::sin_cos(s.beta_rad);
         let cl = af.aero.cl(s.alpha_rad);
         let (st, ct, sp, cp) = (self.sin_theta, self.cos_theta, self.sin_phi, self.cos_phi);
         let g1_over_v = self.g_over_v * (ca * ct * cp + sa * st);
@@ -192,14 +193,14 @@ pub struct Ideal {
 impl Ideal {
     pub fn new(af: &Airframe, condition: IdealCondition, state: IdealState) -> Ideal {
         let model = IdealModel::new(af, condition);
-        let attitude =
-            UnitQuaternion::from_euler_angles(condition.phi_rad, condition.theta_rad, 0.0);
+        let q = trig::quaternion_of_euler(condition.phi_rad, condition.theta_rad, 0.0);
+        let attitude = UnitQuaternion::new_unchecked(quaternion(q));
         Ideal {
             flow_now: model.flow(af, &state),
             model,
             state,
             attitude,
-            euler_rad: attitude.euler_angles(),
+            euler_rad: trig::euler_of(q),
         }
     }
 

@@ -25,6 +25,10 @@
 //! files, noise options). Frames: NED navigation (flat earth), body x forward, y right,
 //! z down; attitude quaternion body → NED.
 
+// unit tests may take the platform's trigonometry as an independent
+// reference (clippy.toml keeps it out of the code they test)
+#![cfg_attr(test, allow(clippy::disallowed_methods))]
+
 pub mod actuators;
 pub mod aero;
 pub mod ideal;

@@ -10,6 +10,7 @@ use crate::six_dof::{BodyState, PhysicsSwitches, SixDof};
 use crate::state::{AirData, AircraftState};
 use crate::trim::{trim, TrimCondition, TrimError, TrimPoint};
 use crate::turbulence::{Disturbances, TurbulenceError};
+use backstep_airframe::trig;
 use backstep_airframe::{isa, speed_of_sound_mps, ActuatorCommands, Airframe, AirframeKind};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -465,7 +466,6 @@ impl Plant {
                 .unwrap_or_else(|| channel_values(&s, f.sensor));
             fresh = apply_fault(&mut s, f, held, self.time_s() - f.start_s);
         }
-        let q = UnitQuaternion::from_euler_angles(s.roll_rad, s.pitch_rad, s.yaw_rad);
         let t = &self.truth;
         SensorReadings {
             time_s: self.time_s(),
@@ -477,7 +477,7 @@ impl Plant {
             roll_rad: s.roll_rad,
             pitch_rad: s.pitch_rad,
             yaw_rad: s.yaw_rad,
-            quaternion: [q.w, q.i, q.j, q.k],
+            quaternion: trig::quaternion_of_euler(s.roll_rad, s.pitch_rad, s.yaw_rad),
             position_ned_m: t.position_ned_m.into(),
             velocity_ned_mps: t.velocity_ned_mps().into(),
             accel_body_mps2: self.model.specific_force_body_mps2().into(),

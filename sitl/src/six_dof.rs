@@ -12,6 +12,7 @@ use crate::actuators::{DelayLine, Engine, SurfaceActuator};
 use crate::aero::{body_force_coefficients, AeroInput, TablesAt};
 use crate::state::{AirData, AirDisturbance, AircraftState, EffectorPositions};
 use crate::trim::TrimPoint;
+use backstep_airframe::trig;
 use backstep_airframe::{density_gradient_kgm4, isa, ActuatorCommands, Airframe};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use std::ops::{Add, Mul};
@@ -354,7 +355,8 @@ impl SixDof {
             air: self.air_now,
         };
         self.derivative_now = self.body.derivative(af, &self.state, &forcing);
-        self.euler_rad = UnitQuaternion::new_unchecked(self.state.attitude).euler_angles();
+        let q = self.state.attitude;
+        self.euler_rad = trig::euler_of([q.w, q.i, q.j, q.k]);
     }
 
     /// One physics step with `cmd` arriving at its start; the disturbance goes from

@@ -1,7 +1,8 @@
 //! The typed true state of the aircraft (what `Plant::truth()` returns) and the air data
 //! derived from a velocity.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use backstep_airframe::trig;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// Actual surface positions (rad), after delay, limits and actuator lag.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -49,9 +50,9 @@ impl AirData {
         };
         AirData {
             airspeed_mps,
-            alpha_rad: w.atan2(u),
+            alpha_rad: trig::atan2(w, u),
             beta_rad: if airspeed_mps > 0.0 {
-                (v / airspeed_mps).clamp(-1.0, 1.0).asin()
+                trig::asin((v / airspeed_mps).clamp(-1.0, 1.0))
             } else {
                 0.0
             },
@@ -79,6 +80,12 @@ impl AirDisturbance {
             omega_body_radps: (self.omega_body_radps + other.omega_body_radps) * 0.5,
         }
     }
+}
+
+/// The nalgebra quaternion of a body-to-NED quaternion [w, x, y, z] (the
+/// order of [`trig`]'s conversions and of MAVLink).
+pub(crate) fn quaternion([w, x, y, z]: [f64; 4]) -> Quaternion<f64> {
+    Quaternion::new(w, x, y, z)
 }
 
 /// True state. Flat earth, NED navigation frame, body axes x forward, y right, z down.
@@ -142,7 +149,8 @@ impl AircraftState {
     }
     /// (roll φ, pitch θ, yaw ψ), ZYX Euler angles.
     pub fn euler_rad(&self) -> (f64, f64, f64) {
-        self.attitude.euler_angles()
+        let q = self.attitude;
+        trig::euler_of([q.w, q.i, q.j, q.k])
     }
     pub fn velocity_ned_mps(&self) -> Vector3<f64> {
         self.attitude.transform_vector(&self.velocity_body_mps)

@@ -6,10 +6,11 @@
 //! Ideal: θ = α, φ = 0, F_T = q̄ S C_D(α) and L(α) + F_T sin α = m g (see ideal.toml).
 
 use crate::six_dof::{BodyState, Forcing, LocalDensity, RigidBody};
-use crate::state::EffectorPositions;
+use crate::state::{quaternion, EffectorPositions};
+use backstep_airframe::trig;
 pub use backstep_airframe::TrimCondition;
 use backstep_airframe::{ActuatorCommands, Airframe, AirframeKind};
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 /// A trimmed flight condition and the commands that hold it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,11 +121,11 @@ pub fn trim(af: &Airframe, cond: &TrimCondition) -> Result<TrimPoint, TrimError>
 }
 
 fn level_state(vt: f64, alpha: f64, altitude_m: f64) -> BodyState {
-    let (s, c) = alpha.sin_cos();
+    let (s, c) = trig::sin_cos(alpha);
     BodyState {
         position_ned_m: Vector3::new(0.0, 0.0, -altitude_m),
         velocity_body_mps: Vector3::new(vt * c, 0.0, vt * s),
-        attitude: *UnitQuaternion::from_euler_angles(0.0, alpha, 0.0).quaternion(),
+        attitude: quaternion(trig::quaternion_of_euler(0.0, alpha, 0.0)),
         omega_body_radps: Vector3::zeros(),
     }
 }
@@ -243,7 +244,7 @@ fn trim_ideal(
 ) -> Result<TrimPoint, TrimError> {
     let weight_n = af.mass.mass_kg * af.mass.g_mps2;
     // h(α) = L + F_T sin α − W with F_T = q̄ S C_D(α); bracket around the lift-only guess.
-    let h = |a: f64| qbar_s * (af.aero.cl(a) + af.aero.cd(a) * a.sin()) - weight_n;
+    let h = |a: f64| qbar_s * (af.aero.cl(a) + af.aero.cd(a) * trig::sin(a)) - weight_n;
     let (mut lo, mut hi) = (alpha0 - 0.1, alpha0 + 0.01);
     if !(h(lo) < 0.0 && h(hi) > 0.0) {
         return Err(TrimError::NotConverged {
@@ -283,7 +284,7 @@ impl TrimPoint {
     /// The rigid-body state of the trim (air-relative, wings level at pitch θ).
     pub fn body_state(&self) -> BodyState {
         let mut s = level_state(self.airspeed_mps, self.alpha_rad, self.altitude_m);
-        s.attitude = *UnitQuaternion::from_euler_angles(0.0, self.theta_rad, 0.0).quaternion();
+        s.attitude = quaternion(trig::quaternion_of_euler(0.0, self.theta_rad, 0.0));
         s
     }
 }

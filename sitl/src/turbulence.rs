@@ -31,6 +31,7 @@
 
 use crate::sensors::StepNoise;
 use crate::state::AirDisturbance;
+use backstep_airframe::trig;
 use backstep_airframe::{interp, Grid};
 use nalgebra::{DMatrix, SMatrix, SVector, SymmetricEigen, UnitQuaternion, Vector3};
 use rand_distr::{Distribution, StandardNormal};
@@ -342,7 +343,7 @@ impl GustSpec {
     /// v(x) of the pulse, 0 outside 0 ≤ x ≤ 2 d_m.
     pub fn velocity_at(&self, x_m: f64) -> f64 {
         if (0.0..=2.0 * self.length_m).contains(&x_m) {
-            0.5 * self.magnitude_mps * (1.0 - (PI * x_m / self.length_m).cos())
+            0.5 * self.magnitude_mps * (1.0 - trig::cos(PI * x_m / self.length_m))
         } else {
             0.0
         }

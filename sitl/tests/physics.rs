@@ -1,5 +1,7 @@
 //! Physical facts of the 6-DOF plant: conservation laws with aero and thrust off,
 //! principal-axis rotation, and the open-loop pitch divergence rate.
+// the platform's trigonometry, an independent reference to the project's
+#![allow(clippy::disallowed_methods)]
 
 use backstep_sitl::{Airframe, PhysicsSwitches, Plant, PlantOptions, TrimCondition};
 use nalgebra::{Matrix3, SymmetricEigen, UnitQuaternion, Vector3};

@@ -1,5 +1,7 @@
 //! Plant behaviour seen through its public API: actuators, sensors, determinism,
 //! faults, live options, and the ideal airframe.
+// the platform's trigonometry, an independent reference to the project's
+#![allow(clippy::disallowed_methods)]
 
 use backstep_sitl::{
     ActuatorCommands, Airframe, FaultKind, FaultSpec, NoiseOptions, Plant, PlantOptions,

@@ -1,4 +1,6 @@
 //! Trim: matches the shared ADMIRE figures, is a fixed point, and fails clearly.
+// the platform's trigonometry, an independent reference to the project's
+#![allow(clippy::disallowed_methods)]
 
 use backstep_sitl::{trim, Airframe, Plant, PlantOptions, TrimCondition, TrimError};
 

@@ -1,5 +1,7 @@
 //! Turbulence and gusts: the generated spectra against MIL-F-8785C's Dryden forms,
 //! determinism, the frozen field, and what a gust does to the plant's α.
+// the platform's trigonometry, an independent reference to the project's
+#![allow(clippy::disallowed_methods)]
 
 use backstep_sitl::turbulence::{Dryden, DrydenParams, TurbulenceSample};
 use backstep_sitl::{

@@ -2,6 +2,8 @@
 //! options say (SIM_MASS_SCL, SIM_INER_SCL, SIM_CM_OFS, SIM_ACT_TAU_SCL):
 //! the trim carries the heavier aircraft's weight, C_m moves by the
 //! offset at every α, and the actuators lag by the scaled time constant.
+// the platform's trigonometry, an independent reference to the project's
+#![allow(clippy::disallowed_methods)]
 
 use backstep_sitl::{
     coefficients, AeroInput, Airframe, AirframeVariation, Plant, PlantOptions, TrimCondition,

@@ -7,6 +7,7 @@
 //! aircraft: the autopilot's vehicle logic (modes, failsafes, autothrottle,
 //! telemetry) in [`super::autopilot_driver`].
 
+use backstep_airframe::trig;
 use std::path::{Path, PathBuf};
 
 use backstep_airframe::ActuatorCommands;
@@ -739,7 +740,7 @@ fn record(t: f64, plant: &Plant, air: &TrueAir, s: &SensorReadings, out: &Driver
     let c = &out.control;
     let w = truth.omega_body_radps;
     // AircraftState::omega_stab_radps, on the α already at hand
-    let (sin_a, cos_a) = air.alpha_rad.sin_cos();
+    let (sin_a, cos_a) = trig::sin_cos(air.alpha_rad);
     let ws = [w.x * cos_a + w.z * sin_a, w.y, -w.x * sin_a + w.z * cos_a];
     Record {
         t_s: t,

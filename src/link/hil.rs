@@ -6,6 +6,7 @@
 //! values, so both quantise the plant's state identically (f32 fields,
 //! integer cm/s, mm, degE7) and a run gives the same trajectory either way.
 
+use backstep_airframe::trig;
 use backstep_airframe::ActuatorCommands;
 
 use super::dialect::apm;
@@ -239,14 +240,14 @@ impl DecodedSensors {
     /// ZYX yaw ψ. Only telemetry reads it, so it is computed on demand: the
     /// control step needs roll and pitch alone.
     pub fn yaw_rad(&self) -> f64 {
-        quaternion_to_euler(self.quaternion).2
+        trig::euler_of(self.quaternion).2
     }
 }
 
 /// Autopilot side: decode one frame.
 pub fn decode_sensors(f: &SensorFrame) -> DecodedSensors {
     let q = f.state.attitude_quaternion.map(f64::from);
-    let (roll_rad, pitch_rad) = quaternion_to_roll_pitch(q);
+    let (roll_rad, pitch_rad) = trig::roll_pitch_of(q);
     DecodedSensors {
         time_s: seconds(f.state.time_usec),
         vane_time_s: seconds(f.vanes.time_usec),
@@ -309,22 +310,6 @@ pub fn quantise_sensors(s: &PlantSample, roll_rad: f64, pitch_rad: f64) -> Decod
         lon_deg,
         velocity_ned_mps: s.velocity_ned_mps,
     }
-}
-
-/// ZYX Euler angles (roll, pitch, yaw) of a body-to-NED quaternion [w, x, y, z].
-pub fn quaternion_to_euler(q: [f64; 4]) -> (f64, f64, f64) {
-    let (roll, pitch) = quaternion_to_roll_pitch(q);
-    let [w, x, y, z] = q;
-    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-    (roll, pitch, yaw)
-}
-
-/// The roll and pitch of [`quaternion_to_euler`], without its yaw.
-pub fn quaternion_to_roll_pitch(q: [f64; 4]) -> (f64, f64) {
-    let [w, x, y, z] = q;
-    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    (roll, pitch)
 }
 
 /// Autopilot side: encode the answer to the frame stamped `time_usec`.
@@ -471,7 +456,7 @@ mod tests {
 
     #[test]
     fn home_parallel_radius_is_r_cos_lat() {
-        let r = EARTH_RADIUS_M * HOME_LAT_DEG.to_radians().cos();
+        let r = EARTH_RADIUS_M * trig::cos(HOME_LAT_DEG.to_radians());
         assert!((HOME_PARALLEL_RADIUS_M - r).abs() <= 1e-15 * r, "{r}");
     }
 
@@ -553,10 +538,10 @@ mod tests {
         let frame = encode_sensors(&s);
         let d = decode_sensors(&frame);
         let q = frame.state.attitude_quaternion.map(f64::from);
-        assert_eq!(d.yaw_rad(), quaternion_to_euler(q).2);
+        assert_eq!(d.yaw_rad(), trig::euler_of(q).2);
         assert!((d.yaw_rad() - 0.2).abs() < 1e-6);
         assert_eq!((d.roll_rad, d.pitch_rad), {
-            let (r, p, _) = quaternion_to_euler(q);
+            let (r, p, _) = trig::euler_of(q);
             (r, p)
         });
     }
