@@ -3,7 +3,7 @@
 //! the vanes, 0.2°/s on the gyros), ends with every sensor trusted and on
 //! the NORMAL law, and every residual stays below its threshold. The
 //! smallest margin (threshold − the largest |residual|, as a fraction of
-//! the threshold) is printed (`cargo test --release --test fault_monitors
+//! the threshold) is printed (`cargo test --profile release-tests --test fault_monitors
 //! -- --nocapture`).
 
 use std::path::Path;

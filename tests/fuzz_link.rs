@@ -8,7 +8,7 @@
 //! [`cases`]); a long run sets `BACKSTEP_FUZZ_CASES`:
 //!
 //! ```text
-//! BACKSTEP_FUZZ_CASES=10000000 cargo test --release --test fuzz_link -- --test-threads 2
+//! BACKSTEP_FUZZ_CASES=10000000 cargo test --profile release-tests --test fuzz_link -- --test-threads 2
 //! ```
 
 use std::time::{Duration, Instant};
