@@ -47,6 +47,16 @@ pub fn asin(x: f64) -> f64 {
     libm::asin(x)
 }
 
+#[inline]
+pub fn acos(x: f64) -> f64 {
+    libm::acos(x)
+}
+
+#[inline]
+pub fn atan(x: f64) -> f64 {
+    libm::atan(x)
+}
+
 /// The quaternion [w, x, y, z] of ZYX Euler angles (roll φ, pitch θ, yaw ψ).
 #[inline]
 pub fn quaternion_of_euler(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
@@ -108,6 +118,8 @@ mod tests {
             close(atan2(-0.2, x), (-0.2f64).atan2(x), "atan2", x);
             let y = (x / 14.7).clamp(-1.0, 1.0);
             close(asin(y), y.asin(), "asin", y);
+            close(acos(y), y.acos(), "acos", y);
+            close(atan(x), x.atan(), "atan", x);
         }
     }
 
