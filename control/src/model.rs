@@ -9,8 +9,7 @@
 //! between the two nodes around α with the one [`lerp`] /
 //! [`hermite_between`].
 
-use backstep_airframe::trig;
-use backstep_airframe::{hermite_between, lerp, Grid, GridPoint};
+use backstep_airframe::{hermite_between, lerp, trig, Grid, GridPoint};
 use nalgebra::{Matrix3, Vector3};
 
 use crate::actuator::ActuatorDynamics;

@@ -16,9 +16,8 @@
 //! and the thrust's moment being small), and α is the first root of the
 //! lift balance on the model's grid, refined by bisection.
 
-use backstep_airframe::trig;
-use backstep_airframe::ActuatorCommands;
 pub use backstep_airframe::TrimCondition;
+use backstep_airframe::{trig, ActuatorCommands};
 
 use crate::model::ControllerModel;
 

@@ -11,8 +11,7 @@
 
 use crate::aero::body_force_coefficients;
 use crate::state::{quaternion, AircraftState, EffectorPositions};
-use backstep_airframe::trig;
-use backstep_airframe::Airframe;
+use backstep_airframe::{trig, Airframe};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// The five states of the reduced model (also its derivative, per second).

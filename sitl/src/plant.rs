@@ -10,8 +10,7 @@ use crate::six_dof::{BodyState, PhysicsSwitches, SixDof};
 use crate::state::{AirData, AircraftState};
 use crate::trim::{trim, TrimCondition, TrimError, TrimPoint};
 use crate::turbulence::{Disturbances, TurbulenceError};
-use backstep_airframe::trig;
-use backstep_airframe::{isa, speed_of_sound_mps, ActuatorCommands, Airframe, AirframeKind};
+use backstep_airframe::{isa, speed_of_sound_mps, trig, ActuatorCommands, Airframe, AirframeKind};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Physics rates accepted (Hz): slow enough to be meaningful, fast enough for the paper's 10 kHz.

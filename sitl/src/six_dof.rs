@@ -12,8 +12,7 @@ use crate::actuators::{DelayLine, Engine, SurfaceActuator};
 use crate::aero::{body_force_coefficients, AeroInput, TablesAt};
 use crate::state::{AirData, AirDisturbance, AircraftState, EffectorPositions};
 use crate::trim::TrimPoint;
-use backstep_airframe::trig;
-use backstep_airframe::{density_gradient_kgm4, isa, ActuatorCommands, Airframe};
+use backstep_airframe::{density_gradient_kgm4, isa, trig, ActuatorCommands, Airframe};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use std::ops::{Add, Mul};
 

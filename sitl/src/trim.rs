@@ -7,9 +7,8 @@
 
 use crate::six_dof::{BodyState, Forcing, LocalDensity, RigidBody};
 use crate::state::{quaternion, EffectorPositions};
-use backstep_airframe::trig;
 pub use backstep_airframe::TrimCondition;
-use backstep_airframe::{ActuatorCommands, Airframe, AirframeKind};
+use backstep_airframe::{trig, ActuatorCommands, Airframe, AirframeKind};
 use nalgebra::{Matrix3, Vector3};
 
 /// A trimmed flight condition and the commands that hold it.

@@ -31,8 +31,7 @@
 
 use crate::sensors::StepNoise;
 use crate::state::AirDisturbance;
-use backstep_airframe::trig;
-use backstep_airframe::{interp, Grid};
+use backstep_airframe::{interp, trig, Grid};
 use nalgebra::{DMatrix, SMatrix, SVector, SymmetricEigen, UnitQuaternion, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 use std::f64::consts::PI;

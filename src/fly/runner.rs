@@ -7,10 +7,9 @@
 //! aircraft: the autopilot's vehicle logic (modes, failsafes, autothrottle,
 //! telemetry) in [`super::autopilot_driver`].
 
-use backstep_airframe::trig;
 use std::path::{Path, PathBuf};
 
-use backstep_airframe::ActuatorCommands;
+use backstep_airframe::{trig, ActuatorCommands};
 use backstep_sitl::{
     Airframe, FaultKind, FaultSpec, GustAxis, GustSpec, NoiseOptions, Plant, PlantOptions,
     SensorChannel, SensorReadings, TrimCondition, TrimPoint, TurbulenceLevel, TurbulenceSpec,

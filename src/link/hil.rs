@@ -6,8 +6,7 @@
 //! values, so both quantise the plant's state identically (f32 fields,
 //! integer cm/s, mm, degE7) and a run gives the same trajectory either way.
 
-use backstep_airframe::trig;
-use backstep_airframe::ActuatorCommands;
+use backstep_airframe::{trig, ActuatorCommands};
 
 use super::dialect::apm;
 
