@@ -91,8 +91,8 @@ pub struct LateralModel {
     pub nodes: Vec<LateralNode>,
 }
 
-/// The lateral tables at one grid node.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The lateral tables at one grid node (or interpolated at one α).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LateralNode {
     /// ∂C_Y/∂β; C_Y(β) = C_Yβ(α) β
     pub cy_beta_per_rad: f64,
@@ -172,17 +172,8 @@ pub struct AeroCoefficients {
     pub cm_de_per_rad: f64,
     pub cl_de_per_rad: f64,
     pub cd_de_per_rad: f64,
-    pub cy_beta_per_rad: f64,
-    pub cl_beta_per_rad: f64,
-    pub cl_p: f64,
-    pub cl_r: f64,
-    pub cn_beta_per_rad: f64,
-    pub cn_p: f64,
-    pub cn_r: f64,
-    pub cl_da_per_rad: f64,
-    pub cl_dr_per_rad: f64,
-    pub cn_da_per_rad: f64,
-    pub cn_dr_per_rad: f64,
+    /// the lateral tables at this α
+    pub lateral: LateralNode,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -284,17 +275,19 @@ impl ControllerModel {
             cm_de_per_rad: lon_at(|n| n.cm_de_per_rad),
             cl_de_per_rad: lon_at(|n| n.cl_de_per_rad),
             cd_de_per_rad: lon_at(|n| n.cd_de_per_rad),
-            cy_beta_per_rad: lat_at(|n| n.cy_beta_per_rad),
-            cl_beta_per_rad: lat_at(|n| n.cl_beta_per_rad),
-            cl_p: lat_at(|n| n.cl_p),
-            cl_r: lat_at(|n| n.cl_r),
-            cn_beta_per_rad: lat_at(|n| n.cn_beta_per_rad),
-            cn_p: lat_at(|n| n.cn_p),
-            cn_r: lat_at(|n| n.cn_r),
-            cl_da_per_rad: lat_at(|n| n.cl_da_per_rad),
-            cl_dr_per_rad: lat_at(|n| n.cl_dr_per_rad),
-            cn_da_per_rad: lat_at(|n| n.cn_da_per_rad),
-            cn_dr_per_rad: lat_at(|n| n.cn_dr_per_rad),
+            lateral: LateralNode {
+                cy_beta_per_rad: lat_at(|n| n.cy_beta_per_rad),
+                cl_beta_per_rad: lat_at(|n| n.cl_beta_per_rad),
+                cl_p: lat_at(|n| n.cl_p),
+                cl_r: lat_at(|n| n.cl_r),
+                cn_beta_per_rad: lat_at(|n| n.cn_beta_per_rad),
+                cn_p: lat_at(|n| n.cn_p),
+                cn_r: lat_at(|n| n.cn_r),
+                cl_da_per_rad: lat_at(|n| n.cl_da_per_rad),
+                cl_dr_per_rad: lat_at(|n| n.cl_dr_per_rad),
+                cn_da_per_rad: lat_at(|n| n.cn_da_per_rad),
+                cn_dr_per_rad: lat_at(|n| n.cn_dr_per_rad),
+            },
         }
     }
 
@@ -328,7 +321,10 @@ impl ControllerModel {
     /// condition's β (seed eq. 8 with g2, not the printed g3).
     #[inline]
     pub fn f_beta(&self, fc: &FlightCondition) -> (f64, f64) {
-        self.f_beta_at(fc, self.coefficients(fc.data.alpha_rad).cy_beta_per_rad)
+        self.f_beta_at(
+            fc,
+            self.coefficients(fc.data.alpha_rad).lateral.cy_beta_per_rad,
+        )
     }
 
     /// [`Self::f_beta`] with C_Yβ already evaluated at the condition's α.
@@ -379,17 +375,18 @@ impl ControllerModel {
         let qs = fc.data.qbar_pa * self.s_ref_m2;
         let (qsb, qsc) = (qs * b, qs * cbar);
         let beta = fc.data.beta_rad;
+        let lat = &c.lateral;
         let m0 = Vector3::new(
-            qsb * (c.cl_beta_per_rad * beta + c.cl_p * p_hat + c.cl_r * r_hat),
+            qsb * (lat.cl_beta_per_rad * beta + lat.cl_p * p_hat + lat.cl_r * r_hat),
             qsc * (c.cm + c.cm_q * q_hat) + self.z_thrust_m * fc.data.thrust_n,
-            qsb * (c.cn_beta_per_rad * beta + c.cn_p * p_hat + c.cn_r * r_hat),
+            qsb * (lat.cn_beta_per_rad * beta + lat.cn_p * p_hat + lat.cn_r * r_hat),
         );
         let eff = ControlEffectiveness {
-            l_aileron_nmprad: qsb * c.cl_da_per_rad,
-            l_rudder_nmprad: qsb * c.cl_dr_per_rad,
+            l_aileron_nmprad: qsb * lat.cl_da_per_rad,
+            l_rudder_nmprad: qsb * lat.cl_dr_per_rad,
             m_elevator_nmprad: qsc * c.cm_de_per_rad,
-            n_aileron_nmprad: qsb * c.cn_da_per_rad,
-            n_rudder_nmprad: qsb * c.cn_dr_per_rad,
+            n_aileron_nmprad: qsb * lat.cn_da_per_rad,
+            n_rudder_nmprad: qsb * lat.cn_dr_per_rad,
         };
         (m0, eff)
     }

@@ -224,7 +224,7 @@ impl ControlLaw for FullStateBackstepping {
             g.u_max_radps2[1],
             alpha_sig,
         );
-        let fb = x.model.f_beta_at(x.condition, c.cy_beta_per_rad);
+        let fb = x.model.f_beta_at(x.condition, c.lateral.cy_beta_per_rad);
         let (v_raw, v_beta, zb) = channel(
             (g.c_beta, g.kappa, g.ki),
             self.xi[1],

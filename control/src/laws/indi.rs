@@ -288,7 +288,7 @@ impl ControlLaw for Indi {
         let ra = self.refs.alpha.current(sp.alpha_rad);
         let rb = self.refs.beta.current(sp.beta_rad);
         let (fa, dfa) = x.model.f_alpha_at(x.condition, c.cl, c.cl_alpha_per_rad);
-        let (fb, dfb) = x.model.f_beta_at(x.condition, c.cy_beta_per_rad);
+        let (fb, dfb) = x.model.f_beta_at(x.condition, c.lateral.cy_beta_per_rad);
         let alpha_dot = ws.y + fa;
         let beta_dot = -ws.z + fb;
         let ea = ra.r - m.alpha_rad;

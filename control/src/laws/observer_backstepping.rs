@@ -321,7 +321,7 @@ impl ControlLaw for ObserverBackstepping {
             alpha_sig,
         );
         // β channel: η = [β, −r_s], u = −u3
-        let fb = x.model.f_beta_at(x.condition, c.cy_beta_per_rad);
+        let fb = x.model.f_beta_at(x.condition, c.lateral.cy_beta_per_rad);
         let (v_raw, v_beta) = channel(
             g.c_beta,
             g.kappa,
