@@ -19,6 +19,11 @@ MANEUVERS = conftest.ROOT / "tests" / "maneuvers"
 # 10 kHz, which a sitl paced for a ground station does not aim at.
 REALISTIC = ["alpha-steps", "roll-doublet", "high-alpha", "noise-and-delay", "failsafe", "speed-bleed"]
 SPEEDUP = os.environ.get("BACKSTEP_GCS_SPEEDUP", "5")
+# Where this ground station fell behind the vehicle (a machine too busy for
+# a Python client to parse ~1,800 messages a wall-clock second), the script
+# is flown again this much slower: the lapse was the harness's, not the
+# vehicle's, and the verdicts are judged on the flight that kept up.
+SLOWER_SPEEDUP = "1.5"
 
 
 def fly_verdicts(script_path, out_dir):
@@ -32,6 +37,22 @@ def fly_verdicts(script_path, out_dir):
     return json.loads((out_dir / name / "summary.json").read_text())
 
 
+def fly_over_mavlink(script, run_dir, speedup):
+    """`script` flown by this ground station against a fresh `backstep sitl
+    --speedup SPEEDUP`: (Record, trim α, Timeline)."""
+    run_dir.mkdir(parents=True)
+    port = conftest.free_udp_port()
+    sitl = conftest.start_sitl(run_dir, port, ["--speedup", speedup, "--airframe", script.airframe])
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+    try:
+        rec, trim_alpha, _, timeline = maneuver.fly(conn, script)
+    finally:
+        conn.close()
+        sitl.proc.kill()
+        sitl.proc.wait(timeout=10)
+    return rec, trim_alpha, timeline
+
+
 @pytest.mark.parametrize("name", REALISTIC)
 def test_maneuver_over_mavlink_matches_backstep_fly(name, tmp_path, dialect):
     script = maneuver.Script(MANEUVERS / f"{name}.toml")
@@ -43,24 +64,19 @@ def test_maneuver_over_mavlink_matches_backstep_fly(name, tmp_path, dialect):
         used = summary["parameters"][pname]
         assert abs(used - value) <= 1e-6 * max(1.0, abs(value)), f"{pname}: GCS {value}, fly {used}"
 
-    port = conftest.free_udp_port()
-    sitl = conftest.start_sitl(tmp_path, port, ["--speedup", SPEEDUP, "--airframe", script.airframe])
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
-    try:
-        rec, trim_alpha, _, timeline = maneuver.fly(conn, script)
-    finally:
-        conn.close()
-        sitl.proc.kill()
-        sitl.proc.wait(timeout=10)
-    assert len(rec.ctrl) > script.duration_s * 100, f"only {len(rec.ctrl)} controller-state messages"
-
-    # a script that keeps its setpoint stream going never sees FAILSAFE; when
-    # it does, this ground station fell behind (a loaded machine), and the
-    # verdicts below would compare a failsafe recovery with fly's flight
-    if script.stop_s is None:
-        lapsed = [t for t, m in rec.ctrl if m.mode == maneuver.FAILSAFE_MODE]
-        assert not lapsed, (f"FAILSAFE at {lapsed[0]:.2f} s: the ground station's setpoint stream "
-                            f"lapsed (it fell behind the vehicle at --speedup {SPEEDUP})")
+    for speedup in (SPEEDUP, SLOWER_SPEEDUP):
+        rec, trim_alpha, timeline = fly_over_mavlink(script, tmp_path / f"speedup-{speedup}", speedup)
+        assert len(rec.ctrl) > script.duration_s * 100, f"only {len(rec.ctrl)} controller-state messages"
+        # a script that keeps its setpoint stream going never sees FAILSAFE;
+        # when it does, this ground station fell behind, and the verdicts
+        # below would compare a failsafe recovery with fly's flight
+        lapsed = [t for t, m in rec.ctrl if m.mode == maneuver.FAILSAFE_MODE] if script.stop_s is None else []
+        if not lapsed:
+            break
+        print(f"FAILSAFE at {lapsed[0]:.2f} s: the ground station's setpoint stream lapsed "
+              f"(it fell behind the vehicle at --speedup {speedup})")
+    assert not lapsed, (f"FAILSAFE at {lapsed[0]:.2f} s at --speedup {SLOWER_SPEEDUP} too: "
+                        "the setpoint stream lapsed")
     trace = maneuver.Trace(rec, timeline, trim_alpha, script.surface_limits())
     report = []
     mismatches = []
