@@ -10,9 +10,9 @@
 
 use crate::actuators::{DelayLine, Engine, SurfaceActuator};
 use crate::aero::{body_force_coefficients, AeroInput, TablesAt};
-use crate::state::{AirData, AirDisturbance, AircraftState, EffectorPositions};
+use crate::state::{euler_of, AirData, AirDisturbance, AircraftState, EffectorPositions};
 use crate::trim::TrimPoint;
-use backstep_airframe::{density_gradient_kgm4, isa, trig, ActuatorCommands, Airframe};
+use backstep_airframe::{density_gradient_kgm4, isa, ActuatorCommands, Airframe};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use std::ops::{Add, Mul};
 
@@ -354,8 +354,7 @@ impl SixDof {
             air: self.air_now,
         };
         self.derivative_now = self.body.derivative(af, &self.state, &forcing);
-        let q = self.state.attitude;
-        self.euler_rad = trig::euler_of([q.w, q.i, q.j, q.k]);
+        self.euler_rad = euler_of(&self.state.attitude);
     }
 
     /// One physics step with `cmd` arriving at its start; the disturbance goes from

@@ -88,6 +88,12 @@ pub(crate) fn quaternion([w, x, y, z]: [f64; 4]) -> Quaternion<f64> {
     Quaternion::new(w, x, y, z)
 }
 
+/// ZYX Euler angles (roll φ, pitch θ, yaw ψ) of a body-to-NED nalgebra
+/// quaternion ([`trig::euler_of`] on its [w, x, y, z]).
+pub(crate) fn euler_of(q: &Quaternion<f64>) -> (f64, f64, f64) {
+    trig::euler_of([q.w, q.i, q.j, q.k])
+}
+
 /// True state. Flat earth, NED navigation frame, body axes x forward, y right, z down.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AircraftState {
@@ -149,8 +155,7 @@ impl AircraftState {
     }
     /// (roll φ, pitch θ, yaw ψ), ZYX Euler angles.
     pub fn euler_rad(&self) -> (f64, f64, f64) {
-        let q = self.attitude;
-        trig::euler_of([q.w, q.i, q.j, q.k])
+        euler_of(&self.attitude)
     }
     pub fn velocity_ned_mps(&self) -> Vector3<f64> {
         self.attitude.transform_vector(&self.velocity_body_mps)
